@@ -1,0 +1,1 @@
+//! C ABI of shrink-morph plugins.

@@ -1,0 +1,1 @@
+//! commands (stage not built yet).

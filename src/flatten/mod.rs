@@ -1,0 +1,1 @@
+//! flatten (stage not built yet).

@@ -1,0 +1,1 @@
+//! formats (stage not built yet).

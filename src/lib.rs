@@ -1,0 +1,23 @@
+//! shrink-morph: from a freeform shell to G-code for a flat PLA plate that morphs into it.
+//!
+//! Data flows one way, one module per stage (see `../shared/METHOD.md` for the method):
+//! [`mesh`] → [`flatten`] (plate and θ1) → [`simulate`] (predicted shape) → [`inverse`] (θ2)
+//! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output),
+//! with [`profiles`] supplying printer and material settings, [`formats`] the files of
+//! CONTRACT.md, [`slicer`] the post-processing integration and [`calibrate`] the material fit.
+
+pub mod calibrate;
+pub mod commands;
+pub mod error;
+pub mod flatten;
+pub mod formats;
+pub mod gcode;
+pub mod inverse;
+pub mod mesh;
+pub mod plugin_host;
+pub mod profiles;
+pub mod simulate;
+pub mod slicer;
+pub mod toolpaths;
+
+pub use error::{Error, Result};

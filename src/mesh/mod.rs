@@ -1,0 +1,65 @@
+//! Triangle meshes: the target shell and the flat plate (METHOD.md §1).
+//!
+//! Owns reading and writing OBJ files, validation with precise messages, connectivity
+//! ([`Topology`]), Loop subdivision with its sparse subdivision matrix, and the discrete
+//! operators (cotangent Laplacian, lumped mass) the later stages assemble from.
+
+pub mod topology;
+
+pub use topology::{Topology, TopologyError};
+
+use nalgebra::Vector3;
+
+/// A triangle mesh in 3D, positions in mm.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TriMesh {
+    /// Vertex positions (mm).
+    pub positions: Vec<Vector3<f64>>,
+    /// Triangles as 0-based vertex indices, counter-clockwise seen from the front.
+    pub faces: Vec<[usize; 3]>,
+}
+
+impl TriMesh {
+    /// Creates a mesh from positions and faces without validating them.
+    pub fn new(positions: Vec<Vector3<f64>>, faces: Vec<[usize; 3]>) -> Self {
+        TriMesh { positions, faces }
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Number of faces.
+    pub fn face_count(&self) -> usize {
+        self.faces.len()
+    }
+
+    /// Area of face `f` (mm²).
+    pub fn face_area(&self, f: usize) -> f64 {
+        let [a, b, c] = self.faces[f].map(|v| self.positions[v]);
+        0.5 * (b - a).cross(&(c - a)).norm()
+    }
+
+    /// Sum of face areas (mm²).
+    pub fn total_area(&self) -> f64 {
+        (0..self.faces.len()).map(|f| self.face_area(f)).sum()
+    }
+
+    /// Axis-aligned bounding box as (min, max) corners.
+    pub fn bounding_box(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+        for p in &self.positions {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        (lo, hi)
+    }
+
+    /// Length of the bounding-box diagonal (mm): the unit of the reported distances.
+    pub fn bounding_box_diagonal(&self) -> f64 {
+        let (lo, hi) = self.bounding_box();
+        (hi - lo).norm()
+    }
+}

@@ -1,0 +1,1 @@
+//! plugin_host (stage not built yet).

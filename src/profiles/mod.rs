@@ -1,0 +1,1 @@
+//! profiles (stage not built yet).

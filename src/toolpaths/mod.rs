@@ -1,0 +1,1 @@
+//! toolpaths (stage not built yet).
