@@ -1,0 +1,191 @@
+//! `plate.json`: the flat plate, its path directions and optionally its material
+//! (CONTRACT.md "Files"; θ convention of METHOD.md §3: θ(z) = θ1 + (z/h)·θ2).
+
+use crate::profiles::Material;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Value of the `format` field.
+pub const PLATE_FORMAT: &str = "shrink-morph-plate";
+/// Current version of the plate format.
+pub const PLATE_VERSION: u32 = 1;
+
+/// A flat plate as stored in `plate.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlateFile {
+    /// Always [`PLATE_FORMAT`].
+    pub format: String,
+    /// Format version, [`PLATE_VERSION`].
+    pub version: u32,
+    /// Plate positions (mm).
+    pub vertices: Vec<[f64; 2]>,
+    /// Counter-clockwise triangles, 0-based.
+    pub faces: Vec<[usize; 3]>,
+    /// Path direction at mid-thickness, one per face (radians; a line direction).
+    pub theta1: Vec<f64>,
+    /// Through-thickness rotation of the paths, one per vertex (radians).
+    pub theta2: Vec<f64>,
+    /// Material the plate was designed for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<Material>,
+}
+
+impl PlateFile {
+    /// A plate with the current format tag and version.
+    pub fn new(
+        vertices: Vec<[f64; 2]>,
+        faces: Vec<[usize; 3]>,
+        theta1: Vec<f64>,
+        theta2: Vec<f64>,
+        material: Option<Material>,
+    ) -> Self {
+        PlateFile {
+            format: PLATE_FORMAT.to_string(),
+            version: PLATE_VERSION,
+            vertices,
+            faces,
+            theta1,
+            theta2,
+            material,
+        }
+    }
+
+    /// Reads and validates a plate file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let plate: PlateFile = super::read_json(path)?;
+        plate.validate().map_err(|msg| Error::input(path, msg))?;
+        Ok(plate)
+    }
+
+    /// Writes the plate atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        super::write_json(path, self)
+    }
+
+    /// Checks tag, version, sizes, indices, finiteness and that every face is a proper
+    /// counter-clockwise triangle.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if self.format != PLATE_FORMAT {
+            return Err(format!(
+                "`format` is \"{}\", expected \"{PLATE_FORMAT}\"",
+                self.format
+            ));
+        }
+        if self.version != PLATE_VERSION {
+            return Err(format!(
+                "unsupported plate version {} (this program reads version {PLATE_VERSION})",
+                self.version
+            ));
+        }
+        if self.vertices.is_empty() || self.faces.is_empty() {
+            return Err("the plate has no vertices or no faces".into());
+        }
+        if self.theta1.len() != self.faces.len() {
+            return Err(format!(
+                "`theta1` has {} values but there are {} faces (one per face expected)",
+                self.theta1.len(),
+                self.faces.len()
+            ));
+        }
+        if self.theta2.len() != self.vertices.len() {
+            return Err(format!(
+                "`theta2` has {} values but there are {} vertices (one per vertex expected)",
+                self.theta2.len(),
+                self.vertices.len()
+            ));
+        }
+        if let Some(i) = self
+            .vertices
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
+            return Err(format!("vertex {i} has a non-finite coordinate"));
+        }
+        if let Some(i) = self.theta1.iter().position(|t| !t.is_finite()) {
+            return Err(format!("theta1 of face {i} is not finite"));
+        }
+        if let Some(i) = self.theta2.iter().position(|t| !t.is_finite()) {
+            return Err(format!("theta2 of vertex {i} is not finite"));
+        }
+        let n = self.vertices.len();
+        let extent = self.extent_mm().max(f64::MIN_POSITIVE);
+        for (fi, f) in self.faces.iter().enumerate() {
+            if let Some(&bad) = f.iter().find(|&&v| v >= n) {
+                return Err(format!(
+                    "face {fi} refers to vertex {bad}, but there are only {n} vertices (0-based)"
+                ));
+            }
+            let [a, b, c] = f.map(|v| self.vertices[v]);
+            let doubled_area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+            if doubled_area.abs() <= 1e-12 * extent * extent {
+                return Err(format!("face {fi} is degenerate (zero area)"));
+            }
+            if doubled_area < 0.0 {
+                return Err(format!(
+                    "face {fi} is clockwise; plate faces must be counter-clockwise"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Largest bounding-box extent of the plate (mm).
+    pub fn extent_mm(&self) -> f64 {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in &self.vertices {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        (hi[0] - lo[0]).max(hi[1] - lo[1])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> PlateFile {
+        PlateFile::new(
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+            vec![[0, 1, 2], [0, 2, 3]],
+            vec![0.1, -0.2],
+            vec![0.0, 0.5, 0.25, -1.0],
+            None,
+        )
+    }
+
+    #[test]
+    fn json_round_trip_is_exact() {
+        let plate = square();
+        let text = serde_json::to_string(&plate).unwrap();
+        let back: PlateFile = serde_json::from_str(&text).unwrap();
+        assert_eq!(plate, back);
+        back.validate().unwrap();
+    }
+
+    #[test]
+    fn validation_names_each_problem() {
+        let mut p = square();
+        p.theta1.pop();
+        assert!(p.validate().unwrap_err().contains("theta1"));
+        let mut p = square();
+        p.faces[1] = [0, 2, 9];
+        assert!(p.validate().unwrap_err().contains("vertex 9"));
+        let mut p = square();
+        p.vertices[2][0] = f64::NAN;
+        assert!(p.validate().unwrap_err().contains("non-finite"));
+        let mut p = square();
+        p.faces[0] = [0, 2, 1];
+        assert!(p.validate().unwrap_err().contains("clockwise"));
+        let mut p = square();
+        p.vertices[2] = [0.5, 0.5];
+        p.faces[0] = [0, 2, 2];
+        assert!(p.validate().unwrap_err().contains("degenerate"));
+        let mut p = square();
+        p.version = 7;
+        assert!(p.validate().unwrap_err().contains("version"));
+    }
+}

@@ -1,0 +1,157 @@
+//! `report.json`: what a `design` run measured (CONTRACT.md "Files"). Every field listed
+//! by the contract is always present; stages not run leave zeros.
+
+use serde::{Deserialize, Serialize};
+
+/// The report of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Faces of the (subdivided) target.
+    pub faces: usize,
+    /// Vertices of the (subdivided) target.
+    pub vertices: usize,
+    /// Wall-clock seconds per phase.
+    pub timings_s: Timings,
+    /// Distance of the θ2 = 0 simulation to the target.
+    pub distance_initial: Distance,
+    /// Distance of the optimized simulation to the target.
+    pub distance_optimized: Distance,
+    /// Solver iteration counts.
+    pub iterations: Iterations,
+    /// Per-layer toolpath statistics.
+    pub layers: Vec<LayerReport>,
+    /// Filament length (mm).
+    pub filament_mm: f64,
+    /// Estimated print time (s).
+    pub print_time_s: f64,
+    /// Flattening distortion figures, when the flattening stage ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion: Option<Distortion>,
+    /// Filament mass (g).
+    #[serde(default)]
+    pub filament_g: f64,
+}
+
+/// Wall seconds per phase.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    /// Flattening (Tutte, ARAP, anisotropic map, smoothing).
+    pub parameterization: f64,
+    /// Equilibrium solve with θ2 = 0.
+    pub simulation: f64,
+    /// θ2 optimization with all its solves.
+    pub optimization: f64,
+    /// Trajectory generation, summed over layers.
+    pub trajectories: f64,
+    /// Ordering, summed over layers.
+    pub ordering: f64,
+    /// G-code writing.
+    pub gcode: f64,
+    /// Whole run.
+    pub total: f64,
+}
+
+/// Average and maximum per-vertex distance, in % of the target's bounding-box diagonal.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Distance {
+    /// Mean distance (%).
+    pub avg_pct: f64,
+    /// Largest distance (%).
+    pub max_pct: f64,
+}
+
+/// Iteration counts.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Iterations {
+    /// Newton iterations of the θ2 = 0 equilibrium solve.
+    pub newton_initial: usize,
+    /// Sparse Gauss-Newton steps of the θ2 optimization.
+    pub gauss_newton: usize,
+}
+
+/// One layer's toolpath statistics.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LayerReport {
+    /// 1-based layer index.
+    pub index: u32,
+    /// Layer top height (mm).
+    pub z_mm: f64,
+    /// Number of paths.
+    pub paths: usize,
+    /// Extruding length (mm).
+    pub print_mm: f64,
+    /// Travel length (mm).
+    pub travel_mm: f64,
+    /// Retractions.
+    pub retractions: usize,
+}
+
+/// Flattening distortion: |σ − target| per singular value over faces.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Distortion {
+    /// Mean |σ_big − 1/λ1|.
+    pub big_mean: f64,
+    /// Max |σ_big − 1/λ1|.
+    pub big_max: f64,
+    /// Mean |σ_small − 1/λ2|.
+    pub small_mean: f64,
+    /// Max |σ_small − 1/λ2|.
+    pub small_max: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_report_has_every_contract_field() {
+        let value = serde_json::to_value(Report::default()).unwrap();
+        for key in [
+            "faces",
+            "vertices",
+            "timings_s",
+            "distance_initial",
+            "distance_optimized",
+            "iterations",
+            "layers",
+            "filament_mm",
+            "print_time_s",
+        ] {
+            assert!(value.get(key).is_some(), "missing {key}");
+        }
+        for key in [
+            "parameterization",
+            "simulation",
+            "optimization",
+            "trajectories",
+            "ordering",
+            "gcode",
+            "total",
+        ] {
+            assert!(
+                value["timings_s"].get(key).is_some(),
+                "missing timings_s.{key}"
+            );
+        }
+        assert!(value["iterations"].get("newton_initial").is_some());
+        assert!(value["distance_initial"].get("avg_pct").is_some());
+    }
+
+    #[test]
+    fn round_trip() {
+        let mut r = Report {
+            faces: 3,
+            ..Default::default()
+        };
+        r.layers.push(LayerReport {
+            index: 1,
+            z_mm: 0.08,
+            paths: 2,
+            print_mm: 10.5,
+            travel_mm: 1.0,
+            retractions: 0,
+        });
+        let text = serde_json::to_string(&r).unwrap();
+        assert_eq!(serde_json::from_str::<Report>(&text).unwrap(), r);
+    }
+}
