@@ -16,6 +16,7 @@ pub mod inverse;
 pub mod mesh;
 pub mod plugin_host;
 pub mod profiles;
+pub mod progress;
 pub mod simulate;
 pub mod slicer;
 pub mod toolpaths;

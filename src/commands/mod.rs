@@ -1,1 +1,34 @@
-//! commands (stage not built yet).
+//! The subcommands of CONTRACT.md: each parses nothing itself (see [`args`]) and calls the
+//! pipeline stages in order. [`run`] dispatches one parsed command line.
+
+pub mod args;
+
+use crate::{Error, Result};
+use args::{CalibrateCommand, Cli, Command};
+
+/// Runs one parsed command line.
+pub fn run(cli: &Cli) -> Result<()> {
+    if let Some(threads) = cli.threads {
+        if threads == 0 {
+            return Err(Error::usage("--threads must be at least 1"));
+        }
+        // Only the first call can configure the global pool; a second one (tests calling
+        // `run` repeatedly) keeps the existing pool, which is harmless.
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global();
+    }
+    match &cli.command {
+        Command::Design(_) => Err(Error::NotBuilt("design".into())),
+        Command::Simulate(_) => Err(Error::NotBuilt("simulate".into())),
+        Command::Toolpaths(_) => Err(Error::NotBuilt("toolpaths".into())),
+        Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),
+        Command::Calibrate(CalibrateCommand::Print(_)) => {
+            Err(Error::NotBuilt("calibrate print".into()))
+        }
+        Command::Calibrate(CalibrateCommand::Fit(_)) => {
+            Err(Error::NotBuilt("calibrate fit".into()))
+        }
+        Command::Plugins(_) => Err(Error::NotBuilt("plugins".into())),
+    }
+}

@@ -1,0 +1,205 @@
+//! Command-line arguments of every subcommand (CONTRACT.md "Commands"), shared by the
+//! binary's parser and the command implementations.
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Turns a freeform shell (triangle mesh) into G-code for a flat PLA plate that morphs into
+/// it when dipped in hot water.
+#[derive(Debug, Parser)]
+#[command(name = "shrink-morph", version, about, long_about = None)]
+pub struct Cli {
+    /// Number of worker threads (default: all cores).
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress bars or summaries on stderr (errors are still printed).
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the whole pipeline: flatten, simulate, optimize θ2, toolpaths, G-code.
+    Design(DesignArgs),
+    /// Predict the 3D shape a printed plate takes once activated.
+    Simulate(SimulateArgs),
+    /// Run only the trajectory, ordering and G-code stages on a plate.
+    Toolpaths(ToolpathsArgs),
+    /// Slicer post-processing script: replace a sliced flat plate's toolpaths by a morphing plate.
+    PostProcess(PostProcessArgs),
+    /// Print test bars and fit a material profile from measurements.
+    #[command(subcommand)]
+    Calibrate(CalibrateCommand),
+    /// List every trajectory and ordering plugin found, built in or on disk.
+    Plugins(PluginsArgs),
+}
+
+/// Printer and material selection.
+#[derive(Debug, Clone, Args)]
+pub struct ProfileArgs {
+    /// Printer profile: a shipped name (cr10s-pro, prusa-mk3s, ender3, generic-klipper,
+    /// generic-rrf) or a path to a TOML file.
+    #[arg(long, value_name = "NAME|FILE", default_value = crate::profiles::DEFAULT_PRINTER)]
+    pub printer: String,
+    /// Material profile: a shipped name (polymax-pla-grey, generic-pla) or a path to a TOML file.
+    #[arg(long, value_name = "NAME|FILE", default_value = crate::profiles::DEFAULT_MATERIAL)]
+    pub material: String,
+}
+
+/// Trajectory, ordering and plugin search options.
+#[derive(Debug, Clone, Args)]
+pub struct PathArgs {
+    /// Trajectory plugin that turns each layer's direction field into curves.
+    #[arg(long, value_name = "PLUGIN", default_value = "stripes")]
+    pub trajectory: String,
+    /// Ordering plugin that chooses the order and direction of the curves.
+    #[arg(long, value_name = "PLUGIN", default_value = "2opt")]
+    pub ordering: String,
+    /// Extra directory to search for plugin libraries (repeatable; searched first).
+    #[arg(long = "plugin-dir", value_name = "DIR")]
+    pub plugin_dirs: Vec<PathBuf>,
+    /// Number of plates laid out on the bed in a grid and printed together.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub copies: u32,
+}
+
+/// Options of the design pipeline (shared by `design` and `post-process`).
+#[derive(Debug, Clone, Args)]
+pub struct DesignOptions {
+    #[command(flatten)]
+    /// Printer and material.
+    pub profiles: ProfileArgs,
+    /// Plate width: the largest extent of the flat plate (mm).
+    #[arg(long, value_name = "MM", default_value_t = 100.0)]
+    pub width: f64,
+    /// Smoothing weight wD of the path directions (paper eq. 12; 0.1 for hemisphere, face, hat).
+    #[arg(long, value_name = "WD", default_value_t = 0.0)]
+    pub smoothing: f64,
+    /// Loop-subdivide the target until it has at least this many faces.
+    #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
+    pub min_faces: usize,
+    /// Number of printed layers (default: the material's).
+    #[arg(long, value_name = "N")]
+    pub layers: Option<u32>,
+    #[command(flatten)]
+    /// Toolpath strategies.
+    pub paths: PathArgs,
+}
+
+/// `shrink-morph design`.
+#[derive(Debug, Clone, Args)]
+pub struct DesignArgs {
+    /// Target shell: a triangle mesh (OBJ), topologically a disc (holes allowed).
+    #[arg(value_name = "TARGET.obj")]
+    pub target: PathBuf,
+    /// Output directory (default: `<stem>.morph/` next to the target).
+    #[arg(long = "out-dir", value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    #[command(flatten)]
+    /// Pipeline options.
+    pub options: DesignOptions,
+}
+
+/// `shrink-morph simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// The plate (plate.json).
+    #[arg(value_name = "PLATE.json")]
+    pub plate: PathBuf,
+    /// Material profile (default: the plate's own material, else polymax-pla-grey).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub material: Option<String>,
+    /// Starting 3D positions (same vertex order as the plate); default: the flat plate with a
+    /// small out-of-plane perturbation.
+    #[arg(long, value_name = "SHAPE.obj")]
+    pub init: Option<PathBuf>,
+    /// Where to write the equilibrium shape.
+    #[arg(short = 'o', long = "output", value_name = "SHAPE.obj")]
+    pub output: PathBuf,
+}
+
+/// `shrink-morph toolpaths`.
+#[derive(Debug, Clone, Args)]
+pub struct ToolpathsArgs {
+    /// The plate (plate.json).
+    #[arg(value_name = "PLATE.json")]
+    pub plate: PathBuf,
+    #[command(flatten)]
+    /// Printer and material.
+    pub profiles: ProfileArgs,
+    #[command(flatten)]
+    /// Toolpath strategies.
+    pub paths: PathArgs,
+    /// Where to write the G-code.
+    #[arg(short = 'o', long = "output", value_name = "OUT.gcode")]
+    pub output: PathBuf,
+    /// Also write the ordered paths (paths.json).
+    #[arg(long = "paths", value_name = "PATHS.json")]
+    pub paths_out: Option<PathBuf>,
+}
+
+/// `shrink-morph post-process`.
+#[derive(Debug, Clone, Args)]
+pub struct PostProcessArgs {
+    /// Target shell (default: from a `; shrink-morph target = …` line in the start G-code).
+    #[arg(long, value_name = "TARGET.obj")]
+    pub target: Option<PathBuf>,
+    #[command(flatten)]
+    /// Pipeline options.
+    pub options: DesignOptions,
+    /// The slicer's G-code file, rewritten in place (always the last argument).
+    #[arg(value_name = "GCODE_FILE")]
+    pub gcode: PathBuf,
+}
+
+/// `shrink-morph calibrate`.
+#[derive(Debug, Subcommand)]
+pub enum CalibrateCommand {
+    /// Write G-code for test bars with parallel paths, one set of settings per bar.
+    Print(CalibratePrintArgs),
+    /// Fit a material profile from measured bars.
+    Fit(CalibrateFitArgs),
+}
+
+/// `shrink-morph calibrate print`.
+#[derive(Debug, Clone, Args)]
+pub struct CalibratePrintArgs {
+    #[command(flatten)]
+    /// Printer and material.
+    pub profiles: ProfileArgs,
+    /// Number of bars.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub bars: u32,
+    /// Layer heights to test, one per bar (mm, comma-separated).
+    #[arg(long = "layer-heights", value_name = "MM,...", value_delimiter = ',')]
+    pub layer_heights: Vec<f64>,
+    /// Nozzle temperatures to test, one per bar (°C, comma-separated).
+    #[arg(long, value_name = "C,...", value_delimiter = ',')]
+    pub temperatures: Vec<f64>,
+    /// Where to write the G-code.
+    #[arg(short = 'o', long = "output", value_name = "calib.gcode")]
+    pub output: PathBuf,
+}
+
+/// `shrink-morph calibrate fit`.
+#[derive(Debug, Clone, Args)]
+pub struct CalibrateFitArgs {
+    /// Measurements (TOML).
+    #[arg(value_name = "MEASUREMENTS.toml")]
+    pub measurements: PathBuf,
+    /// Where to write the fitted material profile.
+    #[arg(short = 'o', long = "output", value_name = "MATERIAL.toml")]
+    pub output: PathBuf,
+}
+
+/// `shrink-morph plugins`.
+#[derive(Debug, Clone, Args)]
+pub struct PluginsArgs {
+    /// Extra directory to search for plugin libraries (repeatable; searched first).
+    #[arg(long = "plugin-dir", value_name = "DIR")]
+    pub plugin_dirs: Vec<PathBuf>,
+}
