@@ -13,6 +13,7 @@ pub mod flatten;
 pub mod formats;
 pub mod gcode;
 pub mod inverse;
+pub mod linalg;
 pub mod mesh;
 pub mod plugin_host;
 pub mod profiles;

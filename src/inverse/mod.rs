@@ -1,1 +1,580 @@
-//! inverse (stage not built yet).
+//! Inverse design of θ2 (METHOD.md §4): find the through-thickness rotation of the paths,
+//! per vertex, whose equilibrium shape is closest to the target.
+//!
+//! Objective E(θ) = (x − x_T)ᵀ M (x − x_T) + wM θᵀ Mθ θ + wL θᵀ L θ subject to ∂W/∂x = 0.
+//! The gradient comes from the adjoint method; steps from Sparse Gauss-Newton (Zehnder et al.
+//! 2021): the symmetric indefinite system
+//! `[[2M, 0, Hxx], [0, R, Hxθᵀ], [Hxx, Hxθ, 0]] · [Δx; Δθ; μ] = [0; −g; 0]`, R = 2wM·Mθ + 2wL·L,
+//! over the free coordinates, factorized by LU with its symbolic analysis reused. The line
+//! search re-solves the equilibrium warm-started at x + s·Δx for each trial θ + s·Δθ.
+//!
+//! The forward model is reached through [`EquilibriumModel`], so the optimizer is tested on
+//! models with known answers as well as on the shell simulation.
+
+use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
+use crate::{Error, Result};
+use std::time::Instant;
+
+/// What the optimizer needs from a forward model W(x, θ).
+pub trait EquilibriumModel {
+    /// Number of position coordinates (3 × vertices).
+    fn position_count(&self) -> usize;
+    /// Number of design parameters θ.
+    fn parameter_count(&self) -> usize;
+    /// Position coordinates held fixed (rigid motions removed), sorted.
+    fn fixed_coordinates(&self) -> Vec<usize>;
+    /// Equilibrium positions for `theta`, starting from `x_start` (fixed coordinates keep
+    /// their values from `x_start`).
+    fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>>;
+    /// ∂²W/∂x² (full symmetric storage, `position_count` square) and ∂²W/∂x∂θ
+    /// (`position_count × parameter_count`) at (x, θ).
+    fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)>;
+    /// ∂²W/∂x² with every element Hessian projected onto the PSD cone, for when the exact
+    /// Hessian cannot be factorized.
+    fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix>;
+}
+
+/// The objective's data.
+#[derive(Debug, Clone)]
+pub struct Objective {
+    /// Target positions x_T (3 × vertices).
+    pub target: Vec<f64>,
+    /// Diagonal of M: lumped target vertex areas over the total area, per coordinate.
+    pub position_mass: Vec<f64>,
+    /// Diagonal of Mθ: lumped target vertex areas (mm²).
+    pub parameter_mass: Vec<f64>,
+    /// Positive semi-definite cotangent Laplacian of the target (parameters × parameters).
+    pub laplacian: SparseMatrix,
+    /// wM.
+    pub w_mass: f64,
+    /// wL.
+    pub w_laplacian: f64,
+}
+
+impl Objective {
+    /// Distance term (x − x_T)ᵀ M (x − x_T).
+    pub fn distance_term(&self, x: &[f64]) -> f64 {
+        x.iter()
+            .zip(&self.target)
+            .zip(&self.position_mass)
+            .map(|((xi, ti), mi)| mi * (xi - ti) * (xi - ti))
+            .sum()
+    }
+
+    /// Regularization wM θᵀMθθ + wL θᵀLθ.
+    pub fn regularization(&self, theta: &[f64]) -> f64 {
+        let mass: f64 = theta
+            .iter()
+            .zip(&self.parameter_mass)
+            .map(|(t, m)| m * t * t)
+            .sum();
+        let lap = linalg::dot(theta, &linalg::mul_vec(&self.laplacian, theta));
+        self.w_mass * mass + self.w_laplacian * lap
+    }
+
+    /// Gradient of the regularization.
+    fn regularization_gradient(&self, theta: &[f64]) -> Vec<f64> {
+        let lap = linalg::mul_vec(&self.laplacian, theta);
+        theta
+            .iter()
+            .zip(&self.parameter_mass)
+            .zip(&lap)
+            .map(|((t, m), l)| 2.0 * self.w_mass * m * t + 2.0 * self.w_laplacian * l)
+            .collect()
+    }
+
+    /// E(x, θ).
+    pub fn value(&self, x: &[f64], theta: &[f64]) -> f64 {
+        self.distance_term(x) + self.regularization(theta)
+    }
+}
+
+/// Stopping and line-search settings.
+#[derive(Debug, Clone)]
+pub struct InverseOptions {
+    /// Stop when the Gauss-Newton decrement ½|gᵀΔθ| falls below this.
+    pub decrement_tolerance: f64,
+    /// Gauss-Newton step cap.
+    pub max_iterations: usize,
+    /// Halvings of the step before the line search gives up.
+    pub max_line_search_steps: usize,
+}
+
+impl Default for InverseOptions {
+    fn default() -> Self {
+        InverseOptions {
+            decrement_tolerance: 1e-6,
+            max_iterations: 200,
+            max_line_search_steps: 30,
+        }
+    }
+}
+
+/// Outcome of the optimization.
+#[derive(Debug, Clone)]
+pub struct InverseResult {
+    /// Optimized θ.
+    pub theta: Vec<f64>,
+    /// Equilibrium positions for `theta`.
+    pub positions: Vec<f64>,
+    /// Gauss-Newton steps taken.
+    pub iterations: usize,
+    /// Objective after each accepted step, starting with the initial value.
+    pub objective_history: Vec<f64>,
+    /// Final decrement.
+    pub decrement: f64,
+    /// Whether the decrement tolerance was reached (otherwise the line search stalled or the
+    /// iteration cap was hit).
+    pub converged: bool,
+    /// Wall seconds.
+    pub seconds: f64,
+}
+
+/// Free-coordinate bookkeeping: position in the reduced system of each coordinate.
+struct FreeMap {
+    reduced: Vec<Option<usize>>,
+    count: usize,
+}
+
+impl FreeMap {
+    fn new(n: usize, fixed: &[usize]) -> Self {
+        let mut reduced = vec![None; n];
+        let mut count = 0;
+        let mut is_fixed = vec![false; n];
+        for &f in fixed {
+            is_fixed[f] = true;
+        }
+        for (i, r) in reduced.iter_mut().enumerate() {
+            if !is_fixed[i] {
+                *r = Some(count);
+                count += 1;
+            }
+        }
+        FreeMap { reduced, count }
+    }
+
+    /// Keeps the free rows (and, when `square`, free columns) of `m`.
+    fn restrict(&self, m: &SparseMatrix, square: bool) -> SparseMatrix {
+        let entries: Vec<(usize, usize, f64)> = linalg::entries(m)
+            .filter_map(|(r, c, v)| {
+                let r = self.reduced[r]?;
+                let c = if square { self.reduced[c]? } else { c };
+                Some((r, c, v))
+            })
+            .collect();
+        let ncols = if square { self.count } else { m.ncols() };
+        linalg::from_triplets(self.count, ncols, &entries)
+    }
+
+    fn gather(&self, v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.count];
+        for (i, r) in self.reduced.iter().enumerate() {
+            if let Some(r) = r {
+                out[*r] = v[i];
+            }
+        }
+        out
+    }
+
+    fn scatter(&self, reduced: &[f64], n: usize) -> Vec<f64> {
+        let mut out = vec![0.0; n];
+        for (i, r) in self.reduced.iter().enumerate() {
+            if let Some(r) = r {
+                out[i] = reduced[*r];
+            }
+        }
+        out
+    }
+}
+
+/// Factorizes the free block of ∂²W/∂x², falling back as METHOD.md §3 says: exact (+1e-10 on
+/// the diagonal), then 0.9·H + 0.1·H_psd, then H_psd.
+fn factorize_hessian<M: EquilibriumModel>(
+    model: &M,
+    free: &FreeMap,
+    hxx: &SparseMatrix,
+    x: &[f64],
+    theta: &[f64],
+    solver: &mut CholeskySolver,
+) -> Result<()> {
+    let shifted = |m: &SparseMatrix| {
+        let mut e: Vec<(usize, usize, f64)> = linalg::entries(m).collect();
+        e.extend((0..m.nrows()).map(|i| (i, i, 1e-10)));
+        linalg::from_triplets(m.nrows(), m.ncols(), &e)
+    };
+    let exact = shifted(&free.restrict(hxx, true));
+    if solver.factorize(&exact) {
+        return Ok(());
+    }
+    let projected = shifted(&free.restrict(&model.projected_hessian(x, theta)?, true));
+    let mut blend: Vec<(usize, usize, f64)> = linalg::entries(&exact)
+        .map(|(r, c, v)| (r, c, 0.9 * v))
+        .collect();
+    blend.extend(linalg::entries(&projected).map(|(r, c, v)| (r, c, 0.1 * v)));
+    if solver.factorize(&linalg::from_triplets(exact.nrows(), exact.ncols(), &blend)) {
+        return Ok(());
+    }
+    if solver.factorize(&projected) {
+        return Ok(());
+    }
+    Err(Error::computation(
+        "inverse design",
+        "the equilibrium Hessian could not be factorized",
+    ))
+}
+
+/// Gradient dE/dθ at an equilibrium x(θ) by the adjoint method, with the pieces the
+/// Gauss-Newton step reuses.
+pub fn adjoint_gradient<M: EquilibriumModel>(
+    model: &M,
+    objective: &Objective,
+    x: &[f64],
+    theta: &[f64],
+) -> Result<Vec<f64>> {
+    let free = FreeMap::new(model.position_count(), &model.fixed_coordinates());
+    let (hxx, hxt) = model.second_derivatives(x, theta)?;
+    let mut solver = CholeskySolver::default();
+    factorize_hessian(model, &free, &hxx, x, theta, &mut solver)?;
+    Ok(gradient_with(
+        objective,
+        &free,
+        &solver,
+        &free.restrict(&hxt, false),
+        x,
+        theta,
+    ))
+}
+
+fn gradient_with(
+    objective: &Objective,
+    free: &FreeMap,
+    hessian: &CholeskySolver,
+    hxt_free: &SparseMatrix,
+    x: &[f64],
+    theta: &[f64],
+) -> Vec<f64> {
+    // dx/dθ = −Hxx⁻¹ Hxθ, so dE/dθ = ∇R − 2 Hxθᵀ Hxx⁻¹ M (x − x_T).
+    let residual: Vec<f64> = x
+        .iter()
+        .zip(&objective.target)
+        .zip(&objective.position_mass)
+        .map(|((xi, ti), mi)| mi * (xi - ti))
+        .collect();
+    let adjoint = hessian.solve(&free.gather(&residual));
+    let coupling = linalg::mul_transpose_vec(hxt_free, &adjoint);
+    objective
+        .regularization_gradient(theta)
+        .iter()
+        .zip(&coupling)
+        .map(|(r, c)| r - 2.0 * c)
+        .collect()
+}
+
+/// Assembles the Sparse Gauss-Newton KKT matrix over free coordinates.
+fn kkt_matrix(
+    objective: &Objective,
+    free: &FreeMap,
+    hxx_free: &SparseMatrix,
+    hxt_free: &SparseMatrix,
+) -> SparseMatrix {
+    let nf = free.count;
+    let m = hxt_free.ncols();
+    let (theta0, mu0) = (nf, nf + m);
+    let mut e: Vec<(usize, usize, f64)> =
+        Vec::with_capacity(3 * hxx_free.compute_nnz() + 3 * hxt_free.compute_nnz());
+    let mass_free = free.gather(&objective.position_mass);
+    e.extend(mass_free.iter().enumerate().map(|(i, w)| (i, i, 2.0 * w)));
+    for (r, c, v) in linalg::entries(hxx_free) {
+        e.push((r, mu0 + c, v));
+        e.push((mu0 + r, c, v));
+    }
+    for (i, w) in objective.parameter_mass.iter().enumerate() {
+        e.push((theta0 + i, theta0 + i, 2.0 * objective.w_mass * w));
+    }
+    for (r, c, v) in linalg::entries(&objective.laplacian) {
+        e.push((theta0 + r, theta0 + c, 2.0 * objective.w_laplacian * v));
+    }
+    for (r, c, v) in linalg::entries(hxt_free) {
+        e.push((mu0 + r, theta0 + c, v));
+        e.push((theta0 + c, mu0 + r, v));
+    }
+    linalg::from_triplets(2 * nf + m, 2 * nf + m, &e)
+}
+
+/// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
+pub fn optimize<M: EquilibriumModel>(
+    model: &mut M,
+    objective: &Objective,
+    theta_start: &[f64],
+    x_start: &[f64],
+    options: &InverseOptions,
+    mut on_step: impl FnMut(usize, f64, f64),
+) -> Result<InverseResult> {
+    let started = Instant::now();
+    let n = model.position_count();
+    let free = FreeMap::new(n, &model.fixed_coordinates());
+    let mut theta = theta_start.to_vec();
+    let mut x = model.equilibrium(&theta, x_start)?;
+    let mut f = objective.value(&x, &theta);
+    let mut history = vec![f];
+    let mut hessian_solver = CholeskySolver::default();
+    let mut kkt_solver = LuSolver::default();
+    let mut decrement = f64::INFINITY;
+    let mut converged = false;
+    let mut iterations = 0;
+
+    while iterations < options.max_iterations {
+        let (hxx, hxt) = model.second_derivatives(&x, &theta)?;
+        factorize_hessian(model, &free, &hxx, &x, &theta, &mut hessian_solver)?;
+        let hxt_free = free.restrict(&hxt, false);
+        let g = gradient_with(objective, &free, &hessian_solver, &hxt_free, &x, &theta);
+
+        let kkt = kkt_matrix(objective, &free, &free.restrict(&hxx, true), &hxt_free);
+        if !kkt_solver.factorize(&kkt) {
+            return Err(Error::computation(
+                "inverse design",
+                "the Gauss-Newton system is singular",
+            ));
+        }
+        let m = theta.len();
+        let mut rhs = vec![0.0; kkt.nrows()];
+        for (i, gi) in g.iter().enumerate() {
+            rhs[free.count + i] = -gi;
+        }
+        let step = kkt_solver.solve(&rhs);
+        let mut dx = free.scatter(&step[..free.count], n);
+        let mut dtheta = step[free.count..free.count + m].to_vec();
+        let mut slope = linalg::dot(&g, &dtheta);
+        if !slope.is_finite() || slope >= 0.0 {
+            // Not a descent direction (indefinite model): fall back to steepest descent.
+            dtheta = g.iter().map(|v| -v).collect();
+            dx = vec![0.0; n];
+            slope = -linalg::dot(&g, &g);
+        }
+        decrement = 0.5 * slope.abs();
+        if decrement < options.decrement_tolerance {
+            converged = true;
+            break;
+        }
+
+        let mut s = 1.0;
+        let mut accepted = None;
+        for _ in 0..options.max_line_search_steps {
+            let trial_theta: Vec<f64> = theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
+            let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
+            if let Ok(trial_x) = model.equilibrium(&trial_theta, &warm) {
+                let trial_f = objective.value(&trial_x, &trial_theta);
+                if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
+                    accepted = Some((trial_theta, trial_x, trial_f));
+                    break;
+                }
+            }
+            s *= 0.5;
+        }
+        let Some((new_theta, new_x, new_f)) = accepted else {
+            break;
+        };
+        theta = new_theta;
+        x = new_x;
+        f = new_f;
+        history.push(f);
+        iterations += 1;
+        on_step(iterations, f, decrement);
+    }
+
+    Ok(InverseResult {
+        theta,
+        positions: x,
+        iterations,
+        objective_history: history,
+        decrement,
+        converged,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// W(x, θ) = Σ ½k_i x_i² + ¼c x_i⁴ − x_i (Bθ)_i: a nonlinear model whose equilibrium is
+    /// solved per coordinate and whose derivatives are known in closed form.
+    struct ToyModel {
+        stiffness: Vec<f64>,
+        cubic: f64,
+        coupling: SparseMatrix,
+        fixed: Vec<usize>,
+    }
+
+    impl ToyModel {
+        fn new(n: usize, m: usize) -> Self {
+            let mut e = Vec::new();
+            for i in 0..n {
+                e.push((i, i % m, 1.0 + 0.1 * i as f64));
+                e.push((i, (i * 7 + 3) % m, 0.5));
+            }
+            ToyModel {
+                stiffness: (0..n).map(|i| 1.0 + (i % 3) as f64).collect(),
+                cubic: 0.3,
+                coupling: linalg::from_triplets(n, m, &e),
+                fixed: vec![0],
+            }
+        }
+    }
+
+    impl EquilibriumModel for ToyModel {
+        fn position_count(&self) -> usize {
+            self.stiffness.len()
+        }
+        fn parameter_count(&self) -> usize {
+            self.coupling.ncols()
+        }
+        fn fixed_coordinates(&self) -> Vec<usize> {
+            self.fixed.clone()
+        }
+        fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
+            let force = linalg::mul_vec(&self.coupling, theta);
+            let mut x = x_start.to_vec();
+            for i in 0..x.len() {
+                if self.fixed.contains(&i) {
+                    continue;
+                }
+                for _ in 0..100 {
+                    let r = self.stiffness[i] * x[i] + self.cubic * x[i].powi(3) - force[i];
+                    let d = self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i];
+                    x[i] -= r / d;
+                    if r.abs() < 1e-14 {
+                        break;
+                    }
+                }
+            }
+            Ok(x)
+        }
+        fn second_derivatives(
+            &self,
+            x: &[f64],
+            _theta: &[f64],
+        ) -> Result<(SparseMatrix, SparseMatrix)> {
+            let n = x.len();
+            let hxx: Vec<_> = (0..n)
+                .map(|i| (i, i, self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i]))
+                .collect();
+            let hxt: Vec<_> = linalg::entries(&self.coupling)
+                .map(|(r, c, v)| (r, c, -v))
+                .collect();
+            Ok((
+                linalg::from_triplets(n, n, &hxx),
+                linalg::from_triplets(n, self.coupling.ncols(), &hxt),
+            ))
+        }
+        fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix> {
+            Ok(self.second_derivatives(x, theta)?.0)
+        }
+    }
+
+    fn objective_for(model: &mut ToyModel, theta_true: &[f64], w: f64) -> Objective {
+        let n = model.position_count();
+        let target = model.equilibrium(theta_true, &vec![0.0; n]).unwrap();
+        let m = model.parameter_count();
+        let mut lap = Vec::new();
+        for i in 0..m - 1 {
+            lap.extend([
+                (i, i, 1.0),
+                (i + 1, i + 1, 1.0),
+                (i, i + 1, -1.0),
+                (i + 1, i, -1.0),
+            ]);
+        }
+        Objective {
+            target,
+            position_mass: vec![1.0 / n as f64; n],
+            parameter_mass: vec![1.0; m],
+            laplacian: linalg::from_triplets(m, m, &lap),
+            w_mass: w,
+            w_laplacian: w,
+        }
+    }
+
+    #[test]
+    fn adjoint_gradient_matches_finite_differences_through_the_solve() {
+        let mut model = ToyModel::new(12, 4);
+        let objective = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1], 0.01);
+        let theta = vec![0.2, 0.1, -0.4, 0.3];
+        let x0 = vec![0.0; 12];
+        let x = model.equilibrium(&theta, &x0).unwrap();
+        let g = adjoint_gradient(&model, &objective, &x, &theta).unwrap();
+        let h = 1e-6;
+        for k in 0..theta.len() {
+            let mut tp = theta.clone();
+            tp[k] += h;
+            let mut tm = theta.clone();
+            tm[k] -= h;
+            let fp = objective.value(&model.equilibrium(&tp, &x).unwrap(), &tp);
+            let fm = objective.value(&model.equilibrium(&tm, &x).unwrap(), &tm);
+            let fd = (fp - fm) / (2.0 * h);
+            assert!(
+                (fd - g[k]).abs() < 1e-7 * (1.0 + fd.abs()),
+                "component {k}: fd {fd} vs adjoint {}",
+                g[k]
+            );
+        }
+    }
+
+    #[test]
+    fn gauss_newton_recovers_reachable_target_and_decreases_monotonically() {
+        let mut model = ToyModel::new(20, 5);
+        let theta_true = [0.7, -0.4, 0.2, 0.9, -0.6];
+        let objective = objective_for(&mut model, &theta_true, 1e-8);
+        let result = optimize(
+            &mut model,
+            &objective,
+            &[0.0; 5],
+            &[0.0; 20],
+            &InverseOptions::default(),
+            |_, _, _| {},
+        )
+        .unwrap();
+        assert!(result.converged, "decrement {}", result.decrement);
+        for w in result.objective_history.windows(2) {
+            assert!(
+                w[1] <= w[0],
+                "objective increased: {:?}",
+                result.objective_history
+            );
+        }
+        for (t, w) in result.theta.iter().zip(theta_true) {
+            assert!((t - w).abs() < 1e-3, "theta {:?}", result.theta);
+        }
+        assert!(objective.distance_term(&result.positions) < 1e-8);
+    }
+
+    #[test]
+    fn regularization_shrinks_theta() {
+        let mut model = ToyModel::new(20, 5);
+        let theta_true = [0.7, -0.4, 0.2, 0.9, -0.6];
+        let weak = objective_for(&mut model, &theta_true, 1e-6);
+        let strong = objective_for(&mut model, &theta_true, 1.0);
+        let opts = InverseOptions::default();
+        let a = optimize(
+            &mut model,
+            &weak,
+            &[0.0; 5],
+            &[0.0; 20],
+            &opts,
+            |_, _, _| {},
+        )
+        .unwrap();
+        let b = optimize(
+            &mut model,
+            &strong,
+            &[0.0; 5],
+            &[0.0; 20],
+            &opts,
+            |_, _, _| {},
+        )
+        .unwrap();
+        let norm = |t: &[f64]| t.iter().map(|v| v * v).sum::<f64>();
+        assert!(norm(&b.theta) < 0.8 * norm(&a.theta));
+        assert!(b.converged && a.converged);
+    }
+}

@@ -1,0 +1,170 @@
+//! Sparse linear algebra shared by the solvers: triplet assembly, products, and faer
+//! factorizations that keep their symbolic analysis across numeric refactorizations (the
+//! sparsity of a Hessian or a KKT matrix is fixed for a given mesh, only values change).
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+
+/// Sparse matrix type used across the crate.
+pub type SparseMatrix = SparseColMat<usize, f64>;
+
+/// Builds an `nrows × ncols` matrix from (row, col, value) entries; duplicates are summed.
+pub fn from_triplets(nrows: usize, ncols: usize, entries: &[(usize, usize, f64)]) -> SparseMatrix {
+    let triplets: Vec<Triplet<usize, usize, f64>> = entries
+        .iter()
+        .map(|&(r, c, v)| Triplet::new(r, c, v))
+        .collect();
+    SparseColMat::try_new_from_triplets(nrows, ncols, &triplets)
+        .expect("triplet indices are in range")
+}
+
+/// Iterates the stored entries of `m` as (row, col, value).
+pub fn entries(m: &SparseMatrix) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+    m.triplet_iter().map(|t| (t.row, t.col, *t.val))
+}
+
+/// y = A·x.
+pub fn mul_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; a.nrows()];
+    for (r, c, v) in entries(a) {
+        y[r] += v * x[c];
+    }
+    y
+}
+
+/// y = Aᵀ·x.
+pub fn mul_transpose_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; a.ncols()];
+    for (r, c, v) in entries(a) {
+        y[c] += v * x[r];
+    }
+    y
+}
+
+/// Dot product.
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn column(values: &[f64]) -> Mat<f64> {
+    Mat::from_fn(values.len(), 1, |i, _| values[i])
+}
+
+fn to_vec(m: &Mat<f64>) -> Vec<f64> {
+    (0..m.nrows()).map(|i| m[(i, 0)]).collect()
+}
+
+/// Cholesky (LLᵀ) solver of symmetric positive definite systems that computes the symbolic
+/// analysis once and refactorizes numerically for every new matrix of the same pattern.
+#[derive(Default)]
+pub struct CholeskySolver {
+    symbolic: Option<(SymbolicLlt<usize>, usize)>,
+    factor: Option<Llt<usize, f64>>,
+}
+
+impl CholeskySolver {
+    /// Factorizes `a` (full symmetric storage; the lower triangle is read). Returns false if
+    /// the matrix is not numerically positive definite.
+    pub fn factorize(&mut self, a: &SparseMatrix) -> bool {
+        let nnz = a.compute_nnz();
+        let reuse = matches!(&self.symbolic, Some((_, n)) if *n == nnz);
+        if !reuse {
+            match SymbolicLlt::try_new(a.symbolic(), Side::Lower) {
+                Ok(s) => self.symbolic = Some((s, nnz)),
+                Err(_) => return false,
+            }
+        }
+        let symbolic = self.symbolic.as_ref().expect("symbolic set").0.clone();
+        self.factor = Llt::try_new_with_symbolic(symbolic, a.as_ref(), Side::Lower).ok();
+        self.factor.is_some()
+    }
+
+    /// Solves with the last successful factorization.
+    pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let factor = self
+            .factor
+            .as_ref()
+            .expect("factorize succeeded before solve");
+        to_vec(&factor.solve(column(rhs)))
+    }
+}
+
+/// LU solver of general (e.g. symmetric indefinite KKT) systems with symbolic reuse.
+#[derive(Default)]
+pub struct LuSolver {
+    symbolic: Option<(SymbolicLu<usize>, usize)>,
+    factor: Option<Lu<usize, f64>>,
+}
+
+impl LuSolver {
+    /// Factorizes `a`; false if it is singular.
+    pub fn factorize(&mut self, a: &SparseMatrix) -> bool {
+        let nnz = a.compute_nnz();
+        let reuse = matches!(&self.symbolic, Some((_, n)) if *n == nnz);
+        if !reuse {
+            match SymbolicLu::try_new(a.symbolic()) {
+                Ok(s) => self.symbolic = Some((s, nnz)),
+                Err(_) => return false,
+            }
+        }
+        let symbolic = self.symbolic.as_ref().expect("symbolic set").0.clone();
+        self.factor = Lu::try_new_with_symbolic(symbolic, a.as_ref()).ok();
+        self.factor.is_some()
+    }
+
+    /// Solves with the last successful factorization.
+    pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let factor = self
+            .factor
+            .as_ref()
+            .expect("factorize succeeded before solve");
+        to_vec(&factor.solve(column(rhs)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_and_lu_solve_small_systems_and_refactorize() {
+        // Tridiagonal SPD matrix.
+        let n = 6;
+        let mut e = Vec::new();
+        for i in 0..n {
+            e.push((i, i, 4.0));
+            if i + 1 < n {
+                e.push((i, i + 1, -1.0));
+                e.push((i + 1, i, -1.0));
+            }
+        }
+        let a = from_triplets(n, n, &e);
+        let x: Vec<f64> = (0..n).map(|i| i as f64 - 2.5).collect();
+        let b = mul_vec(&a, &x);
+        let mut chol = CholeskySolver::default();
+        assert!(chol.factorize(&a));
+        let got = chol.solve(&b);
+        assert!(got.iter().zip(&x).all(|(g, w)| (g - w).abs() < 1e-12));
+        // Same pattern, new values: reuses the symbolic analysis.
+        let a2 = from_triplets(
+            n,
+            n,
+            &e.iter()
+                .map(|&(r, c, v)| (r, c, 2.0 * v))
+                .collect::<Vec<_>>(),
+        );
+        assert!(chol.factorize(&a2));
+        let got = chol.solve(&mul_vec(&a2, &x));
+        assert!(got.iter().zip(&x).all(|(g, w)| (g - w).abs() < 1e-12));
+        // Indefinite: Cholesky refuses, LU solves.
+        let ind = from_triplets(2, 2, &[(0, 0, 1.0), (0, 1, 2.0), (1, 0, 2.0), (1, 1, 1.0)]);
+        assert!(!chol.factorize(&ind));
+        let mut lu = LuSolver::default();
+        assert!(lu.factorize(&ind));
+        let got = lu.solve(&[3.0, 3.0]);
+        assert!((got[0] - 1.0).abs() < 1e-12 && (got[1] - 1.0).abs() < 1e-12);
+        assert_eq!(mul_transpose_vec(&ind, &[1.0, 0.0]), vec![1.0, 2.0]);
+    }
+}
