@@ -82,3 +82,71 @@ fn bad_invocation_is_exit_code_2_with_error_line() {
     assert_eq!(code, 2);
     assert!(err.starts_with("error:"), "{err}");
 }
+
+#[test]
+fn calibrate_fit_writes_a_usable_material_and_refuses_bad_data() {
+    let dir = std::env::temp_dir().join(format!("sm-cli-fit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let meas = dir.join("m.toml");
+    std::fs::write(
+        &meas,
+        "printed_thickness_mm = 0.8\n[[sample]]\nlength_before_mm = 80.0\nlength_after_mm = 46.4\nwidth_before_mm = 20.0\nwidth_after_mm = 21.6\nthickness_before_mm = 0.8\nthickness_after_mm = 1.216\ncurvature_per_mm = 0.032\n",
+    )
+    .unwrap();
+    let out = dir.join("mat.toml");
+    let (code, _, err) = shrink_morph(&[
+        "calibrate",
+        "fit",
+        meas.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("only one sample"),
+        "{err}"
+    );
+    let material = shrink_morph::profiles::load_material(out.to_str().unwrap()).unwrap();
+    assert!((material.shrinkage.lambda1 - 0.58).abs() < 1e-12);
+    assert!((material.shrinkage.delta_lambda - 0.8 * 1.52 * 0.58 * 0.032).abs() < 1e-12);
+
+    // Length measured across the paths: refused, and the output is left untouched.
+    let before = std::fs::read(&out).unwrap();
+    std::fs::write(
+        &meas,
+        std::fs::read_to_string(&meas)
+            .unwrap()
+            .replace("46.4", "81.0"),
+    )
+    .unwrap();
+    let (code, _, err) = shrink_morph(&[
+        "calibrate",
+        "fit",
+        meas.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.starts_with("error:") && err.contains("m.toml") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    std::fs::write(
+        &meas,
+        "printed_thickness_mm = 0.8\n[[sample]]\nlength_before = 80.0\n",
+    )
+    .unwrap();
+    let (code, _, err) = shrink_morph(&[
+        "calibrate",
+        "fit",
+        meas.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("line 3") && err.contains("length_before"),
+        "{err}"
+    );
+}

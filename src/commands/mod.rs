@@ -2,6 +2,7 @@
 //! pipeline stages in order. [`run`] dispatches one parsed command line.
 
 pub mod args;
+pub mod calibrate;
 
 use crate::{Error, Result};
 use args::{CalibrateCommand, Cli, Command};
@@ -26,9 +27,7 @@ pub fn run(cli: &Cli) -> Result<()> {
         Command::Calibrate(CalibrateCommand::Print(_)) => {
             Err(Error::NotBuilt("calibrate print".into()))
         }
-        Command::Calibrate(CalibrateCommand::Fit(_)) => {
-            Err(Error::NotBuilt("calibrate fit".into()))
-        }
+        Command::Calibrate(CalibrateCommand::Fit(a)) => calibrate::fit(a, cli.quiet),
         Command::Plugins(_) => Err(Error::NotBuilt("plugins".into())),
     }
 }
