@@ -4,6 +4,9 @@
 //! ([`Topology`]), Loop subdivision with its sparse subdivision matrix, and the discrete
 //! operators (cotangent Laplacian, lumped mass) the later stages assemble from.
 
+pub mod operators;
+#[cfg(test)]
+pub(crate) mod test_support;
 pub mod topology;
 
 pub use topology::{Topology, TopologyError};

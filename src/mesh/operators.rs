@@ -1,0 +1,317 @@
+//! Discrete operators on triangle meshes: per-face areas and corner cotangents, the cotangent
+//! Laplacian and the lumped (barycentric) vertex mass. They are what the harmonic and ARAP
+//! solves of flattening (METHOD.md §2), the inverse-design regularizer and masses (§4) and the
+//! stripe-pattern mass matrix (§6) are assembled from.
+//!
+//! Every function is generic over the dimension `D` of the positions, so the same code serves
+//! the 3D target (`&[Vector3<f64>]`) and the flat plate (`&[Vector2<f64>]`); the type is
+//! inferred from the slice passed in.
+//!
+//! **Laplacian convention (positive semi-definite):**
+//! `L = Σ_edges w_ij (e_i − e_j)(e_i − e_j)ᵀ` with `w_ij = ½ (cot α_ij + cot β_ij)`, α and β
+//! the angles opposite edge ij in its (one or two) faces. So `L_ii = Σ_j w_ij`,
+//! `L_ij = −w_ij`, `L·1 = 0`, and for a piecewise-linear function `u`,
+//! `uᵀ L u = Σ_edges w_ij (u_i − u_j)² = ∫ |∇u|² dA` (the Dirichlet energy, no factor ½).
+//! Its gradient with respect to `u` is `2 L u`.
+//!
+//! Faces must index into `positions` (the caller passes a validated mesh). A face of exactly
+//! zero (or non-finite) area has no defined angles: its cotangents are taken as 0 so it adds
+//! nothing to `L` rather than spreading infinities.
+
+use faer::sparse::{SparseColMat, Triplet};
+use nalgebra::SVector;
+use rayon::prelude::*;
+
+/// Twice the area of the triangle `p` and, per corner k, the dot product of the two edge
+/// vectors leaving corner k. Area by the Gram determinant so it works in any dimension.
+fn double_area_and_corner_dots<const D: usize>(p: [&SVector<f64, D>; 3]) -> (f64, [f64; 3]) {
+    let mut dots = [0.0; 3];
+    for (k, dot) in dots.iter_mut().enumerate() {
+        let u = p[(k + 1) % 3] - p[k];
+        let v = p[(k + 2) % 3] - p[k];
+        *dot = u.dot(&v);
+    }
+    let e1 = p[1] - p[0];
+    let e2 = p[2] - p[0];
+    let gram = e1.norm_squared() * e2.norm_squared() - dots[0] * dots[0];
+    (gram.max(0.0).sqrt(), dots)
+}
+
+fn corners<'a, const D: usize>(
+    positions: &'a [SVector<f64, D>],
+    face: &[usize; 3],
+) -> [&'a SVector<f64, D>; 3] {
+    [
+        &positions[face[0]],
+        &positions[face[1]],
+        &positions[face[2]],
+    ]
+}
+
+/// Area of every face (mm² when positions are in mm).
+pub fn face_areas<const D: usize>(positions: &[SVector<f64, D>], faces: &[[usize; 3]]) -> Vec<f64> {
+    faces
+        .par_iter()
+        .map(|face| 0.5 * double_area_and_corner_dots(corners(positions, face)).0)
+        .collect()
+}
+
+/// Cotangent of the interior angle at each corner of every face: `cot[f][k]` is the angle at
+/// vertex `faces[f][k]`, i.e. the angle opposite the edge opposite corner k (the
+/// [`Topology`](super::Topology) convention). Zero-area faces get zeros (see module docs).
+pub fn face_cotangents<const D: usize>(
+    positions: &[SVector<f64, D>],
+    faces: &[[usize; 3]],
+) -> Vec<[f64; 3]> {
+    faces
+        .par_iter()
+        .map(|face| {
+            let (double_area, dots) = double_area_and_corner_dots(corners(positions, face));
+            if double_area > 0.0 && double_area.is_finite() {
+                // cot θ = (u·v) / |u × v| and |u × v| = 2·area for every corner.
+                dots.map(|d| d / double_area)
+            } else {
+                [0.0; 3]
+            }
+        })
+        .collect()
+}
+
+/// Cotangent Laplacian (positive semi-definite convention of the module docs) assembled from
+/// precomputed corner cotangents, for callers that already have them.
+pub fn cotangent_laplacian_from_cotangents(
+    vertex_count: usize,
+    faces: &[[usize; 3]],
+    cotangents: &[[f64; 3]],
+) -> SparseColMat<usize, f64> {
+    let mut triplets = Vec::with_capacity(faces.len() * 12);
+    for (face, cot) in faces.iter().zip(cotangents) {
+        for k in 0..3 {
+            // Edge opposite corner k gets half the cotangent of the angle at corner k.
+            let i = face[(k + 1) % 3];
+            let j = face[(k + 2) % 3];
+            let w = 0.5 * cot[k];
+            triplets.push(Triplet::new(i, i, w));
+            triplets.push(Triplet::new(j, j, w));
+            triplets.push(Triplet::new(i, j, -w));
+            triplets.push(Triplet::new(j, i, -w));
+        }
+    }
+    // Duplicate entries are summed by faer; the indices are in range by construction.
+    SparseColMat::try_new_from_triplets(vertex_count, vertex_count, &triplets)
+        .expect("Laplacian triplets index a vertex_count × vertex_count matrix")
+}
+
+/// Cotangent Laplacian of the mesh (`positions.len()` square, positive semi-definite; see the
+/// module docs for the exact convention).
+pub fn cotangent_laplacian<const D: usize>(
+    positions: &[SVector<f64, D>],
+    faces: &[[usize; 3]],
+) -> SparseColMat<usize, f64> {
+    let cotangents = face_cotangents(positions, faces);
+    cotangent_laplacian_from_cotangents(positions.len(), faces, &cotangents)
+}
+
+/// Lumped (barycentric) vertex mass: each face gives a third of its area to each of its
+/// corners. Sums to the total area; vertices used by no face get 0.
+pub fn lumped_mass<const D: usize>(
+    positions: &[SVector<f64, D>],
+    faces: &[[usize; 3]],
+) -> Vec<f64> {
+    let areas = face_areas(positions, faces);
+    lumped_mass_from_areas(positions.len(), faces, &areas)
+}
+
+/// Lumped vertex mass from precomputed face areas (see [`lumped_mass`]).
+pub fn lumped_mass_from_areas(
+    vertex_count: usize,
+    faces: &[[usize; 3]],
+    face_areas: &[f64],
+) -> Vec<f64> {
+    let mut mass = vec![0.0; vertex_count];
+    for (face, area) in faces.iter().zip(face_areas) {
+        for &v in face {
+            mass[v] += area / 3.0;
+        }
+    }
+    mass
+}
+
+/// `L · u` for a sparse matrix and a dense vector (small helper used by tests and by stages
+/// that evaluate energies without a dense conversion).
+pub fn sparse_times_vector(matrix: &SparseColMat<usize, f64>, u: &[f64]) -> Vec<f64> {
+    assert_eq!(matrix.ncols(), u.len(), "matrix/vector size mismatch");
+    let m = matrix.as_ref();
+    let mut out = vec![0.0; matrix.nrows()];
+    for (j, &uj) in u.iter().enumerate() {
+        for (&i, &value) in m.row_idx_of_col_raw(j).iter().zip(m.val_of_col(j)) {
+            out[i] += value * uj;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::test_support::{jittered_grid, TestRng};
+    use crate::mesh::Topology;
+    use nalgebra::{Vector2, Vector3};
+
+    fn dense(matrix: &SparseColMat<usize, f64>) -> Vec<Vec<f64>> {
+        let mut d = vec![vec![0.0; matrix.ncols()]; matrix.nrows()];
+        for t in matrix.as_ref().triplet_iter() {
+            d[t.row][t.col] += *t.val;
+        }
+        d
+    }
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
+
+    #[test]
+    fn equilateral_triangle_cotangents_and_area() {
+        let p = vec![
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(0.5, 3f64.sqrt() / 2.0),
+        ];
+        let faces = [[0, 1, 2]];
+        let cot = face_cotangents(&p, &faces)[0];
+        for c in cot {
+            assert!((c - 1.0 / 3f64.sqrt()).abs() < 1e-14, "{c}");
+        }
+        assert!((face_areas(&p, &faces)[0] - 3f64.sqrt() / 4.0).abs() < 1e-15);
+        // A right angle at corner 0 has cotangent 0, the 45° corners have 1.
+        let q = vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(2.0, 0.0, 0.0),
+            Vector3::new(0.0, 2.0, 0.0),
+        ];
+        let cot = face_cotangents(&q, &faces)[0];
+        assert!(cot[0].abs() < 1e-15 && (cot[1] - 1.0).abs() < 1e-14);
+        assert!((cot[2] - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn laplacian_is_symmetric_with_zero_row_sums() {
+        let mesh = jittered_grid(6, 0.3, 1, |x, y| 0.3 * x * x - 0.2 * x * y + y);
+        let l = dense(&cotangent_laplacian(&mesh.positions, &mesh.faces));
+        let mut largest: f64 = 0.0;
+        for (i, row) in l.iter().enumerate() {
+            let row_sum: f64 = row.iter().sum();
+            assert!(row_sum.abs() < 1e-12, "row {i} sums to {row_sum}");
+            for (j, value) in row.iter().enumerate() {
+                largest = largest.max(value.abs());
+                assert!((value - l[j][i]).abs() < 1e-14, "L[{i}][{j}] ≠ L[{j}][{i}]");
+            }
+        }
+        // Guard against a trivially zero matrix passing the checks above.
+        assert!(largest > 0.5);
+    }
+
+    #[test]
+    fn linear_functions_are_harmonic_at_interior_vertices() {
+        let mesh = jittered_grid(7, 0.35, 2, |_, _| 0.0);
+        let flat: Vec<Vector2<f64>> = mesh.positions.iter().map(|p| p.xy()).collect();
+        let l = cotangent_laplacian(&flat, &mesh.faces);
+        let boundary = Topology::build(mesh.vertex_count(), &mesh.faces)
+            .unwrap()
+            .boundary_vertex_mask(mesh.vertex_count());
+        let u: Vec<f64> = flat.iter().map(|p| 2.0 * p.x - 3.0 * p.y + 0.7).collect();
+        let lu = sparse_times_vector(&l, &u);
+        for (v, value) in lu.iter().enumerate() {
+            if !boundary[v] {
+                assert!(value.abs() < 1e-12, "interior vertex {v}: (L u) = {value}");
+            }
+        }
+        // On the boundary a linear function has a non-zero normal flux: the test above is
+        // only meaningful if those rows differ from zero.
+        assert!(lu
+            .iter()
+            .zip(&boundary)
+            .any(|(value, &b)| b && value.abs() > 1e-3));
+    }
+
+    #[test]
+    fn dirichlet_energy_of_a_linear_function_is_area_times_gradient_squared() {
+        // Checks the ½ in the weights: uᵀLu = ∫|∇u|² exactly for u linear.
+        let mesh = jittered_grid(5, 0.3, 3, |_, _| 0.0);
+        let l = cotangent_laplacian(&mesh.positions, &mesh.faces);
+        let u: Vec<f64> = mesh
+            .positions
+            .iter()
+            .map(|p| 3.0 * p.x + 4.0 * p.y)
+            .collect();
+        let energy = dot(&u, &sparse_times_vector(&l, &u));
+        assert!((energy - 25.0).abs() < 1e-11, "energy {energy}");
+    }
+
+    #[test]
+    fn laplacian_is_positive_semi_definite_on_random_data() {
+        let mesh = jittered_grid(5, 0.3, 4, |x, y| (x * 3.0).sin() * y);
+        let l = cotangent_laplacian(&mesh.positions, &mesh.faces);
+        let mut rng = TestRng::new(5);
+        for _ in 0..20 {
+            let u: Vec<f64> = (0..mesh.vertex_count())
+                .map(|_| rng.uniform(-1.0, 1.0))
+                .collect();
+            assert!(dot(&u, &sparse_times_vector(&l, &u)) > 0.0);
+        }
+    }
+
+    #[test]
+    fn lumped_mass_sums_to_total_area() {
+        let mesh = jittered_grid(6, 0.3, 6, |x, y| x * x + y * y);
+        let mass = lumped_mass(&mesh.positions, &mesh.faces);
+        let total: f64 = mass.iter().sum();
+        assert!((total - mesh.total_area()).abs() < 1e-12 * total);
+        assert!(mass.iter().all(|&m| m > 0.0));
+        let areas = face_areas(&mesh.positions, &mesh.faces);
+        for (f, a) in areas.iter().enumerate() {
+            assert!((a - mesh.face_area(f)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn dirichlet_energy_gradient_matches_finite_differences() {
+        let mesh = jittered_grid(4, 0.3, 7, |x, y| 0.5 * x * y);
+        let l = cotangent_laplacian(&mesh.positions, &mesh.faces);
+        let mut rng = TestRng::new(8);
+        let u: Vec<f64> = (0..mesh.vertex_count())
+            .map(|_| rng.uniform(-1.0, 1.0))
+            .collect();
+        let energy = |x: &[f64]| dot(x, &sparse_times_vector(&l, x));
+        let gradient: Vec<f64> = sparse_times_vector(&l, &u)
+            .iter()
+            .map(|g| 2.0 * g)
+            .collect();
+        let step = 1e-6;
+        for i in 0..u.len() {
+            let mut plus = u.clone();
+            let mut minus = u.clone();
+            plus[i] += step;
+            minus[i] -= step;
+            let fd = (energy(&plus) - energy(&minus)) / (2.0 * step);
+            assert!(
+                (fd - gradient[i]).abs() < 1e-6 * (1.0 + gradient[i].abs()),
+                "vertex {i}: finite difference {fd}, analytic {}",
+                gradient[i]
+            );
+        }
+    }
+
+    #[test]
+    fn zero_area_face_contributes_nothing() {
+        let p = vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(2.0, 0.0, 0.0),
+        ];
+        let faces = [[0, 1, 2]];
+        assert_eq!(face_cotangents(&p, &faces)[0], [0.0; 3]);
+        let l = cotangent_laplacian(&p, &faces);
+        assert!(l.as_ref().triplet_iter().all(|t| *t.val == 0.0));
+    }
+}
