@@ -4,10 +4,12 @@
 //! ([`Topology`]), Loop subdivision with its sparse subdivision matrix, and the discrete
 //! operators (cotangent Laplacian, lumped mass) the later stages assemble from.
 
+pub mod obj;
 pub mod operators;
 #[cfg(test)]
 pub(crate) mod test_support;
 pub mod topology;
+pub mod validate;
 
 pub use topology::{Topology, TopologyError};
 

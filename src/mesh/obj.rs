@@ -1,0 +1,418 @@
+//! Reading and writing Wavefront OBJ triangle meshes (METHOD.md §1 "Load and prepare the
+//! target"; CONTRACT.md `target.obj`, `simulated.obj`).
+//!
+//! Reading uses the `tobj` crate for parsing and polygon triangulation (fan), with these
+//! conventions:
+//! - Vertices are merged by **position index only**: normals and texture coordinates are
+//!   ignored, so `f 1/4/1 2/5/2 3/6/3` or `f 1//1 2//2 3//3` gives one vertex per `v` line.
+//! - Vertex order is the file's `v` order and face order the file's `f` order, across all
+//!   `o`/`g` groups, which are merged into one mesh.
+//! - Vertices that no face uses are **dropped** (the remaining ones keep their relative order);
+//!   [`read_obj_with_info`] reports how many. Point and line elements are ignored.
+//! - Errors name the line where possible (out-of-range face indices, unreadable numbers).
+//!
+//! `tobj` renumbers vertices in the order faces first use them. To keep the file's numbering,
+//! each `v` line is handed to `tobj` with its 0-based index in the colour slot, and the index
+//! is read back from the parsed vertex colour (exact in f64 up to 2⁵³ vertices).
+//!
+//! Writing prints every coordinate with Rust's shortest round-trip `{}` formatting, so a
+//! write→read cycle reproduces the f64 values exactly, and replaces the file atomically
+//! (temporary file in the same directory, then rename).
+
+use std::fmt::Write as _;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+
+use super::TriMesh;
+use crate::{Error, Result};
+
+/// What [`read_obj_with_info`] found in the file besides the mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ObjInfo {
+    /// Number of `v` lines in the file.
+    pub file_vertices: usize,
+    /// Vertices used by no face, dropped from the mesh.
+    pub unreferenced_vertices_dropped: usize,
+}
+
+/// Reads a triangle mesh from an OBJ file (see the module docs for the conventions).
+pub fn read_obj(path: &Path) -> Result<TriMesh> {
+    read_obj_with_info(path).map(|(mesh, _)| mesh)
+}
+
+/// Reads a triangle mesh from an OBJ file and reports what was dropped.
+pub fn read_obj_with_info(path: &Path) -> Result<(TriMesh, ObjInfo)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| Error::input(path, "not a text OBJ file (contains invalid UTF-8)"))?;
+    parse_obj(&text).map_err(|message| Error::input(path, message))
+}
+
+/// Parses OBJ text; errors are one-line messages without the file name.
+pub fn parse_obj(text: &str) -> std::result::Result<(TriMesh, ObjInfo), String> {
+    let (tagged, file_vertices) = tag_vertex_lines(text)?;
+    // `..Default::default()` keeps this compiling if another crate enables the tobj features
+    // (`merging`, `reordering`) that add fields.
+    #[allow(clippy::needless_update)]
+    let options = tobj::LoadOptions {
+        single_index: false,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    // Materials are irrelevant to the geometry: refuse to open any .mtl file.
+    let (models, _materials) = tobj::load_obj_buf(&mut tagged.as_bytes(), &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| describe_load_error(text, file_vertices, e))?;
+
+    // Gather faces in file numbering; `position_of[i]` is set for vertices faces use.
+    let mut position_of: Vec<Option<Vector3<f64>>> = vec![None; file_vertices];
+    let mut faces_in_file_numbering = Vec::new();
+    for model in &models {
+        let m = &model.mesh;
+        let file_index: Vec<usize> = m
+            .vertex_color
+            .chunks_exact(3)
+            .map(|c| c[0] as usize)
+            .collect();
+        for (local, p) in m.positions.chunks_exact(3).enumerate() {
+            position_of[file_index[local]] = Some(Vector3::new(p[0], p[1], p[2]));
+        }
+        for tri in m.indices.chunks_exact(3) {
+            faces_in_file_numbering.push([0, 1, 2].map(|k| file_index[tri[k] as usize]));
+        }
+    }
+
+    let mut new_index = vec![usize::MAX; file_vertices];
+    let mut positions = Vec::with_capacity(file_vertices);
+    for (i, p) in position_of.iter().enumerate() {
+        if let Some(p) = p {
+            new_index[i] = positions.len();
+            positions.push(*p);
+        }
+    }
+    let faces = faces_in_file_numbering
+        .iter()
+        .map(|f| f.map(|v| new_index[v]))
+        .collect();
+    let info = ObjInfo {
+        file_vertices,
+        unreferenced_vertices_dropped: file_vertices - positions.len(),
+    };
+    Ok((TriMesh::new(positions, faces), info))
+}
+
+/// Splits an OBJ line into its keyword and value tokens, without a trailing `#` comment.
+fn tokens(line: &str) -> (Option<&str>, Vec<&str>) {
+    let content = line.split('#').next().unwrap_or("");
+    let mut words = content.split_whitespace();
+    (words.next(), words.collect())
+}
+
+/// Rewrites every `v` line as `v x y z <index> 0 0` (see the module docs) and counts them.
+/// Checks the vertex lines' shape on the way so errors can name the line.
+fn tag_vertex_lines(text: &str) -> std::result::Result<(String, usize), String> {
+    let mut out = String::with_capacity(text.len() + text.len() / 4);
+    let mut count = 0usize;
+    for (line_no, line) in text.lines().enumerate() {
+        let (keyword, values) = tokens(line);
+        if keyword != Some("v") {
+            // Comments are cut here because tobj only understands whole-line comments.
+            out.push_str(line.split('#').next().unwrap_or(""));
+            out.push('\n');
+            continue;
+        }
+        let line_no = line_no + 1;
+        match values.len() {
+            3 | 6 => {}
+            4 => {
+                // A homogeneous weight w ≠ 1 would rescale x, y, z; such files are not meshes
+                // in mm any more, and the weight slot is needed for the index tag.
+                let w: f64 = values[3]
+                    .parse()
+                    .map_err(|_| format!("line {line_no}: cannot read vertex weight `{}`", values[3]))?;
+                if w != 1.0 {
+                    return Err(format!(
+                        "line {line_no}: homogeneous vertex weight w = {w} is not supported (only w = 1)"
+                    ));
+                }
+            }
+            n => {
+                return Err(format!(
+                    "line {line_no}: a vertex needs 3 coordinates `v x y z` (optionally a colour r g b), found {n} values"
+                ))
+            }
+        }
+        for value in &values[..3] {
+            if value.parse::<f64>().is_err() {
+                return Err(format!(
+                    "line {line_no}: cannot read vertex coordinate `{value}`"
+                ));
+            }
+        }
+        let _ = writeln!(
+            out,
+            "v {} {} {} {} 0 0",
+            values[0], values[1], values[2], count
+        );
+        count += 1;
+    }
+    Ok((out, count))
+}
+
+/// Turns a `tobj` error into a one-line message, locating the offending line when it can.
+fn describe_load_error(text: &str, vertex_count: usize, error: tobj::LoadError) -> String {
+    if matches!(
+        error,
+        tobj::LoadError::FaceVertexOutOfBounds | tobj::LoadError::FaceParseError
+    ) {
+        if let Some(message) = find_bad_face_index(text, vertex_count) {
+            return message;
+        }
+    }
+    match error {
+        tobj::LoadError::FaceVertexOutOfBounds => format!(
+            "a face refers to a vertex that does not exist (the file defines {vertex_count} vertices)"
+        ),
+        tobj::LoadError::FaceParseError => "a face line could not be read".to_string(),
+        // Normal/texcoord indices are ignored for the geometry, but tobj still checks them.
+        tobj::LoadError::FaceNormalOutOfBounds => {
+            "a face refers to a normal (vn) that does not exist".to_string()
+        }
+        tobj::LoadError::FaceTexCoordOutOfBounds => {
+            "a face refers to a texture coordinate (vt) that does not exist".to_string()
+        }
+        other => format!("cannot read OBJ: {other}"),
+    }
+}
+
+/// First face (or line) element whose vertex index is unreadable or out of range, as a message.
+fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
+    let mut defined_so_far = 0usize;
+    for (line_no, line) in text.lines().enumerate() {
+        let line_no = line_no + 1;
+        let (keyword, values) = tokens(line);
+        match keyword {
+            Some("v") => defined_so_far += 1,
+            Some("f") | Some("l") => {
+                for value in values {
+                    let index_text = value.split('/').next().unwrap_or("");
+                    let Ok(index) = index_text.parse::<i64>() else {
+                        return Some(format!(
+                            "line {line_no}: cannot read face vertex index `{value}`"
+                        ));
+                    };
+                    if index == 0 {
+                        return Some(format!(
+                            "line {line_no}: face vertex index 0 is invalid (OBJ indices start at 1)"
+                        ));
+                    }
+                    // Negative indices count back from the last vertex defined so far.
+                    let resolved = if index < 0 {
+                        defined_so_far as i64 + index + 1
+                    } else {
+                        index
+                    };
+                    if resolved < 1 || resolved > vertex_count as i64 {
+                        return Some(format!(
+                            "line {line_no}: face refers to vertex {index}, but the file defines only {vertex_count} vertices"
+                        ));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Writes `mesh` as OBJ text (`v x y z` lines, then 1-based `f a b c` lines) to any writer.
+pub fn write_obj_to(writer: &mut impl Write, mesh: &TriMesh) -> io::Result<()> {
+    writeln!(
+        writer,
+        "# shrink-morph mesh: {} vertices, {} faces, units mm",
+        mesh.vertex_count(),
+        mesh.face_count()
+    )?;
+    for p in &mesh.positions {
+        // `{}` on f64 prints the shortest decimal that parses back to the same value.
+        writeln!(writer, "v {} {} {}", p.x, p.y, p.z)?;
+    }
+    for f in &mesh.faces {
+        writeln!(writer, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1)?;
+    }
+    Ok(())
+}
+
+/// Writes `mesh` to `path` atomically: a temporary file in the same directory is written,
+/// synced and renamed over `path`, so readers never see a half-written file.
+pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<()> {
+    write_atomically(path, |writer| write_obj_to(writer, mesh))
+}
+
+/// Writes a file through `fill` into a temporary sibling, then renames it onto `path`.
+fn write_atomically(
+    path: &Path,
+    fill: impl FnOnce(&mut BufWriter<std::fs::File>) -> io::Result<()>,
+) -> Result<()> {
+    let temporary = temporary_sibling(path);
+    let outcome = (|| -> io::Result<()> {
+        let file = std::fs::File::create(&temporary)?;
+        let mut writer = BufWriter::new(file);
+        fill(&mut writer)?;
+        let file = writer.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&temporary, path)
+    })();
+    outcome.map_err(|e| {
+        // Best effort: do not leave the temporary file behind; the original error matters.
+        let _ = std::fs::remove_file(&temporary);
+        Error::io(path, &e)
+    })
+}
+
+/// `dir/.name.tmp-<pid>` next to `path`, so the final rename stays on one file system.
+fn temporary_sibling(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mesh.obj".to_string());
+    let temporary_name = format!(".{name}.tmp-{}", std::process::id());
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.join(temporary_name),
+        _ => PathBuf::from(temporary_name),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keeps_file_vertex_order_and_ignores_normals() {
+        let text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 1\n\
+                    f 3//1 4//2 1//1\nf 1//2 2//1 3//2\n";
+        let (mesh, info) = parse_obj(text).unwrap();
+        assert_eq!(mesh.vertex_count(), 4);
+        assert_eq!(mesh.faces, vec![[2, 3, 0], [0, 1, 2]]);
+        assert_eq!(mesh.positions[1], Vector3::new(1.0, 0.0, 0.0));
+        assert_eq!(info.unreferenced_vertices_dropped, 0);
+    }
+
+    #[test]
+    fn texcoords_do_not_duplicate_vertices() {
+        // Vertex 1 appears with two different texture coordinates (a UV seam).
+        let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nvt 1 1\n\
+                    f 1/1 2/2 3/3\nf 2/4 4/1 3/2\n";
+        let (mesh, _) = parse_obj(text).unwrap();
+        assert_eq!(mesh.vertex_count(), 4);
+        assert_eq!(mesh.faces, vec![[0, 1, 2], [1, 3, 2]]);
+    }
+
+    #[test]
+    fn quads_and_polygons_are_triangulated_and_groups_merged() {
+        let text = "o a\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nf 1 2 3 4\n\
+                    g b\nf 2 5 6 3\n";
+        let (mesh, _) = parse_obj(text).unwrap();
+        assert_eq!(mesh.face_count(), 4);
+        assert_eq!(mesh.vertex_count(), 6);
+        assert!((mesh.total_area() - 2.0).abs() < 1e-15);
+        // Both groups share vertices 2 and 3 (1-based): no duplicates at the seam.
+        let uses_v1 = mesh.faces.iter().filter(|f| f.contains(&1)).count();
+        assert_eq!(uses_v1, 3);
+    }
+
+    #[test]
+    fn negative_indices_and_comments_are_understood() {
+        let text = "v 0 0 0 # origin\nv 1 0 0\nv 0 1 0\nf -3 -2 -1 # last three\n";
+        let (mesh, _) = parse_obj(text).unwrap();
+        assert_eq!(mesh.faces, vec![[0, 1, 2]]);
+    }
+
+    #[test]
+    fn unreferenced_vertices_are_dropped_keeping_order() {
+        let text = "v 9 9 9\nv 0 0 0\nv 1 0 0\nv 8 8 8\nv 0 1 0\nf 2 3 5\n";
+        let (mesh, info) = parse_obj(text).unwrap();
+        assert_eq!(info.file_vertices, 5);
+        assert_eq!(info.unreferenced_vertices_dropped, 2);
+        assert_eq!(mesh.faces, vec![[0, 1, 2]]);
+        assert_eq!(mesh.positions[2], Vector3::new(0.0, 1.0, 0.0));
+    }
+
+    #[test]
+    fn bad_indices_name_the_line() {
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap_err();
+        assert_eq!(
+            message,
+            "line 4: face refers to vertex 7, but the file defines only 3 vertices"
+        );
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n").unwrap_err();
+        assert!(
+            message.starts_with("line 4: face vertex index 0 is invalid"),
+            "{message}"
+        );
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap_err();
+        assert!(
+            message.contains("line 4") && message.contains("`x`"),
+            "{message}"
+        );
+        let message = parse_obj("v 0 0 0\nv 1 zero 0\n").unwrap_err();
+        assert_eq!(message, "line 2: cannot read vertex coordinate `zero`");
+        let message = parse_obj("v 0 0\n").unwrap_err();
+        assert!(
+            message.starts_with("line 1: a vertex needs 3 coordinates"),
+            "{message}"
+        );
+    }
+
+    #[test]
+    fn coordinates_round_trip_exactly() {
+        let positions = vec![
+            Vector3::new(0.1, -1.0 / 3.0, 1e-300),
+            Vector3::new(std::f64::consts::PI * 1e7, 2.0f64.sqrt(), -0.0),
+            Vector3::new(123456.78901234568, f64::MIN_POSITIVE, 5e-324),
+        ];
+        let mesh = TriMesh::new(positions, vec![[0, 1, 2]]);
+        let mut buffer = Vec::new();
+        write_obj_to(&mut buffer, &mesh).unwrap();
+        let (back, _) = parse_obj(std::str::from_utf8(&buffer).unwrap()).unwrap();
+        assert_eq!(back, mesh);
+        for (a, b) in back.positions.iter().zip(&mesh.positions) {
+            for k in 0..3 {
+                assert_eq!(a[k].to_bits(), b[k].to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn write_replaces_the_file_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("shrink-morph-obj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("out.obj");
+        std::fs::write(&path, "old contents").unwrap();
+        let mesh = TriMesh::new(
+            vec![Vector3::zeros(), Vector3::x(), Vector3::y()],
+            vec![[0, 1, 2]],
+        );
+        write_obj(&path, &mesh).unwrap();
+        assert_eq!(read_obj(&path).unwrap(), mesh);
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name() != "out.obj")
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+        // A directory that does not exist is an input error naming the path.
+        let missing = dir.join("no-such-dir").join("x.obj");
+        let err = write_obj(&missing, &mesh).unwrap_err().to_string();
+        assert!(
+            err.contains("no-such-dir") && err.contains("no such file"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
