@@ -137,18 +137,35 @@ pub fn lumped_mass_from_areas(
     mass
 }
 
-/// `L · u` for a sparse matrix and a dense vector (small helper used by tests and by stages
-/// that evaluate energies without a dense conversion).
-pub fn sparse_times_vector(matrix: &SparseColMat<usize, f64>, u: &[f64]) -> Vec<f64> {
-    assert_eq!(matrix.ncols(), u.len(), "matrix/vector size mismatch");
+/// `matrix · values` for any per-vertex value type that is a vector space over f64.
+fn sparse_times<T>(matrix: &SparseColMat<usize, f64>, values: &[T], zero: T) -> Vec<T>
+where
+    T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>,
+{
+    assert_eq!(matrix.ncols(), values.len(), "matrix/vector size mismatch");
     let m = matrix.as_ref();
-    let mut out = vec![0.0; matrix.nrows()];
-    for (j, &uj) in u.iter().enumerate() {
-        for (&i, &value) in m.row_idx_of_col_raw(j).iter().zip(m.val_of_col(j)) {
-            out[i] += value * uj;
+    let mut out = vec![zero; matrix.nrows()];
+    for (j, &vj) in values.iter().enumerate() {
+        for (&i, &weight) in m.row_idx_of_col_raw(j).iter().zip(m.val_of_col(j)) {
+            out[i] += vj * weight;
         }
     }
     out
+}
+
+/// `A · u` for a sparse matrix and a dense vector (used by tests and by stages that evaluate
+/// energies or move per-vertex scalars through a subdivision matrix).
+pub fn sparse_times_vector(matrix: &SparseColMat<usize, f64>, u: &[f64]) -> Vec<f64> {
+    sparse_times(matrix, u, 0.0)
+}
+
+/// `A · points` for a sparse matrix and per-vertex points (each coordinate multiplied
+/// separately), e.g. subdivided positions from a subdivision matrix.
+pub fn sparse_times_points<const D: usize>(
+    matrix: &SparseColMat<usize, f64>,
+    points: &[SVector<f64, D>],
+) -> Vec<SVector<f64, D>> {
+    sparse_times(matrix, points, SVector::<f64, D>::zeros())
 }
 
 #[cfg(test)]
