@@ -6,6 +6,7 @@
 
 pub mod obj;
 pub mod operators;
+pub mod shapes;
 pub mod subdivide;
 #[cfg(test)]
 pub(crate) mod test_support;
