@@ -4,7 +4,14 @@
 //! ([`Topology`]), Loop subdivision with its sparse subdivision matrix, and the discrete
 //! operators (cotangent Laplacian, lumped mass) the later stages assemble from.
 
+pub mod obj;
+pub mod operators;
+pub mod shapes;
+pub mod subdivide;
+#[cfg(test)]
+pub(crate) mod test_support;
 pub mod topology;
+pub mod validate;
 
 pub use topology::{Topology, TopologyError};
 
