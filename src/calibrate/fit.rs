@@ -160,9 +160,11 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
                     "sample {n}: give curvature_per_mm, or chord_mm and sagitta_mm"
                 )))
             }
-            _ => return Err(bad(format!(
+            _ => {
+                return Err(bad(format!(
                 "sample {n}: give either curvature_per_mm or chord_mm with sagitta_mm, not a mix"
-            ))),
+            )))
+            }
         };
         if !(k.is_finite() && k >= 0.0) {
             return Err(bad(format!(

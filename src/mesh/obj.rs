@@ -20,8 +20,8 @@
 //! (temporary file in the same directory, then rename).
 
 use std::fmt::Write as _;
-use std::io::{self, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, Write};
+use std::path::Path;
 
 use nalgebra::Vector3;
 
@@ -251,41 +251,7 @@ pub fn write_obj_to(writer: &mut impl Write, mesh: &TriMesh) -> io::Result<()> {
 /// Writes `mesh` to `path` atomically: a temporary file in the same directory is written,
 /// synced and renamed over `path`, so readers never see a half-written file.
 pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<()> {
-    write_atomically(path, |writer| write_obj_to(writer, mesh))
-}
-
-/// Writes a file through `fill` into a temporary sibling, then renames it onto `path`.
-fn write_atomically(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<std::fs::File>) -> io::Result<()>,
-) -> Result<()> {
-    let temporary = temporary_sibling(path);
-    let outcome = (|| -> io::Result<()> {
-        let file = std::fs::File::create(&temporary)?;
-        let mut writer = BufWriter::new(file);
-        fill(&mut writer)?;
-        let file = writer.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&temporary, path)
-    })();
-    outcome.map_err(|e| {
-        // Best effort: do not leave the temporary file behind; the original error matters.
-        let _ = std::fs::remove_file(&temporary);
-        Error::io(path, &e)
-    })
-}
-
-/// `dir/.name.tmp-<pid>` next to `path`, so the final rename stays on one file system.
-fn temporary_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "mesh.obj".to_string());
-    let temporary_name = format!(".{name}.tmp-{}", std::process::id());
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir.join(temporary_name),
-        _ => PathBuf::from(temporary_name),
-    }
+    crate::formats::write_atomic(path, |mut writer| write_obj_to(&mut writer, mesh))
 }
 
 #[cfg(test)]

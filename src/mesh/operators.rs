@@ -153,12 +153,6 @@ where
     out
 }
 
-/// `A · u` for a sparse matrix and a dense vector (used by tests and by stages that evaluate
-/// energies or move per-vertex scalars through a subdivision matrix).
-pub fn sparse_times_vector(matrix: &SparseColMat<usize, f64>, u: &[f64]) -> Vec<f64> {
-    sparse_times(matrix, u, 0.0)
-}
-
 /// `A · points` for a sparse matrix and per-vertex points (each coordinate multiplied
 /// separately), e.g. subdivided positions from a subdivision matrix.
 pub fn sparse_times_points<const D: usize>(
@@ -237,7 +231,7 @@ mod tests {
             .unwrap()
             .boundary_vertex_mask(mesh.vertex_count());
         let u: Vec<f64> = flat.iter().map(|p| 2.0 * p.x - 3.0 * p.y + 0.7).collect();
-        let lu = sparse_times_vector(&l, &u);
+        let lu = crate::linalg::mul_vec(&l, &u);
         for (v, value) in lu.iter().enumerate() {
             if !boundary[v] {
                 assert!(value.abs() < 1e-12, "interior vertex {v}: (L u) = {value}");
@@ -261,7 +255,7 @@ mod tests {
             .iter()
             .map(|p| 3.0 * p.x + 4.0 * p.y)
             .collect();
-        let energy = dot(&u, &sparse_times_vector(&l, &u));
+        let energy = dot(&u, &crate::linalg::mul_vec(&l, &u));
         assert!((energy - 25.0).abs() < 1e-11, "energy {energy}");
     }
 
@@ -274,7 +268,7 @@ mod tests {
             let u: Vec<f64> = (0..mesh.vertex_count())
                 .map(|_| rng.uniform(-1.0, 1.0))
                 .collect();
-            assert!(dot(&u, &sparse_times_vector(&l, &u)) > 0.0);
+            assert!(dot(&u, &crate::linalg::mul_vec(&l, &u)) > 0.0);
         }
     }
 
@@ -299,8 +293,8 @@ mod tests {
         let u: Vec<f64> = (0..mesh.vertex_count())
             .map(|_| rng.uniform(-1.0, 1.0))
             .collect();
-        let energy = |x: &[f64]| dot(x, &sparse_times_vector(&l, x));
-        let gradient: Vec<f64> = sparse_times_vector(&l, &u)
+        let energy = |x: &[f64]| dot(x, &crate::linalg::mul_vec(&l, x));
+        let gradient: Vec<f64> = crate::linalg::mul_vec(&l, &u)
             .iter()
             .map(|g| 2.0 * g)
             .collect();

@@ -167,13 +167,12 @@ pub fn subdivide_to_min_faces(
 mod tests {
     use super::*;
     use crate::mesh::obj::read_obj;
-    use crate::mesh::operators::sparse_times_vector;
     use crate::mesh::test_support::jittered_grid;
     use crate::mesh::validate::validate;
     use nalgebra::Vector3;
 
     fn row_sums(matrix: &SparseColMat<usize, f64>) -> Vec<f64> {
-        sparse_times_vector(matrix, &vec![1.0; matrix.ncols()])
+        crate::linalg::mul_vec(matrix, &vec![1.0; matrix.ncols()])
     }
 
     fn entries(matrix: &SparseColMat<usize, f64>, row: usize) -> Vec<(usize, f64)> {
