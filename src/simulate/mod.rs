@@ -1,1 +1,4 @@
-//! simulate (stage not built yet).
+//! Forward simulation (METHOD.md §3).
+
+pub mod dual;
+pub mod element;
