@@ -301,8 +301,7 @@ pub fn face_energy(
     let basis = rest.bending_basis(mat);
     let eps_b = basis * Vector3::from(s) - mat.rest_bending_strain(theta2_rad);
     rest.area_mm2
-        * (eps_m.dot(&(mat.norm * eps_m))
-            + mat.bending_weight_mm2 * eps_b.dot(&(mat.norm * eps_b)))
+        * (eps_m.dot(&(mat.norm * eps_m)) + mat.bending_weight_mm2 * eps_b.dot(&(mat.norm * eps_b)))
 }
 
 /// Per-corner hinge derivatives of a stencil (gradient and Hessian of each `s_k`).
@@ -446,7 +445,8 @@ pub fn face_gradient_per_theta2(
     let weight = mat.bending_weight_mm2 * rest.area_mm2;
     let basis = rest.bending_basis(mat);
     // ∂(∂W/∂s)/∂θ2 = −2 w A Bᵀ C ∂(S B̄)/∂θ2.
-    let dstress = -2.0 * weight * basis.transpose() * mat.norm * mat.rest_bending_strain_per_theta2();
+    let dstress =
+        -2.0 * weight * basis.transpose() * mat.norm * mat.rest_bending_strain_per_theta2();
     let mut out = StencilVector::zeros();
     for k in 0..3 {
         if let Some(x) = hinge_positions(pos, k) {
@@ -495,8 +495,17 @@ mod tests {
     fn material() -> ElementMaterial {
         let (e1, e2, nu) = (10.0f64, 1.0f64, 0.4f64);
         let g = (e1 * e2).sqrt();
-        let norm = Matrix3::new(e1, nu * g, 0.0, nu * g, e2, 0.0, 0.0, 0.0, 0.5 * (1.0 - nu) * g)
-            / (1.0 - nu * nu);
+        let norm = Matrix3::new(
+            e1,
+            nu * g,
+            0.0,
+            nu * g,
+            e2,
+            0.0,
+            0.0,
+            0.0,
+            0.5 * (1.0 - nu) * g,
+        ) / (1.0 - nu * nu);
         let (l1, l2, h) = (0.58f64, 1.08f64, 1.218f64);
         ElementMaterial {
             inv_lambda1_sq: 1.0 / (l1 * l1),
@@ -569,7 +578,11 @@ mod tests {
                 xp[i / 3][i % 3] += step;
                 xm[i / 3][i % 3] -= step;
                 let fd = (hinge_value(&xp) - hinge_value(&xm)) / (2.0 * step);
-                assert!((fd - g[i]).abs() < 1e-7, "trial {trial} grad {i}: {fd} vs {}", g[i]);
+                assert!(
+                    (fd - g[i]).abs() < 1e-7,
+                    "trial {trial} grad {i}: {fd} vs {}",
+                    g[i]
+                );
                 let fd_g = (hinge_gradient(&xp) - hinge_gradient(&xm)) / (2.0 * step);
                 for j in 0..12 {
                     assert!(

@@ -1,0 +1,521 @@
+//! The discrete shell model of METHOD.md §3 over a whole plate: rest data per face, bending
+//! stencils, and the global energy W(x, θ2), its gradient, and the sparse Hessians
+//! ∂²W/∂x² and ∂²W/∂x∂θ2 that the Newton solver and the inverse design stage assemble.
+
+use super::element::{
+    face_derivatives, face_energy, face_gradient_per_theta2, path_frame_shape_operator,
+    ElementMaterial, FaceRest, StencilMatrix, StencilPositions, STENCIL_DOFS,
+};
+use super::pattern::Pattern;
+use crate::formats::PlateFile;
+use crate::mesh::Topology;
+use crate::profiles::Material;
+use crate::{Error, Result};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// Faces per rayon task: small enough to balance two cores, large enough that per-task
+/// accumulators stay few.
+const FACES_PER_TASK: usize = 256;
+
+/// The plate model: everything about the energy that does not depend on the 3D positions or
+/// on θ2.
+#[derive(Debug)]
+pub struct ShellModel {
+    plate_positions: Vec<Vector2<f64>>,
+    faces: Vec<[usize; 3]>,
+    /// Vertex across the edge opposite each corner (`None` on the boundary).
+    opposite: Vec<[Option<usize>; 3]>,
+    rest: Vec<FaceRest>,
+    material: ElementMaterial,
+    thickness_mm: f64,
+    /// Face whose vertices are held fixed.
+    central_face: usize,
+    /// θ1 per face (radians).
+    theta1_rad: Vec<f64>,
+    /// (λ1, λ2).
+    lambda: (f64, f64),
+    fixed_vertices: [usize; 3],
+    /// Pattern of the full 3n × 3n Hessian (for [`ShellModel::hessian_xx`]), built on first use.
+    full_pattern: OnceLock<Pattern>,
+}
+
+impl ShellModel {
+    /// Builds the model of a plate: positions (mm), counter-clockwise faces, their topology,
+    /// θ1 per face (radians) and the material. Errors name the first bad face or value.
+    pub fn new(
+        plate_positions: &[Vector2<f64>],
+        faces: &[[usize; 3]],
+        topology: &Topology,
+        theta1_rad: &[f64],
+        material: &Material,
+    ) -> Result<Self> {
+        Self::build(plate_positions, faces, topology, theta1_rad, material)
+            .map_err(|m| Error::computation("simulate", m))
+    }
+
+    /// Builds the model of a `plate.json` read from `path`; problems are input errors on
+    /// that file (exit code 2).
+    pub fn from_plate(plate: &PlateFile, material: &Material, path: &Path) -> Result<Self> {
+        plate.validate().map_err(|m| Error::input(path, m))?;
+        let positions: Vec<Vector2<f64>> = plate
+            .vertices
+            .iter()
+            .map(|p| Vector2::new(p[0], p[1]))
+            .collect();
+        let topology = Topology::build(positions.len(), &plate.faces)
+            .map_err(|e| Error::input(path, e.to_string()))?;
+        Self::build(&positions, &plate.faces, &topology, &plate.theta1, material)
+            .map_err(|m| Error::input(path, m))
+    }
+
+    fn build(
+        plate_positions: &[Vector2<f64>],
+        faces: &[[usize; 3]],
+        topology: &Topology,
+        theta1_rad: &[f64],
+        material: &Material,
+    ) -> std::result::Result<Self, String> {
+        let n = plate_positions.len();
+        if faces.is_empty() {
+            return Err("the plate has no faces".into());
+        }
+        if theta1_rad.len() != faces.len() {
+            return Err(format!(
+                "{} θ1 values for {} faces (one per face expected)",
+                theta1_rad.len(),
+                faces.len()
+            ));
+        }
+        if topology.face_neighbors.len() != faces.len() {
+            return Err("the topology does not belong to these faces".into());
+        }
+        if let Some(i) = plate_positions
+            .iter()
+            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(format!("vertex {i} has a non-finite coordinate"));
+        }
+        let shrink = &material.shrinkage;
+        let stiff = &material.stiffness;
+        let thickness_mm = material.simulation_thickness_mm();
+        let checks = [
+            ("lambda1", shrink.lambda1),
+            ("lambda2", shrink.lambda2),
+            ("thickness", thickness_mm),
+            ("e1", stiff.e1),
+            ("e2", stiff.e2),
+        ];
+        if let Some((name, v)) = checks.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            return Err(format!("material {name} must be positive, got {v}"));
+        }
+        if !(shrink.delta_lambda.is_finite() && stiff.nu.is_finite() && stiff.nu.abs() < 1.0) {
+            return Err("material delta_lambda must be finite and |nu| < 1".into());
+        }
+
+        let mut rest = Vec::with_capacity(faces.len());
+        for (fi, face) in faces.iter().enumerate() {
+            if let Some(&v) = face.iter().find(|&&v| v >= n) {
+                return Err(format!(
+                    "face {fi} refers to vertex {v}, but there are only {n} vertices"
+                ));
+            }
+            if !theta1_rad[fi].is_finite() {
+                return Err(format!("θ1 of face {fi} is not finite"));
+            }
+            let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
+            let doubled_area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
+                - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+            if !(doubled_area > 0.0) {
+                return Err(format!(
+                    "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
+                ));
+            }
+            let r = FaceRest::new(p, theta1_rad[fi])
+                .ok_or_else(|| format!("face {fi} is degenerate"))?;
+            rest.push(r);
+        }
+        let opposite = (0..faces.len())
+            .map(|f| {
+                std::array::from_fn(|k| {
+                    let g = topology.face_neighbors[f][k]?;
+                    let (a, b) = (faces[f][(k + 1) % 3], faces[f][(k + 2) % 3]);
+                    faces[g].iter().copied().find(|&v| v != a && v != b)
+                })
+            })
+            .collect();
+
+        let g = (stiff.e1 * stiff.e2).sqrt();
+        let nu = stiff.nu;
+        let norm = Matrix3::new(
+            stiff.e1,
+            nu * g,
+            0.0,
+            nu * g,
+            stiff.e2,
+            0.0,
+            0.0,
+            0.0,
+            0.5 * (1.0 - nu) * g,
+        ) / (1.0 - nu * nu);
+        let (l1, l2) = (shrink.lambda1, shrink.lambda2);
+        let element_material = ElementMaterial {
+            inv_lambda1_sq: 1.0 / (l1 * l1),
+            inv_lambda2_sq: 1.0 / (l2 * l2),
+            norm,
+            bending_weight_mm2: thickness_mm * thickness_mm / 3.0,
+            rest_b00: -shrink.delta_lambda * l1 / thickness_mm,
+            rest_b01_per_theta2: (l2 * l2 - l1 * l1) / (2.0 * thickness_mm),
+        };
+
+        let central = central_face(plate_positions, faces);
+        let fixed_vertices = faces[central];
+        Ok(ShellModel {
+            plate_positions: plate_positions.to_vec(),
+            faces: faces.to_vec(),
+            opposite,
+            rest,
+            material: element_material,
+            thickness_mm,
+            central_face: central,
+            theta1_rad: theta1_rad.to_vec(),
+            lambda: (l1, l2),
+            fixed_vertices,
+            full_pattern: OnceLock::new(),
+        })
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.plate_positions.len()
+    }
+
+    /// Number of faces.
+    pub fn face_count(&self) -> usize {
+        self.faces.len()
+    }
+
+    /// The faces (same as the plate's).
+    pub fn faces(&self) -> &[[usize; 3]] {
+        &self.faces
+    }
+
+    /// Plate positions (mm).
+    pub fn plate_positions(&self) -> &[Vector2<f64>] {
+        &self.plate_positions
+    }
+
+    /// Simulation thickness h (mm).
+    pub fn thickness_mm(&self) -> f64 {
+        self.thickness_mm
+    }
+
+    /// The three vertices held fixed to remove rigid motions: those of the face whose
+    /// centroid is nearest the centre of the plate's bounding box.
+    pub fn fixed_vertices(&self) -> [usize; 3] {
+        self.fixed_vertices
+    }
+
+    /// The face nearest the plate centre, whose vertices are held fixed.
+    pub fn central_face(&self) -> usize {
+        self.central_face
+    }
+
+    /// θ1 per face (radians).
+    pub fn theta1(&self) -> &[f64] {
+        &self.theta1_rad
+    }
+
+    /// The shrinkage ratios (λ1, λ2) along and across the paths.
+    pub fn lambdas(&self) -> (f64, f64) {
+        self.lambda
+    }
+
+    /// Stencil vertices of face `f` in slot order `[v0, v1, v2, o0, o1, o2]`.
+    pub fn stencil_vertices(&self, f: usize) -> [Option<usize>; 6] {
+        let [a, b, c] = self.faces[f];
+        let [o0, o1, o2] = self.opposite[f];
+        [Some(a), Some(b), Some(c), o0, o1, o2]
+    }
+
+    /// Global unknown (3·vertex + coordinate) of each stencil slot of every face, mapped by
+    /// `dof`.
+    pub(crate) fn stencil_dofs(
+        &self,
+        dof: impl Fn(usize) -> Option<usize> + Sync,
+    ) -> Vec<[Option<usize>; STENCIL_DOFS]> {
+        (0..self.faces.len())
+            .map(|f| {
+                let verts = self.stencil_vertices(f);
+                std::array::from_fn(|a| verts[a / 3].and_then(|v| dof(3 * v + a % 3)))
+            })
+            .collect()
+    }
+
+    fn stencil_positions(&self, f: usize, x: &[Vector3<f64>]) -> StencilPositions {
+        StencilPositions {
+            corners: self.faces[f].map(|v| x[v]),
+            opposite: self.opposite[f].map(|o| o.map(|v| x[v])),
+        }
+    }
+
+    /// θ2 of face `f`: mean of its vertices' values.
+    #[inline]
+    fn face_theta2(&self, f: usize, theta2: &[f64]) -> f64 {
+        let [a, b, c] = self.faces[f];
+        (theta2[a] + theta2[b] + theta2[c]) / 3.0
+    }
+
+    fn check_sizes(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Result<()> {
+        let n = self.vertex_count();
+        if x.len() != n || theta2.len() != n {
+            return Err(Error::computation(
+                "simulate",
+                format!(
+                    "{} positions and {} θ2 values for a plate of {n} vertices",
+                    x.len(),
+                    theta2.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Total energy W(x, θ2); θ2 per vertex (radians). Non-finite when a face degenerates.
+    pub fn energy(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Result<f64> {
+        self.check_sizes(x, theta2)?;
+        Ok(self.energy_unchecked(x, theta2))
+    }
+
+    pub(crate) fn energy_unchecked(&self, x: &[Vector3<f64>], theta2: &[f64]) -> f64 {
+        (0..self.faces.len())
+            .into_par_iter()
+            .with_min_len(FACES_PER_TASK)
+            .map(|f| {
+                face_energy(
+                    &self.rest[f],
+                    &self.material,
+                    &self.stencil_positions(f, x),
+                    self.face_theta2(f, theta2),
+                )
+            })
+            .sum()
+    }
+
+    /// Gradient ∂W/∂x, 3 entries per vertex (x, y, z), fixed vertices included.
+    pub fn gradient(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Result<Vec<f64>> {
+        self.check_sizes(x, theta2)?;
+        Ok(self.gradient_unchecked(x, theta2))
+    }
+
+    pub(crate) fn gradient_unchecked(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Vec<f64> {
+        let n3 = 3 * self.vertex_count();
+        (0..self.faces.len())
+            .into_par_iter()
+            .with_min_len(FACES_PER_TASK)
+            .fold(
+                || vec![0.0; n3],
+                |mut acc, f| {
+                    let d = face_derivatives(
+                        &self.rest[f],
+                        &self.material,
+                        &self.stencil_positions(f, x),
+                        self.face_theta2(f, theta2),
+                        false,
+                    );
+                    for (slot, v) in self.stencil_vertices(f).iter().enumerate() {
+                        if let Some(v) = v {
+                            for c in 0..3 {
+                                acc[3 * v + c] += d.gradient[3 * slot + c];
+                            }
+                        }
+                    }
+                    acc
+                },
+            )
+            .reduce(|| vec![0.0; n3], add_into)
+    }
+
+    /// Assembles `Σ_f transform(H_f)` into `pattern`'s values, in parallel.
+    pub(crate) fn assemble_hessian(
+        &self,
+        pattern: &Pattern,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        transform: impl Fn(StencilMatrix) -> StencilMatrix + Sync,
+    ) -> Vec<f64> {
+        let nnz = pattern.nnz();
+        (0..self.faces.len())
+            .into_par_iter()
+            .with_min_len(FACES_PER_TASK)
+            .fold(
+                || vec![0.0; nnz],
+                |mut acc, f| {
+                    let d = face_derivatives(
+                        &self.rest[f],
+                        &self.material,
+                        &self.stencil_positions(f, x),
+                        self.face_theta2(f, theta2),
+                        true,
+                    );
+                    let h = transform(d.hessian);
+                    pattern.scatter_add(f, |a, b| h[(a, b)], &mut acc);
+                    acc
+                },
+            )
+            .reduce(|| vec![0.0; nnz], add_into)
+    }
+
+    /// Hessian ∂²W/∂x² over all 3n unknowns (fixed vertices included), both triangles
+    /// stored. The sparsity pattern is computed once per model.
+    pub fn hessian_xx(
+        &self,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+    ) -> Result<SparseColMat<usize, f64>> {
+        self.check_sizes(x, theta2)?;
+        let pattern = self.full_pattern.get_or_init(|| {
+            Pattern::build(3 * self.vertex_count(), &self.stencil_dofs(Some), false)
+        });
+        let values = self.assemble_hessian(pattern, x, theta2, |h| h);
+        let symbolic = SymbolicSparseColMat::new_checked(
+            pattern.dim,
+            pattern.dim,
+            pattern.col_ptr.clone(),
+            None,
+            pattern.row_idx.clone(),
+        );
+        Ok(SparseColMat::new(symbolic, values))
+    }
+
+    /// Mixed Hessian ∂²W/∂x∂θ2 (3n × n: rows are position unknowns, columns vertices' θ2;
+    /// θ2 enters each face through the mean of its three vertices).
+    pub fn hessian_x_theta2(
+        &self,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+    ) -> Result<SparseColMat<usize, f64>> {
+        self.check_sizes(x, theta2)?;
+        let n = self.vertex_count();
+        let per_face: Vec<_> = (0..self.faces.len())
+            .into_par_iter()
+            .with_min_len(FACES_PER_TASK)
+            .map(|f| {
+                face_gradient_per_theta2(
+                    &self.rest[f],
+                    &self.material,
+                    &self.stencil_positions(f, x),
+                )
+            })
+            .collect();
+        let mut triplets = Vec::with_capacity(self.faces.len() * STENCIL_DOFS * 3);
+        for (f, column) in per_face.iter().enumerate() {
+            for (slot, v) in self.stencil_vertices(f).iter().enumerate() {
+                let Some(v) = v else { continue };
+                for c in 0..3 {
+                    let value = column[3 * slot + c] / 3.0;
+                    for &corner in &self.faces[f] {
+                        triplets.push(faer::sparse::Triplet::new(3 * v + c, corner, value));
+                    }
+                }
+            }
+        }
+        SparseColMat::try_new_from_triplets(3 * n, n, &triplets)
+            .map_err(|e| Error::computation("simulate", format!("mixed Hessian assembly: {e:?}")))
+    }
+
+    /// Deformation gradient F (3×2) of face `f` at positions `x`, in the face's path frame:
+    /// its columns are the images of the unit path direction and of the direction across it.
+    pub fn deformation_gradient(&self, f: usize, x: &[Vector3<f64>]) -> Matrix3x2<f64> {
+        self.rest[f].deformation_gradient(&self.faces[f].map(|v| x[v]))
+    }
+
+    /// `FᵀΛF` of face `f` (2×2, path frame): the triangle shape operator pulled back to the
+    /// plate. With the sign convention of [`triangle_shape_operator`].
+    pub fn pulled_back_shape_operator(&self, f: usize, x: &[Vector3<f64>]) -> Matrix2<f64> {
+        path_frame_shape_operator(&self.rest[f], &self.stencil_positions(f, x))
+    }
+
+    /// Curvature of face `f` at `x` in the orthonormal frame of the deformed path directions
+    /// (mm⁻¹): `[[κ_path, τ], [τ, κ_across]]`, from `FᵀΛF` divided by the stretches. Negative
+    /// κ means the surface curves towards its normal (the plate's top side).
+    pub fn path_frame_curvature(&self, f: usize, x: &[Vector3<f64>]) -> Matrix2<f64> {
+        let fg = self.deformation_gradient(f, x);
+        let s = Vector2::new(fg.column(0).norm(), fg.column(1).norm());
+        let m = self.pulled_back_shape_operator(f, x);
+        Matrix2::from_fn(|i, j| m[(i, j)] / (s[i] * s[j]))
+    }
+
+    /// Rest second fundamental form B̄ (path frame, mm⁻¹) for a face with mean θ2 `theta2_rad`.
+    pub fn rest_second_form(&self, theta2_rad: f64) -> Matrix2<f64> {
+        let b01 = theta2_rad * self.material.rest_b01_per_theta2;
+        Matrix2::new(self.material.rest_b00, b01, b01, 0.0)
+    }
+}
+
+/// Element-wise `a += b`, for reductions.
+fn add_into(mut a: Vec<f64>, b: Vec<f64>) -> Vec<f64> {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x += y;
+    }
+    a
+}
+
+/// Face whose centroid is nearest the centre of the bounding box of `positions`.
+fn central_face(positions: &[Vector2<f64>], faces: &[[usize; 3]]) -> usize {
+    let (mut lo, mut hi) = (
+        Vector2::repeat(f64::INFINITY),
+        Vector2::repeat(f64::NEG_INFINITY),
+    );
+    for f in faces {
+        for &v in f {
+            lo = lo.inf(&positions[v]);
+            hi = hi.sup(&positions[v]);
+        }
+    }
+    let centre = 0.5 * (lo + hi);
+    let dist = |f: &[usize; 3]| {
+        let c = (positions[f[0]] + positions[f[1]] + positions[f[2]]) / 3.0;
+        (c - centre).norm_squared()
+    };
+    (0..faces.len())
+        .min_by(|&a, &b| dist(&faces[a]).total_cmp(&dist(&faces[b])))
+        .unwrap_or(0)
+}
+
+/// The discrete shape operator of face `f` (3×3, Grinspun et al. 2006):
+/// `Λ = Σ_e θ_e · ℓ_e/(2A) · t̂_e t̂_eᵀ` over its interior edges, θ_e the signed dihedral angle
+/// (positive when the faces fold away from their normals, e.g. a sphere with outward normals
+/// gives `+I/R` in its tangent plane), ℓ_e the edge length, A the face area and t̂_e the unit
+/// in-plane normal of the edge.
+pub fn triangle_shape_operator(
+    positions: &[Vector3<f64>],
+    faces: &[[usize; 3]],
+    topology: &Topology,
+    f: usize,
+) -> Matrix3<f64> {
+    let face = faces[f];
+    let x = face.map(|v| positions[v]);
+    let normal = (x[1] - x[0]).cross(&(x[2] - x[0]));
+    let area2 = normal.norm();
+    let unit_normal = normal / area2;
+    let mut op = Matrix3::zeros();
+    for k in 0..3 {
+        let Some(g) = topology.face_neighbors[f][k] else {
+            continue;
+        };
+        let (a, b) = (face[(k + 1) % 3], face[(k + 2) % 3]);
+        let Some(o) = faces[g].iter().copied().find(|&v| v != a && v != b) else {
+            continue;
+        };
+        let angle = super::element::hinge_angle(&[positions[a], positions[b], x[k], positions[o]]);
+        let edge = positions[b] - positions[a];
+        let len = edge.norm();
+        let t = unit_normal.cross(&edge) / len;
+        op += angle * len / area2 * t * t.transpose();
+    }
+    op
+}

@@ -1,0 +1,273 @@
+//! Projected Newton for the equilibrium ∂W/∂x = 0 (METHOD.md §3, "Solve by projected
+//! Newton"): exact Hessian first, then 0.9·H + 0.1·H_psd, then H_psd; backtracking line search;
+//! stop when the Newton decrement drops below the tolerance. The three vertices of the central
+//! face are removed from the system (not penalized) to take out rigid motions.
+//!
+//! [`EquilibriumSolver`] keeps the sparsity pattern and the symbolic Cholesky factorization,
+//! so repeated solves on one model (the inverse design stage) pay for them once.
+
+use super::element::project_psd;
+use super::model::ShellModel;
+use super::pattern::Pattern;
+use crate::{Error, Result};
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::SparseColMatRef;
+use faer::Side;
+use nalgebra::Vector3;
+use std::time::Instant;
+
+/// Settings of the Newton solve.
+#[derive(Debug, Clone)]
+pub struct NewtonOptions {
+    /// Stop when the Newton decrement ½·(−gᵀd) falls below this (reference: 1e-6).
+    pub tolerance: f64,
+    /// Iteration cap (reference: 1000).
+    pub max_iterations: usize,
+    /// Shift added to the Hessian's diagonal before factorizing (reference: 1e-10).
+    pub regularization: f64,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        NewtonOptions {
+            tolerance: 1e-6,
+            max_iterations: 1000,
+            regularization: 1e-10,
+        }
+    }
+}
+
+/// Result of an equilibrium solve.
+#[derive(Debug, Clone)]
+pub struct Equilibrium {
+    /// Equilibrium positions (mm), same vertex order as the plate.
+    pub positions: Vec<Vector3<f64>>,
+    /// Newton iterations taken.
+    pub iterations: usize,
+    /// Last Newton decrement ½·(−gᵀd).
+    pub decrement: f64,
+    /// Energy at `positions`.
+    pub energy: f64,
+    /// Wall time of the solve (s).
+    pub seconds: f64,
+    /// True when the decrement fell below the tolerance.
+    pub converged: bool,
+    /// Iterations that could not use the exact Hessian (blended or projected instead).
+    pub projected_iterations: usize,
+    /// Wall time spent on gradients and Hessians (s).
+    pub seconds_derivatives: f64,
+    /// Wall time spent on numeric factorizations and solves (s).
+    pub seconds_factorization: f64,
+    /// Wall time spent in line searches (s).
+    pub seconds_line_search: f64,
+    /// Per iteration: Newton decrement, accepted step length, and whether the exact Hessian
+    /// was used.
+    pub history: Vec<(f64, f64, bool)>,
+}
+
+/// Reusable Newton solver state for one model: free-unknown numbering, the lower-triangular
+/// sparsity pattern of the reduced Hessian and its symbolic Cholesky factorization.
+pub struct EquilibriumSolver {
+    /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
+    free_index: Vec<Option<usize>>,
+    pattern: Pattern,
+    symbolic: SymbolicLlt<usize>,
+    vertex_count: usize,
+}
+
+impl EquilibriumSolver {
+    /// Prepares the solver for `model`: numbering, pattern, symbolic factorization.
+    pub fn new(model: &ShellModel) -> Result<Self> {
+        let n = model.vertex_count();
+        let fixed = model.fixed_vertices();
+        let mut free_index = vec![None; 3 * n];
+        let mut next = 0;
+        for (i, slot) in free_index.iter_mut().enumerate() {
+            if !fixed.contains(&(i / 3)) {
+                *slot = Some(next);
+                next += 1;
+            }
+        }
+        let dofs = model.stencil_dofs(|i| free_index[i]);
+        let pattern = Pattern::build(next, &dofs, true);
+        let symbolic = SymbolicLlt::try_new(pattern.symbolic(), Side::Lower).map_err(|e| {
+            Error::computation("simulate", format!("symbolic factorization failed: {e:?}"))
+        })?;
+        Ok(EquilibriumSolver {
+            free_index,
+            pattern,
+            symbolic,
+            vertex_count: n,
+        })
+    }
+
+    /// Number of free unknowns of the reduced system.
+    pub fn free_unknowns(&self) -> usize {
+        self.pattern.dim
+    }
+
+    /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal.
+    fn factorize(&self, values: &[f64], shift: f64) -> Option<Llt<usize, f64>> {
+        let mut shifted = values.to_vec();
+        for &d in &self.pattern.diagonal {
+            shifted[d] += shift;
+        }
+        let mat = SparseColMatRef::new(self.pattern.symbolic(), &shifted);
+        Llt::try_new_with_symbolic(self.symbolic.clone(), mat, Side::Lower).ok()
+    }
+
+    /// Finds the equilibrium of `model` for `theta2` (per vertex, radians), starting at `x0`.
+    /// Non-convergence within the iteration cap is reported in the result, not as an error;
+    /// errors are size mismatches and non-finite energies at the start.
+    pub fn solve(
+        &mut self,
+        model: &ShellModel,
+        theta2: &[f64],
+        x0: &[Vector3<f64>],
+        options: &NewtonOptions,
+    ) -> Result<Equilibrium> {
+        let start = Instant::now();
+        if model.vertex_count() != self.vertex_count {
+            return Err(Error::computation(
+                "simulate",
+                "the solver was prepared for another model",
+            ));
+        }
+        let mut energy = model.energy(x0, theta2)?;
+        if !energy.is_finite() {
+            return Err(Error::computation(
+                "simulate",
+                "the starting shape has a degenerate triangle (energy is not finite)",
+            ));
+        }
+        let mut x = x0.to_vec();
+        let mut decrement = f64::INFINITY;
+        let mut iterations = 0;
+        let mut projected_iterations = 0;
+        let dim = self.pattern.dim;
+        let (mut t_deriv, mut t_fact, mut t_line) = (0.0, 0.0, 0.0);
+        let mut history = Vec::new();
+        while iterations < options.max_iterations {
+            let clock = Instant::now();
+            let full_gradient = model.gradient_unchecked(&x, theta2);
+            let mut g = vec![0.0; dim];
+            for (i, r) in self.free_index.iter().enumerate() {
+                if let Some(r) = r {
+                    g[*r] = full_gradient[i];
+                }
+            }
+            let exact = model.assemble_hessian(&self.pattern, &x, theta2, |h| h);
+            let shift = options.regularization;
+            t_deriv += clock.elapsed().as_secs_f64();
+            let clock = Instant::now();
+            let mut used_exact = true;
+            let llt = match self.factorize(&exact, shift) {
+                Some(llt) => llt,
+                None => {
+                    used_exact = false;
+                    projected_iterations += 1;
+                    let psd =
+                        model.assemble_hessian(&self.pattern, &x, theta2, |h| project_psd(&h));
+                    let blended: Vec<f64> = exact
+                        .iter()
+                        .zip(&psd)
+                        .map(|(h, p)| 0.9 * h + 0.1 * p)
+                        .collect();
+                    match self.factorize(&blended, shift) {
+                        Some(llt) => llt,
+                        None => self.factorize_projected(&psd, shift)?,
+                    }
+                }
+            };
+            let mut rhs = faer::Mat::<f64>::from_fn(dim, 1, |i, _| -g[i]);
+            llt.solve_in_place(&mut rhs);
+            let step: Vec<f64> = (0..dim).map(|i| rhs[(i, 0)]).collect();
+            let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
+            t_fact += clock.elapsed().as_secs_f64();
+            decrement = 0.5 * (-slope);
+            if !decrement.is_finite() {
+                return Err(Error::computation(
+                    "simulate",
+                    "the Newton step is not finite",
+                ));
+            }
+            if decrement < options.tolerance {
+                break;
+            }
+            iterations += 1;
+            let clock = Instant::now();
+            // Backtracking (Armijo) line search on the energy.
+            let mut t = 1.0;
+            let mut accepted = false;
+            let mut trial = x.clone();
+            for _ in 0..60 {
+                for (i, r) in self.free_index.iter().enumerate() {
+                    if let Some(r) = r {
+                        trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[*r];
+                    }
+                }
+                let e = model.energy_unchecked(&trial, theta2);
+                if e.is_finite() && e <= energy + 1e-4 * t * slope {
+                    energy = e;
+                    accepted = true;
+                    history.push((decrement, t, used_exact));
+                    break;
+                }
+                t *= 0.5;
+            }
+            t_line += clock.elapsed().as_secs_f64();
+            if !accepted {
+                // No decrease is measurable any more: the energy is at rounding level.
+                break;
+            }
+            std::mem::swap(&mut x, &mut trial);
+        }
+        Ok(Equilibrium {
+            positions: x,
+            iterations,
+            decrement,
+            energy,
+            seconds: start.elapsed().as_secs_f64(),
+            converged: decrement < options.tolerance,
+            projected_iterations,
+            seconds_derivatives: t_deriv,
+            seconds_factorization: t_fact,
+            seconds_line_search: t_line,
+            history,
+        })
+    }
+
+    /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
+    fn factorize_projected(&self, psd: &[f64], shift: f64) -> Result<Llt<usize, f64>> {
+        let scale = self
+            .pattern
+            .diagonal
+            .iter()
+            .map(|&d| psd[d].abs())
+            .fold(0.0f64, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let mut s = shift;
+        for _ in 0..12 {
+            if let Some(llt) = self.factorize(psd, s) {
+                return Ok(llt);
+            }
+            s = (s * 10.0).max(1e-12 * scale);
+        }
+        Err(Error::computation(
+            "simulate",
+            "the projected Hessian could not be factorized (degenerate plate?)",
+        ))
+    }
+}
+
+/// Solves for the equilibrium of `model` with θ2 `theta2` (per vertex) from `x0`, with a fresh
+/// solver state. Repeated solves should reuse an [`EquilibriumSolver`].
+pub fn solve_equilibrium(
+    model: &ShellModel,
+    theta2: &[f64],
+    x0: &[Vector3<f64>],
+    options: &NewtonOptions,
+) -> Result<Equilibrium> {
+    EquilibriumSolver::new(model)?.solve(model, theta2, x0, options)
+}
