@@ -11,6 +11,8 @@
 //! The forward model is reached through [`EquilibriumModel`], so the optimizer is tested on
 //! models with known answers as well as on the shell simulation.
 
+pub mod shell;
+
 use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
 use crate::{Error, Result};
 use std::time::Instant;

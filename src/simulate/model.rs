@@ -376,11 +376,34 @@ impl ShellModel {
         x: &[Vector3<f64>],
         theta2: &[f64],
     ) -> Result<SparseColMat<usize, f64>> {
+        self.full_hessian(x, theta2, false)
+    }
+
+    /// [`ShellModel::hessian_xx`] with every element Hessian projected onto the PSD cone: the
+    /// fallback when the exact Hessian cannot be factorized.
+    pub fn hessian_xx_projected(
+        &self,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+    ) -> Result<SparseColMat<usize, f64>> {
+        self.full_hessian(x, theta2, true)
+    }
+
+    fn full_hessian(
+        &self,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        projected: bool,
+    ) -> Result<SparseColMat<usize, f64>> {
         self.check_sizes(x, theta2)?;
         let pattern = self.full_pattern.get_or_init(|| {
             Pattern::build(3 * self.vertex_count(), &self.stencil_dofs(Some), false)
         });
-        let values = self.assemble_hessian(pattern, x, theta2, |h| h);
+        let values = if projected {
+            self.assemble_hessian(pattern, x, theta2, |h| super::element::project_psd(&h))
+        } else {
+            self.assemble_hessian(pattern, x, theta2, |h| h)
+        };
         let symbolic = SymbolicSparseColMat::new_checked(
             pattern.dim,
             pattern.dim,

@@ -1,0 +1,115 @@
+//! The shell simulation as an [`EquilibriumModel`] of the θ2 optimizer, and the objective
+//! built from the target as METHOD.md §4 defines it.
+
+use super::{EquilibriumModel, Objective};
+use crate::linalg::SparseMatrix;
+use crate::mesh::{operators, TriMesh};
+use crate::simulate::{EquilibriumSolver, NewtonOptions, ShellModel};
+use crate::{Error, Result};
+use nalgebra::Vector3;
+
+/// Forward model: a [`ShellModel`] with a reusable Newton solver (its symbolic factorization
+/// is shared by every equilibrium solve of the optimization).
+pub struct ShellEquilibrium<'a> {
+    model: &'a ShellModel,
+    solver: EquilibriumSolver,
+    options: NewtonOptions,
+    /// Newton iterations over all equilibrium solves so far.
+    pub newton_iterations: usize,
+    /// Equilibrium solves so far.
+    pub solves: usize,
+}
+
+impl<'a> ShellEquilibrium<'a> {
+    /// Prepares the solver for `model`.
+    pub fn new(model: &'a ShellModel, options: NewtonOptions) -> Result<Self> {
+        Ok(ShellEquilibrium {
+            model,
+            solver: EquilibriumSolver::new(model)?,
+            options,
+            newton_iterations: 0,
+            solves: 0,
+        })
+    }
+}
+
+/// Flattens per-vertex points into coordinates x0 y0 z0 x1 …
+pub fn to_coordinates(points: &[Vector3<f64>]) -> Vec<f64> {
+    points.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
+}
+
+/// Groups coordinates back into per-vertex points.
+pub fn to_points(x: &[f64]) -> Vec<Vector3<f64>> {
+    x.chunks_exact(3)
+        .map(|c| Vector3::new(c[0], c[1], c[2]))
+        .collect()
+}
+
+impl EquilibriumModel for ShellEquilibrium<'_> {
+    fn position_count(&self) -> usize {
+        3 * self.model.vertex_count()
+    }
+
+    fn parameter_count(&self) -> usize {
+        self.model.vertex_count()
+    }
+
+    fn fixed_coordinates(&self) -> Vec<usize> {
+        let mut fixed: Vec<usize> = self
+            .model
+            .fixed_vertices()
+            .iter()
+            .flat_map(|&v| [3 * v, 3 * v + 1, 3 * v + 2])
+            .collect();
+        fixed.sort_unstable();
+        fixed
+    }
+
+    fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
+        let eq = self
+            .solver
+            .solve(self.model, theta, &to_points(x_start), &self.options)?;
+        self.newton_iterations += eq.iterations;
+        self.solves += 1;
+        if !eq.converged {
+            return Err(Error::computation(
+                "inverse design",
+                format!(
+                    "an equilibrium solve did not converge (decrement {:.2e})",
+                    eq.decrement
+                ),
+            ));
+        }
+        Ok(to_coordinates(&eq.positions))
+    }
+
+    fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)> {
+        let points = to_points(x);
+        Ok((
+            self.model.hessian_xx(&points, theta)?,
+            self.model.hessian_x_theta2(&points, theta)?,
+        ))
+    }
+
+    fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix> {
+        self.model.hessian_xx_projected(&to_points(x), theta)
+    }
+}
+
+/// The objective of METHOD.md §4 for `target` (same vertices as the plate): M = lumped
+/// target vertex areas over the total area (per coordinate), Mθ = lumped vertex areas,
+/// L = the target's cotangent Laplacian.
+pub fn objective_for_target(target: &TriMesh, w_mass: f64, w_laplacian: f64) -> Objective {
+    let areas = operators::face_areas(&target.positions, &target.faces);
+    let total: f64 = areas.iter().sum();
+    let vertex_area =
+        operators::lumped_mass_from_areas(target.vertex_count(), &target.faces, &areas);
+    Objective {
+        target: to_coordinates(&target.positions),
+        position_mass: vertex_area.iter().flat_map(|a| [a / total; 3]).collect(),
+        parameter_mass: vertex_area.clone(),
+        laplacian: operators::cotangent_laplacian(&target.positions, &target.faces),
+        w_mass,
+        w_laplacian,
+    }
+}
