@@ -55,6 +55,15 @@ fn fixture() -> (PathsFile, Vec<[f64; 2]>) {
     (PathsFile { layers }, outline)
 }
 
+/// The fixture's G-code for a shipped printer, with the printer and material.
+fn fixture_gcode(printer_name: &str) -> (Printer, Material, GcodeOutput) {
+    let (paths, outline) = fixture();
+    let (printer, material) = profiles(printer_name);
+    let options = options_for(printer_name);
+    let out = write_gcode(&paths, &outline, &printer, &material, &options).unwrap();
+    (printer, material, out)
+}
+
 fn options_for(printer: &str) -> GcodeOptions {
     GcodeOptions {
         model_name: "golden-fixture".to_string(),
@@ -65,7 +74,10 @@ fn options_for(printer: &str) -> GcodeOptions {
 }
 
 fn profiles(printer: &str) -> (Printer, Material) {
-    (load_printer(printer).unwrap(), load_material(MATERIAL).unwrap())
+    (
+        load_printer(printer).unwrap(),
+        load_material(MATERIAL).unwrap(),
+    )
 }
 
 fn e_per_mm(printer: &Printer, material: &Material, height_mm: f64) -> f64 {
@@ -154,9 +166,12 @@ fn read_back(text: &str) -> Readback {
         if code_part.is_empty() {
             continue;
         }
-        for word in ["nan", "inf"] {
+        // No NaN or infinite number in any word (`X…`, `KEY=…`).
+        for word in code_part.split_whitespace() {
+            let value = word.split_once('=').map_or(&word[1..], |(_, v)| v);
+            let value = value.trim_start_matches(['-', '+']).to_ascii_lowercase();
             assert!(
-                !code_part.to_ascii_lowercase().contains(word),
+                !value.starts_with("nan") && !value.starts_with("inf"),
                 "line {line_no}: {raw}"
             );
         }
@@ -307,7 +322,10 @@ fn check_program(
     let zs: Vec<f64> = paths.layers.iter().map(|l| l.z).collect();
     assert_eq!(rb.layer_z.len(), zs.len());
     for (k, (&z, &expected)) in rb.layer_z.iter().zip(&zs).enumerate() {
-        assert!((z - expected).abs() < 1e-9, "layer {k}: z {z} vs {expected}");
+        assert!(
+            (z - expected).abs() < 1e-9,
+            "layer {k}: z {z} vs {expected}"
+        );
         let below = if k == 0 { 0.0 } else { zs[k - 1] };
         assert!((rb.layer_height[k] - (expected - below)).abs() < 1e-9);
     }
@@ -325,8 +343,10 @@ fn check_program(
             retracted = retract;
             events.next();
         }
-        // Inside the bed, below the top.
-        for k in 0..2 {
+        // Inside the bed, below the top (Z-only moves stay where the start G-code left the
+        // nozzle, which may be a purge area outside the bed).
+        let len = m.xy_length();
+        for k in (0..2).filter(|_| len > 0.0) {
             assert!(
                 m.to[k] >= lo[k] - 1e-3 && m.to[k] <= hi[k] + 1e-3,
                 "line {}: {:?} outside the bed of {}",
@@ -336,7 +356,6 @@ fn check_program(
             );
         }
         assert!(m.to[2] > 0.0 && m.to[2] <= printer.bed.max_z_mm);
-        let len = m.xy_length();
         let layer_z = rb.layer_z[m.layer - 1];
         if m.de > 0.0 && len > 1e-6 {
             // Extrusion: at the layer's z, E per mm from the formula.
@@ -362,7 +381,11 @@ fn check_program(
             let long = len > printer.retraction.min_travel_mm + 1e-4;
             let short = len < printer.retraction.min_travel_mm - 1e-4;
             if long {
-                assert!(retracted, "line {}: {len} mm travel without retraction", m.line);
+                assert!(
+                    retracted,
+                    "line {}: {len} mm travel without retraction",
+                    m.line
+                );
                 if hop > 0.0 && printer.firmware != shrink_morph::profiles::Firmware::Reprapfirmware
                 {
                     assert!(
@@ -380,8 +403,7 @@ fn check_program(
     assert!(extrusions > 0);
     // Filament: the parsed net E of the body is the reported length (the final retraction
     // is still pending at the end of the body).
-    let final_retraction = if printer.firmware == shrink_morph::profiles::Firmware::Reprapfirmware
-    {
+    let final_retraction = if printer.firmware == shrink_morph::profiles::Firmware::Reprapfirmware {
         0.0
     } else {
         printer.retraction.length_mm
@@ -399,7 +421,11 @@ fn check_program(
         .map(Move::xy_length)
         .sum();
     let reported_print_mm: f64 = out.stats.layers.iter().map(|l| l.print_mm).sum();
-    assert!((parsed_print_mm - reported_print_mm).abs() < 1e-3);
+    assert!(
+        (parsed_print_mm - reported_print_mm).abs() < 1e-3,
+        "{}: parsed {parsed_print_mm} mm of paths, reported {reported_print_mm}",
+        printer.name
+    );
     let parsed_retractions = rb.retraction_events.iter().filter(|e| e.2).count();
     let reported: usize = out.stats.layers.iter().map(|l| l.retractions).sum();
     assert_eq!(parsed_retractions, reported);
@@ -424,15 +450,18 @@ fn check_program(
             "{code} S{t}"
         );
     }
-    let heats_nozzle = rb.temperatures.iter().any(|(c, t)| {
-        c == "M109" && (*t - p.first_layer_nozzle_temperature_c).abs() < 1e-6
-    }) || rb.extended.iter().any(|x| {
-        x.contains(&format!(
-            "EXTRUDER={}",
-            p.first_layer_nozzle_temperature_c
-        ))
-    });
-    assert!(heats_nozzle, "the nozzle is never heated to the first-layer temperature");
+    let heats_nozzle = rb
+        .temperatures
+        .iter()
+        .any(|(c, t)| c == "M109" && (*t - p.first_layer_nozzle_temperature_c).abs() < 1e-6)
+        || rb
+            .extended
+            .iter()
+            .any(|x| x.contains(&format!("EXTRUDER={}", p.first_layer_nozzle_temperature_c)));
+    assert!(
+        heats_nozzle,
+        "the nozzle is never heated to the first-layer temperature"
+    );
     // Fan off for the first layers, then on.
     let off = printer.fan.off_first_layers as usize;
     if printer.fan.speed_percent > 0.0 && paths.layers.len() > off {
@@ -453,7 +482,10 @@ fn golden_dir() -> PathBuf {
 fn golden_files_match_for_every_printer_profile() {
     let update = std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v != "0");
     let (paths, outline) = fixture();
-    let names: Vec<&str> = shipped_profiles("printers").iter().map(|(n, _)| *n).collect();
+    let names: Vec<&str> = shipped_profiles("printers")
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
     assert!(names.len() >= 5);
     let mut failures = Vec::new();
     for name in &names {
@@ -496,7 +528,11 @@ fn golden_files_match_for_every_printer_profile() {
     for entry in std::fs::read_dir(golden_dir()).unwrap() {
         let file = entry.unwrap().path();
         let stem = file.file_stem().unwrap().to_string_lossy().into_owned();
-        assert!(names.contains(&stem.as_str()), "stale golden file {}", file.display());
+        assert!(
+            names.contains(&stem.as_str()),
+            "stale golden file {}",
+            file.display()
+        );
     }
 }
 
@@ -518,7 +554,10 @@ fn output_is_deterministic_and_the_header_tells_what_it_is() {
         ";LAYER_COUNT:3",
         ";FLAVOR:Marlin",
     ] {
-        assert!(header.contains(needle), "header lacks `{needle}`:\n{header}");
+        assert!(
+            header.contains(needle),
+            "header lacks `{needle}`:\n{header}"
+        );
     }
     let time = shrink_morph::gcode::format::duration(a.stats.print_time_s);
     assert!(header.contains(&format!("; estimated printing time (normal mode) = {time}")));
@@ -529,7 +568,13 @@ fn output_is_deterministic_and_the_header_tells_what_it_is() {
     let expected_g = 1.24 * std::f64::consts::PI * 1.75 * 1.75 / 4.0 * a.stats.filament_mm / 1000.0;
     assert!((a.stats.filament_g - expected_g).abs() < 1e-12);
     // Cura layer numbers from 0, PrusaSlicer types for the viewer.
-    for needle in [";LAYER:0", ";LAYER:2", ";TYPE:Skirt/Brim", ";TYPE:Solid infill", ";WIDTH:0.4"] {
+    for needle in [
+        ";LAYER:0",
+        ";LAYER:2",
+        ";TYPE:Skirt/Brim",
+        ";TYPE:Solid infill",
+        ";WIDTH:0.4",
+    ] {
         assert!(a.text.contains(needle), "lacks {needle}");
     }
     assert!(a.text.contains("M73 P0 R") && a.text.contains("M73 P100 R0"));
@@ -537,9 +582,7 @@ fn output_is_deterministic_and_the_header_tells_what_it_is() {
 
 #[test]
 fn stats_fill_the_report() {
-    let (paths, outline) = fixture();
-    let (printer, material) = profiles("cr10s-pro");
-    let out = write_gcode(&paths, &outline, &printer, &material, &options_for("cr10s-pro")).unwrap();
+    let (_, _, out) = fixture_gcode("cr10s-pro");
     let mut report = Report::default();
     out.stats.apply_to(&mut report);
     assert_eq!(report.layers.len(), 3);
@@ -575,17 +618,28 @@ fn no_skirt(printer: &str) -> GcodeOptions {
     }
 }
 
+/// A single straight line of `length_mm` on the first layer of a CR-10S Pro, no skirt.
+fn cr10s_line(length_mm: f64) -> (Printer, Material, PathsFile, GcodeOutput) {
+    let (printer, material) = profiles("cr10s-pro");
+    let (paths, _) = single_line(length_mm, 0.08);
+    let options = no_skirt("cr10s-pro");
+    let out = write_gcode(&paths, &[], &printer, &material, &options).unwrap();
+    (printer, material, paths, out)
+}
+
 #[test]
 fn extrusion_is_length_times_cross_section_over_filament_area() {
-    let (printer, material) = profiles("cr10s-pro");
-    let (paths, outline) = single_line(10.0, 0.08);
-    let out = write_gcode(&paths, &outline, &printer, &material, &no_skirt("cr10s-pro")).unwrap();
+    let (printer, material, paths, out) = cr10s_line(10.0);
     // 0.4 mm × 0.08 mm × 10 mm / (π · 1.75² / 4) mm² = 0.133041 mm of filament.
     let by_hand = 0.4 * 0.08 * 10.0 / (std::f64::consts::PI * 1.75 * 1.75 / 4.0);
     assert!((by_hand - 0.133_041).abs() < 1e-6);
     assert!((out.stats.filament_mm - by_hand).abs() < 1e-12);
     let rb = check_program(&out, &paths, &printer, &material);
-    let printed: Vec<&Move> = rb.moves.iter().filter(|m| m.de > 0.0 && m.xy_length() > 0.0).collect();
+    let printed: Vec<&Move> = rb
+        .moves
+        .iter()
+        .filter(|m| m.de > 0.0 && m.xy_length() > 0.0)
+        .collect();
     assert_eq!(printed.len(), 1);
     assert!((printed[0].de - by_hand).abs() < 2e-5);
     // The line is centred on the bed.
@@ -595,7 +649,7 @@ fn extrusion_is_length_times_cross_section_over_filament_area() {
     let mut thick = material.clone();
     thick.print.flow = 1.1;
     let (paths2, _) = single_line(10.0, 0.2);
-    let out2 = write_gcode(&paths2, &outline, &printer, &thick, &no_skirt("cr10s-pro")).unwrap();
+    let out2 = write_gcode(&paths2, &[], &printer, &thick, &no_skirt("cr10s-pro")).unwrap();
     assert!((out2.stats.filament_mm - by_hand * 1.1 * 0.2 / 0.08).abs() < 1e-12);
 }
 
@@ -618,11 +672,23 @@ fn absolute_and_relative_e_feed_the_same_filament() {
     assert_eq!(ra.moves.len(), rr.moves.len());
     for (ma, mr) in ra.moves.iter().zip(&rr.moves) {
         assert_eq!(ma.to, mr.to);
-        assert!((ma.de - mr.de).abs() < 3e-5, "line {}: {} vs {}", ma.line, ma.de, mr.de);
+        assert!(
+            (ma.de - mr.de).abs() < 3e-5,
+            "line {}: {} vs {}",
+            ma.line,
+            ma.de,
+            mr.de
+        );
     }
     // Absolute E is reset at every layer change; relative E only once.
-    assert_eq!(a.text.matches("G92 E0\n").count() - count_in_templates(&absolute), 3);
-    assert_eq!(r.text.matches("G92 E0\n").count() - count_in_templates(&relative), 1);
+    assert_eq!(
+        a.text.matches("G92 E0\n").count() - count_in_templates(&absolute),
+        3
+    );
+    assert_eq!(
+        r.text.matches("G92 E0\n").count() - count_in_templates(&relative),
+        1
+    );
 }
 
 fn count_in_templates(printer: &Printer) -> usize {
@@ -654,29 +720,60 @@ fn retraction_only_on_travels_longer_than_the_threshold() {
         .filter(|m| m.de == 0.0 && m.xy_length() > 0.0)
         .map(Move::xy_length)
         .collect();
-    assert_eq!(travels.len(), 2);
-    assert!((travels[0] - 1.9).abs() < 1e-4 && (travels[1] - 2.1).abs() < 1e-4);
+    // The first travel comes from where the start G-code left the nozzle.
+    assert_eq!(travels.len(), 3, "{travels:?}");
+    assert!((travels[1] - 1.9).abs() < 1e-4 && (travels[2] - 2.1).abs() < 1e-4);
     assert!((out.stats.layers[0].travel_mm - 4.0).abs() < 1e-9);
     // The long travel is lifted by the z-hop, the short one stays at the layer.
-    let lifted: Vec<&Move> = rb.moves.iter().filter(|m| m.de == 0.0 && m.xy_length() > 0.0 && m.to[2] > 0.1).collect();
-    assert_eq!(lifted.len(), 1);
+    let lifted: Vec<&Move> = rb
+        .moves
+        .iter()
+        .filter(|m| m.de == 0.0 && m.xy_length() > 0.0 && m.to[2] > 0.1)
+        .collect();
+    assert_eq!(lifted.len(), 2, "the first and the long travel are lifted");
     assert!((lifted[0].to[2] - 0.48).abs() < 1e-5);
 }
 
 #[test]
 fn print_time_adds_trapezoids_of_every_move() {
-    let (printer, material) = profiles("cr10s-pro");
-    let (paths, outline) = single_line(100.0, 0.08);
-    let out = write_gcode(&paths, &outline, &printer, &material, &no_skirt("cr10s-pro")).unwrap();
+    let (printer, _, _, out) = cr10s_line(100.0);
     let r = &printer.retraction;
-    let retract = trapezoid_time_s(r.length_mm, 0.0, 0.0, r.speed_mm_s, printer.acceleration.travel_mm_s2);
-    let z = |dz: f64| trapezoid_time_s(dz, 0.0, 0.0, printer.speeds.z_mm_s, printer.acceleration.travel_mm_s2);
+    let retract = trapezoid_time_s(
+        r.length_mm,
+        0.0,
+        0.0,
+        r.speed_mm_s,
+        printer.acceleration.travel_mm_s2,
+    );
+    let z = |dz: f64| {
+        trapezoid_time_s(
+            dz,
+            0.0,
+            0.0,
+            printer.speeds.z_mm_s,
+            printer.acceleration.travel_mm_s2,
+        )
+    };
     // Retract, lift to 0.48 (from an unknown height: counted from 0), travel from an unknown
     // position (not timed), lower, prime; the line at first-layer speed; retract and lift.
-    let expected = retract + z(0.48) + z(0.4) + retract
-        + trapezoid_time_s(100.0, 0.0, 0.0, printer.speeds.first_layer_mm_s, printer.acceleration.print_mm_s2)
-        + retract + z(0.4);
-    assert!((out.stats.print_time_s - expected).abs() < 1e-9, "{} vs {expected}", out.stats.print_time_s);
+    let expected = retract
+        + z(0.48)
+        + z(0.4)
+        + retract
+        + trapezoid_time_s(
+            100.0,
+            0.0,
+            0.0,
+            printer.speeds.first_layer_mm_s,
+            printer.acceleration.print_mm_s2,
+        )
+        + retract
+        + z(0.4);
+    assert!(
+        (out.stats.print_time_s - expected).abs() < 1e-9,
+        "{} vs {expected}",
+        out.stats.print_time_s
+    );
     // A line at 15 mm/s with 500 mm/s² ramps: 100/15 + 15/500 s.
     assert!((trapezoid_time_s(100.0, 0.0, 0.0, 15.0, 500.0) - (100.0 / 15.0 + 0.03)).abs() < 1e-12);
 }
@@ -711,18 +808,32 @@ fn copies_are_laid_out_in_a_grid_and_printed_layer_by_layer() {
     assert_eq!(out.stats.layers[2].paths, 4 * 3);
     // Layer by layer: z never goes down while extruding.
     let mut z = 0.0;
-    for m in rb.moves.iter().filter(|m| m.de > 0.0 && m.xy_length() > 0.0) {
+    for m in rb
+        .moves
+        .iter()
+        .filter(|m| m.de > 0.0 && m.xy_length() > 0.0)
+    {
         assert!(m.to[2] >= z - 1e-9);
         z = m.to[2];
     }
-    // Four times the filament of one copy, minus one skirt's worth of difference.
-    let single = write_gcode(&paths, &outline, &printer, &material, &no_skirt("cr10s-pro")).unwrap();
+    // Without the skirt, four times the filament of one copy.
+    let single = write_gcode(
+        &paths,
+        &outline,
+        &printer,
+        &material,
+        &no_skirt("cr10s-pro"),
+    )
+    .unwrap();
     let four = write_gcode(
         &paths,
         &outline,
         &printer,
         &material,
-        &GcodeOptions { copies: 4, ..no_skirt("cr10s-pro") },
+        &GcodeOptions {
+            copies: 4,
+            ..no_skirt("cr10s-pro")
+        },
     )
     .unwrap();
     assert!((four.stats.filament_mm - 4.0 * single.stats.filament_mm).abs() < 1e-9);
@@ -732,7 +843,11 @@ fn copies_are_laid_out_in_a_grid_and_printed_layer_by_layer() {
         &outline,
         &printer,
         &material,
-        &GcodeOptions { copies: 3, columns: Some(3), ..options_for("cr10s-pro") },
+        &GcodeOptions {
+            copies: 3,
+            columns: Some(3),
+            ..options_for("cr10s-pro")
+        },
     )
     .unwrap();
     assert_eq!((row.placement.columns, row.placement.rows), (3, 1));
@@ -743,7 +858,14 @@ fn a_bed_with_its_origin_in_the_middle_gets_the_plate_around_zero() {
     let (paths, outline) = fixture();
     let (mut printer, material) = profiles("generic-klipper");
     printer.bed.origin = BedOrigin::Center;
-    let out = write_gcode(&paths, &outline, &printer, &material, &options_for("generic-klipper")).unwrap();
+    let out = write_gcode(
+        &paths,
+        &outline,
+        &printer,
+        &material,
+        &options_for("generic-klipper"),
+    )
+    .unwrap();
     assert_eq!(out.placement.copy_centers_mm, vec![[0.0, 0.0]]);
     let rb = check_program(&out, &paths, &printer, &material);
     assert!(rb.moves.iter().any(|m| m.to[0] < 0.0) && rb.moves.iter().any(|m| m.to[0] > 0.0));
@@ -753,16 +875,15 @@ fn a_bed_with_its_origin_in_the_middle_gets_the_plate_around_zero() {
 
 #[test]
 fn each_flavor_gets_its_own_commands() {
-    let (paths, outline) = fixture();
-    let gen = |name: &str| {
-        let (printer, material) = profiles(name);
-        write_gcode(&paths, &outline, &printer, &material, &options_for(name)).unwrap().text
-    };
+    let gen = |name: &str| fixture_gcode(name).2.text;
     let marlin = gen("cr10s-pro");
     assert!(marlin.contains("M204 P500 T1000"));
     assert!(marlin.contains("G1 E-6 F3600 ; retract"));
     assert!(!marlin.contains("G10") && !marlin.contains("M572") && !marlin.contains("SET_"));
-    assert!(!marlin.contains("M900"), "pressure advance 0 leaves the printer's setting");
+    assert!(
+        !marlin.contains("M900"),
+        "pressure advance 0 leaves the printer's setting"
+    );
 
     let klipper = gen("generic-klipper");
     assert!(klipper.contains("PRINT_START BED=60 EXTRUDER=190"));
@@ -787,20 +908,43 @@ fn each_flavor_gets_its_own_commands() {
 // ---------------------------------------------------------------------------------------
 // Refusals: errors before anything is written, naming the problem.
 
-fn usage_message(result: shrink_morph::Result<GcodeOutput>) -> String {
-    match result {
+/// The usage error `write_gcode` refuses the inputs with.
+fn refusal(
+    paths: &PathsFile,
+    outline: &[[f64; 2]],
+    printer: &Printer,
+    material: &Material,
+    options: &GcodeOptions,
+) -> String {
+    match write_gcode(paths, outline, printer, material, options) {
         Err(Error::Usage(m)) => m,
         Err(other) => panic!("expected a usage error, got {other:?}"),
         Ok(_) => panic!("expected a refusal"),
     }
 }
 
+/// The refusal on the CR-10S Pro with the default options.
+fn cr10s_refusal(paths: &PathsFile, outline: &[[f64; 2]], material: &Material) -> String {
+    let printer = load_printer("cr10s-pro").unwrap();
+    refusal(
+        paths,
+        outline,
+        &printer,
+        material,
+        &options_for("cr10s-pro"),
+    )
+}
+
 #[test]
 fn refuses_a_plate_larger_than_the_bed() {
     let (printer, material) = profiles("ender3");
-    let (paths, _) = single_line(210.0, 0.08);
-    let msg = usage_message(write_gcode(&paths, &[], &printer, &material, &options_for("ender3")));
-    assert!(msg.contains("does not fit") && msg.contains("220 × 220 mm bed") && msg.contains("Ender-3"), "{msg}");
+    // 215 mm plus 2 × 3.8 mm of skirt is more than 220 mm.
+    let (paths, _) = single_line(215.0, 0.08);
+    let msg = refusal(&paths, &[], &printer, &material, &options_for("ender3"));
+    assert!(
+        msg.contains("does not fit") && msg.contains("220 × 220 mm bed") && msg.contains("Ender-3"),
+        "{msg}"
+    );
     // Without the skirt the same line fits.
     assert!(write_gcode(&paths, &[], &printer, &material, &no_skirt("ender3")).is_ok());
 }
@@ -809,36 +953,57 @@ fn refuses_a_plate_larger_than_the_bed() {
 fn refuses_copies_that_do_not_fit() {
     let (paths, outline) = fixture();
     let (printer, material) = profiles("prusa-mk3s");
-    let options = GcodeOptions { copies: 200, ..options_for("prusa-mk3s") };
-    let msg = usage_message(write_gcode(&paths, &outline, &printer, &material, &options));
-    assert!(msg.contains("200 copies") && msg.contains("do not fit"), "{msg}");
-    let zero = GcodeOptions { copies: 0, ..options_for("prusa-mk3s") };
-    assert!(usage_message(write_gcode(&paths, &outline, &printer, &material, &zero)).contains("--copies"));
+    let options = GcodeOptions {
+        copies: 200,
+        ..options_for("prusa-mk3s")
+    };
+    let msg = refusal(&paths, &outline, &printer, &material, &options);
+    assert!(
+        msg.contains("200 copies") && msg.contains("do not fit"),
+        "{msg}"
+    );
+    let zero = GcodeOptions {
+        copies: 0,
+        ..options_for("prusa-mk3s")
+    };
+    assert!(refusal(&paths, &outline, &printer, &material, &zero).contains("--copies"));
 }
 
 #[test]
 fn refuses_layers_thicker_than_the_nozzle_can_print() {
-    let (printer, material) = profiles("cr10s-pro");
+    let material = load_material(MATERIAL).unwrap();
     let (paths, outline) = single_line(10.0, 0.4);
-    let msg = usage_message(write_gcode(&paths, &outline, &printer, &material, &options_for("cr10s-pro")));
-    assert!(msg.contains("layer 1 is 0.4 mm high") && msg.contains("max_layer_height_mm"), "{msg}");
+    let msg = cr10s_refusal(&paths, &outline, &material);
+    assert!(
+        msg.contains("layer 1 is 0.4 mm high") && msg.contains("max_layer_height_mm"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn refuses_temperatures_outside_the_printer_range() {
     let (paths, outline) = fixture();
-    let (printer, mut material) = profiles("cr10s-pro");
+    let mut material = load_material(MATERIAL).unwrap();
     material.print.nozzle_temperature_c = 300.0;
-    let msg = usage_message(write_gcode(&paths, &outline, &printer, &material, &options_for("cr10s-pro")));
-    assert!(msg.contains("nozzle temperature 300 °C") && msg.contains("260"), "{msg}");
+    let msg = cr10s_refusal(&paths, &outline, &material);
+    assert!(
+        msg.contains("nozzle temperature 300 °C") && msg.contains("260"),
+        "{msg}"
+    );
     let (_, mut material) = profiles("cr10s-pro");
     material.print.bed_temperature_c = 130.0;
-    let msg = usage_message(write_gcode(&paths, &outline, &printer, &material, &options_for("cr10s-pro")));
-    assert!(msg.contains("bed temperature 130 °C") && msg.contains("max_bed_temperature_c"), "{msg}");
+    let msg = cr10s_refusal(&paths, &outline, &material);
+    assert!(
+        msg.contains("bed temperature 130 °C") && msg.contains("max_bed_temperature_c"),
+        "{msg}"
+    );
     let (_, mut material) = profiles("cr10s-pro");
     material.print.first_layer_nozzle_temperature_c = 20.0;
-    let msg = usage_message(write_gcode(&paths, &outline, &printer, &material, &options_for("cr10s-pro")));
-    assert!(msg.contains("first-layer nozzle temperature 20 °C"), "{msg}");
+    let msg = cr10s_refusal(&paths, &outline, &material);
+    assert!(
+        msg.contains("first-layer nozzle temperature 20 °C"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -846,17 +1011,25 @@ fn refuses_bad_layers_and_empty_input() {
     let (printer, material) = profiles("cr10s-pro");
     let opts = options_for("cr10s-pro");
     let empty = PathsFile { layers: vec![] };
-    assert!(usage_message(write_gcode(&empty, &[], &printer, &material, &opts)).contains("no layers"));
+    assert!(refusal(&empty, &[], &printer, &material, &opts).contains("no layers"));
     let (mut paths, _) = single_line(10.0, 0.08);
     paths.layers[0].paths[0][1][0] = f64::NAN;
-    assert!(usage_message(write_gcode(&paths, &[], &printer, &material, &opts)).contains("non-finite"));
+    assert!(refusal(&paths, &[], &printer, &material, &opts).contains("non-finite"));
     let (mut paths, _) = single_line(10.0, 0.08);
-    paths.layers.push(PathLayer { index: 2, z: 0.08, paths: vec![vec![[0.0, 0.0], [1.0, 0.0]]] });
-    assert!(usage_message(write_gcode(&paths, &[], &printer, &material, &opts)).contains("not above"));
+    paths.layers.push(PathLayer {
+        index: 2,
+        z: 0.08,
+        paths: vec![vec![[0.0, 0.0], [1.0, 0.0]]],
+    });
+    assert!(refusal(&paths, &[], &printer, &material, &opts).contains("not above"));
     let dots = PathsFile {
-        layers: vec![PathLayer { index: 1, z: 0.08, paths: vec![vec![[1.0, 1.0], [1.0, 1.0]]] }],
+        layers: vec![PathLayer {
+            index: 1,
+            z: 0.08,
+            paths: vec![vec![[1.0, 1.0], [1.0, 1.0]]],
+        }],
     };
-    assert!(usage_message(write_gcode(&dots, &[], &printer, &material, &opts)).contains("nothing to print"));
+    assert!(refusal(&dots, &[], &printer, &material, &opts).contains("nothing to print"));
 }
 
 #[test]
@@ -864,10 +1037,22 @@ fn refuses_unknown_template_placeholders_naming_the_profile() {
     let (paths, outline) = fixture();
     let (mut printer, material) = profiles("ender3");
     printer.gcode.start.push_str("M117 {greeting}\n");
-    let err = write_gcode(&paths, &outline, &printer, &material, &options_for("my-printer.toml")).unwrap_err();
+    let err = write_gcode(
+        &paths,
+        &outline,
+        &printer,
+        &material,
+        &options_for("my-printer.toml"),
+    )
+    .unwrap_err();
     let msg = err.to_string();
     assert!(matches!(err, Error::Input { .. }));
-    assert!(msg.contains("my-printer.toml") && msg.contains("gcode.start") && msg.contains("{greeting}"), "{msg}");
+    assert!(
+        msg.contains("my-printer.toml")
+            && msg.contains("gcode.start")
+            && msg.contains("{greeting}"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -876,14 +1061,32 @@ fn a_refusal_writes_nothing_and_success_writes_the_text() {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("plate.gcode");
     let (printer, material) = profiles("cr10s-pro");
-    let (too_thick, _) = single_line(10.0, 0.5);
-    assert!(write_gcode_file(&file, &too_thick, &[], &printer, &material, &options_for("cr10s-pro")).is_err());
+    let refuse_thick_layer = |file: &std::path::Path| {
+        let (too_thick, _) = single_line(10.0, 0.5);
+        write_gcode_file(
+            file,
+            &too_thick,
+            &[],
+            &printer,
+            &material,
+            &options_for("cr10s-pro"),
+        )
+    };
+    assert!(refuse_thick_layer(&file).is_err());
     assert!(!file.exists());
     let (paths, outline) = fixture();
-    let out = write_gcode_file(&file, &paths, &outline, &printer, &material, &options_for("cr10s-pro")).unwrap();
+    let out = write_gcode_file(
+        &file,
+        &paths,
+        &outline,
+        &printer,
+        &material,
+        &options_for("cr10s-pro"),
+    )
+    .unwrap();
     assert_eq!(std::fs::read_to_string(&file).unwrap(), out.text);
     // A later refusal leaves the earlier file untouched.
-    assert!(write_gcode_file(&file, &too_thick, &[], &printer, &material, &options_for("cr10s-pro")).is_err());
+    assert!(refuse_thick_layer(&file).is_err());
     assert_eq!(std::fs::read_to_string(&file).unwrap(), out.text);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -893,7 +1096,14 @@ fn a_template_without_heating_gets_heating_commands() {
     let (paths, outline) = fixture();
     let (mut printer, material) = profiles("ender3");
     printer.gcode.start = "G28 ; home\n".to_string();
-    let out = write_gcode(&paths, &outline, &printer, &material, &options_for("ender3")).unwrap();
+    let out = write_gcode(
+        &paths,
+        &outline,
+        &printer,
+        &material,
+        &options_for("ender3"),
+    )
+    .unwrap();
     let bed = out.text.find("M190 S60").unwrap();
     let nozzle = out.text.find("M109 S190").unwrap();
     let home = out.text.find("G28 ; home").unwrap();

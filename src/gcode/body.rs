@@ -128,7 +128,8 @@ impl BodySettings {
     /// Filament length fed per mm of path at layer height `height_mm`:
     /// flow · width · height / (π d²/4).
     pub fn extrusion_per_mm(&self, height_mm: f64) -> f64 {
-        self.flow * self.extrusion_width_mm * height_mm / filament_area_mm2(self.filament_diameter_mm)
+        self.flow * self.extrusion_width_mm * height_mm
+            / filament_area_mm2(self.filament_diameter_mm)
     }
 
     fn check(&self) -> Result<()> {
@@ -154,7 +155,10 @@ impl BodySettings {
         let non_negative = [
             ("retraction length", self.retraction.length_mm),
             ("z-hop", self.retraction.z_hop_mm),
-            ("minimum travel for retraction", self.retraction.min_travel_mm),
+            (
+                "minimum travel for retraction",
+                self.retraction.min_travel_mm,
+            ),
             ("pressure advance", self.pressure_advance),
             ("start E", self.start_e_mm.abs()),
         ];
@@ -495,8 +499,11 @@ impl<'a> Emitter<'a> {
         if self.firmware_retraction() {
             self.line("G10 ; retract");
             // The firmware lifts by its z-hop as part of the retraction.
-            self.estimator
-                .isolated_move(r.z_hop_mm, self.s.z_speed_mm_s, self.s.travel_accel_mm_s2);
+            self.estimator.isolated_move(
+                r.z_hop_mm,
+                self.s.z_speed_mm_s,
+                self.s.travel_accel_mm_s2,
+            );
         } else {
             let e = self.e_value(-r.length_mm);
             let f = self.feed(r.speed_mm_s);
@@ -512,8 +519,11 @@ impl<'a> Emitter<'a> {
         let r = self.s.retraction.clone();
         if self.firmware_retraction() {
             self.line("G11 ; unretract");
-            self.estimator
-                .isolated_move(r.z_hop_mm, self.s.z_speed_mm_s, self.s.travel_accel_mm_s2);
+            self.estimator.isolated_move(
+                r.z_hop_mm,
+                self.s.z_speed_mm_s,
+                self.s.travel_accel_mm_s2,
+            );
         } else {
             let e = self.e_value(r.length_mm);
             let f = self.feed(r.speed_mm_s);
@@ -562,6 +572,8 @@ impl<'a> Emitter<'a> {
         let r = self.s.retraction.clone();
         let d = self.pos.map(|p| distance(p, target));
         let long = d.is_none_or(|d| d > r.min_travel_mm);
+        // Retraction and Z moves run at the travel acceleration too.
+        self.set_move_kind(MoveKind::Travel);
         if long && (r.length_mm > 0.0 || r.z_hop_mm > 0.0) {
             if r.length_mm > 0.0 {
                 self.retract();
@@ -598,9 +610,11 @@ impl<'a> Emitter<'a> {
         e_per_mm: f64,
         feature: &'static str,
     ) {
-        // Zero-length pieces would be commands without motion.
+        // Points on the grid the text is written in, so E matches the lengths the printer
+        // moves; zero-length pieces would be commands without motion.
         let mut points: Vec<[f64; 2]> = Vec::with_capacity(path.len());
         for &p in path {
+            let p = snap(p);
             if points.last().is_none_or(|&q| distance(q, p) > 1e-9) {
                 points.push(p);
             }
@@ -622,12 +636,7 @@ impl<'a> Emitter<'a> {
             let length = distance(from, to);
             let e = self.e_value(e_per_mm * length);
             let f = self.feed(speed_mm_s);
-            let _ = write!(
-                self.out,
-                "G1 X{} Y{} E{e}{f}\n",
-                num(to[0], 3),
-                num(to[1], 3)
-            );
+            let _ = writeln!(self.out, "G1 X{} Y{} E{e}{f}", num(to[0], 3), num(to[1], 3));
             self.estimator
                 .xy_move(from, to, speed_mm_s, self.s.print_accel_mm_s2);
             self.filament_mm += e_per_mm * length;
@@ -637,6 +646,11 @@ impl<'a> Emitter<'a> {
         self.stats().paths += 1;
         self.pos = Some(from);
     }
+}
+
+/// Coordinates are written with 3 decimals (µm).
+fn snap(p: [f64; 2]) -> [f64; 2] {
+    [(p[0] * 1e3).round() / 1e3, (p[1] * 1e3).round() / 1e3]
 }
 
 /// E values are written with 5 decimals; positions are rounded the same way.
@@ -673,7 +687,11 @@ fn start_nearest(closed_loop: &[[f64; 2]], from: Option<[f64; 2]>) -> Vec<[f64; 
         .enumerate()
         .min_by(|a, b| distance(*a.1, from).total_cmp(&distance(*b.1, from)))
         .map_or(0, |(i, _)| i);
-    let mut rotated: Vec<[f64; 2]> = ring[start..].iter().chain(&ring[..start]).copied().collect();
+    let mut rotated: Vec<[f64; 2]> = ring[start..]
+        .iter()
+        .chain(&ring[..start])
+        .copied()
+        .collect();
     rotated.push(ring[start]);
     rotated
 }
@@ -745,7 +763,10 @@ mod tests {
         let sum_e = |text: &str, relative: bool| {
             let mut total = 0.0;
             let mut last = 0.0;
-            for line in text.lines().filter(|l| l.starts_with("G1") && !l.contains("retract")) {
+            for line in text
+                .lines()
+                .filter(|l| l.starts_with("G1") && !l.contains("retract"))
+            {
                 if let Some(e) = line.split_whitespace().find_map(|w| w.strip_prefix('E')) {
                     let e: f64 = e.parse().unwrap();
                     if relative {
@@ -766,7 +787,10 @@ mod tests {
             "{abs_total} vs {}",
             absolute.filament_mm
         );
-        assert!((rel_total - relative.filament_mm).abs() < 2e-5, "{rel_total}");
+        assert!(
+            (rel_total - relative.filament_mm).abs() < 2e-5,
+            "{rel_total}"
+        );
     }
 
     #[test]
@@ -779,7 +803,13 @@ mod tests {
 
     #[test]
     fn skirt_starts_near_the_nozzle() {
-        let ring = vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [0.0, 0.0]];
+        let ring = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [0.0, 10.0],
+            [0.0, 0.0],
+        ];
         let rotated = start_nearest(&ring, Some([9.0, 11.0]));
         assert_eq!(rotated.first(), Some(&[10.0, 10.0]));
         assert_eq!(rotated.first(), rotated.last());
@@ -790,9 +820,13 @@ mod tests {
     fn rejects_layers_not_going_up_and_bad_settings() {
         let mut plan = line_plan(&[1.0], &[]);
         plan.layers.push(plan.layers[0].clone());
-        assert!(matches!(write_body(&plan, &settings()), Err(Error::Usage(m)) if m.contains("not above")));
+        assert!(
+            matches!(write_body(&plan, &settings()), Err(Error::Usage(m)) if m.contains("not above"))
+        );
         let mut s = settings();
         s.print_speed_mm_s = f64::NAN;
-        assert!(matches!(write_body(&line_plan(&[1.0], &[]), &s), Err(Error::Usage(m)) if m.contains("print speed")));
+        assert!(
+            matches!(write_body(&line_plan(&[1.0], &[]), &s), Err(Error::Usage(m)) if m.contains("print speed"))
+        );
     }
 }

@@ -71,9 +71,9 @@ impl MotionEstimator {
         let n = self.chain.len();
         // Speed limits at the n + 1 junctions: rest at both ends, corner speed between.
         let mut junction = vec![0.0; n + 1];
-        for i in 1..n {
-            let (a, b) = (&self.chain[i - 1], &self.chain[i]);
-            junction[i] = corner_speed_mm_s(a.direction, b.direction)
+        for (i, pair) in self.chain.windows(2).enumerate() {
+            let (a, b) = (&pair[0], &pair[1]);
+            junction[i + 1] = corner_speed_mm_s(a.direction, b.direction)
                 .min(a.speed_mm_s)
                 .min(b.speed_mm_s);
         }
@@ -206,7 +206,10 @@ mod tests {
             e.elapsed_s()
         };
         let two_stops = 2.0 * trapezoid_time_s(10.0, 0.0, 0.0, 100.0, 1000.0);
-        assert!(straight < corner && corner < reversal, "{straight} {corner} {reversal}");
+        assert!(
+            straight < corner && corner < reversal,
+            "{straight} {corner} {reversal}"
+        );
         assert!(close(reversal, two_stops, 1e-12));
         // Through a 90° corner at exactly the square corner velocity.
         assert!(close(

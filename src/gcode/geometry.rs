@@ -111,11 +111,11 @@ pub fn offset_convex(hull: &[[f64; 2]], distance_mm: f64) -> Vec<[f64; 2]> {
                 let (a, b) = (hull[i], hull[(i + 1) % n]);
                 (-(b[0] - a[0])).atan2(b[1] - a[1])
             };
-            for i in 0..n {
+            for (i, &vertex) in hull.iter().enumerate() {
                 let from = normal_angle((i + n - 1) % n);
                 let to = normal_angle(i);
                 let sweep = (to - from).rem_euclid(2.0 * std::f64::consts::PI);
-                arc(hull[i], from, sweep, &mut push);
+                arc(vertex, from, sweep, &mut push);
             }
         }
     }

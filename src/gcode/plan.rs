@@ -66,10 +66,7 @@ pub fn plan_print(
     let grid = choose_grid(printer, options, plate_bbox.size(), skirt_margin)?;
     let (columns, rows) = grid;
     let size = plate_bbox.size();
-    let pitch = [
-        size[0] + options.copy_gap_mm,
-        size[1] + options.copy_gap_mm,
-    ];
+    let pitch = [size[0] + options.copy_gap_mm, size[1] + options.copy_gap_mm];
     let bed_center = match printer.bed.origin {
         BedOrigin::Corner => [0.5 * printer.bed.size_x_mm, 0.5 * printer.bed.size_y_mm],
         BedOrigin::Center => [0.0, 0.0],
@@ -378,6 +375,10 @@ fn check_on_bed(layers: &[PlannedLayer], printer: &Printer) -> Result<BoundingBo
             }
         }
     }
-    BoundingBox::of_points(layers.iter().flat_map(|l| l.skirt.iter().chain(&l.paths).flatten()))
-        .ok_or_else(|| Error::usage("nothing to print: the layers have no paths"))
+    BoundingBox::of_points(
+        layers
+            .iter()
+            .flat_map(|l| l.skirt.iter().chain(&l.paths).flatten()),
+    )
+    .ok_or_else(|| Error::usage("nothing to print: the layers have no paths"))
 }

@@ -164,10 +164,16 @@ mod tests {
         let material = load_material("polymax-pla-grey").unwrap();
         assert_eq!(missing_heating("M190 S60\nM109 S190\n", &material), "");
         assert_eq!(
-            missing_heating("PRINT_START BED={bed_temperature_c} EXTRUDER={first_layer_nozzle_temperature_c}", &material),
+            missing_heating(
+                "PRINT_START BED={bed_temperature_c} EXTRUDER={first_layer_nozzle_temperature_c}",
+                &material
+            ),
             ""
         );
         let added = missing_heating("G28 ; M109 in a comment does not count\n", &material);
-        assert_eq!(added, "M190 S60 ; wait for the bed\nM109 S190 ; wait for the nozzle\n");
+        assert_eq!(
+            added,
+            "M190 S60 ; wait for the bed\nM109 S190 ; wait for the nozzle\n"
+        );
     }
 }
