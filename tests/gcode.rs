@@ -5,9 +5,9 @@
 //! Regenerate the golden files deliberately with
 //! `UPDATE_GOLDEN=1 cargo test --release --test gcode`.
 
-use shrink_morph::formats::{PathLayer, PathsFile, Report};
+use shrink_morph::formats::{PathLayer, PathsFile, PlateFile, Report};
 use shrink_morph::gcode::estimate::trapezoid_time_s;
-use shrink_morph::gcode::{write_gcode, write_gcode_file, GcodeOptions, GcodeOutput};
+use shrink_morph::gcode::{run_stage, write_gcode, write_gcode_file, GcodeOptions, GcodeOutput};
 use shrink_morph::profiles::{
     load_material, load_printer, shipped_profiles, BedOrigin, Material, Printer,
 };
@@ -1088,6 +1088,44 @@ fn a_refusal_writes_nothing_and_success_writes_the_text() {
     // A later refusal leaves the earlier file untouched.
     assert!(refuse_thick_layer(&file).is_err());
     assert_eq!(std::fs::read_to_string(&file).unwrap(), out.text);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_stage_writes_the_file_and_fills_the_report() {
+    let dir = std::env::temp_dir().join(format!("sm-gcode-stage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("plate.gcode");
+    let (paths, outline) = fixture();
+    // A plate of two triangles over the outline rectangle.
+    let plate = PlateFile::new(
+        outline.clone(),
+        vec![[0, 1, 2], [0, 2, 3]],
+        vec![0.0, 0.0],
+        vec![0.0; 4],
+        None,
+    );
+    plate.validate().unwrap();
+    let (printer, material) = profiles("generic-rrf");
+    let mut report = Report::default();
+    let options = options_for("generic-rrf");
+    let out = run_stage(
+        &file,
+        &paths,
+        &plate,
+        &printer,
+        &material,
+        &options,
+        &mut report,
+    )
+    .unwrap();
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), out.text);
+    assert_eq!(report.layers, out.stats.layers);
+    assert_eq!(report.print_time_s, out.stats.print_time_s);
+    assert!(report.timings_s.gcode > 0.0);
+    // Same text as with the outline itself: the skirt goes around the plate's vertices.
+    let direct = write_gcode(&paths, &outline, &printer, &material, &options).unwrap();
+    assert_eq!(direct.text, out.text);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

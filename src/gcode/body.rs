@@ -9,11 +9,10 @@
 
 use super::estimate::MotionEstimator;
 use super::flavor;
-use super::format::num;
+use super::format::{num, push_num};
 use crate::formats::report::LayerReport;
 use crate::profiles::{Firmware, Material, Printer};
 use crate::{Error, Result};
-use std::fmt::Write as _;
 
 /// How E values are written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -224,15 +223,7 @@ const TYPE_PATHS: &str = "Solid infill";
 pub fn write_body(plan: &PrintPlan, settings: &BodySettings) -> Result<BodyOutput> {
     settings.check()?;
     check_plan(plan)?;
-    // First pass measures when each layer starts, which the progress commands of the
-    // second pass need; progress lines do not change the moves or their timing.
-    let timing = Emitter::run(plan, settings, None);
-    let schedule = Schedule {
-        layer_start_s: timing.layer_start_s,
-        total_s: timing.output.print_time_s,
-    };
-    let emitted = Emitter::run(plan, settings, settings.progress.then_some(&schedule));
-    Ok(emitted.output)
+    Ok(Emitter::run(plan, settings))
 }
 
 fn check_plan(plan: &PrintPlan) -> Result<()> {
@@ -267,12 +258,6 @@ fn check_plan(plan: &PrintPlan) -> Result<()> {
     Ok(())
 }
 
-/// When each layer starts and how long the body takes (s).
-struct Schedule {
-    layer_start_s: Vec<f64>,
-    total_s: f64,
-}
-
 #[derive(Clone, Copy, PartialEq)]
 enum MoveKind {
     Travel,
@@ -294,16 +279,13 @@ struct Emitter<'a> {
     estimator: MotionEstimator,
     layer_stats: Vec<LayerReport>,
     filament_mm: f64,
-    layer_start_s: Vec<f64>,
-}
-
-struct EmitterResult {
-    output: BodyOutput,
-    layer_start_s: Vec<f64>,
+    /// Where progress commands go once the total time is known: byte offset in `out`, the
+    /// estimated time there (s) and the 1-based layer number (none at the end).
+    progress_marks: Vec<(usize, f64, Option<usize>)>,
 }
 
 impl<'a> Emitter<'a> {
-    fn run(plan: &PrintPlan, s: &'a BodySettings, schedule: Option<&Schedule>) -> EmitterResult {
+    fn run(plan: &PrintPlan, s: &'a BodySettings) -> BodyOutput {
         let mut em = Emitter {
             s,
             out: String::new(),
@@ -316,24 +298,47 @@ impl<'a> Emitter<'a> {
             estimator: MotionEstimator::new(),
             layer_stats: Vec::with_capacity(plan.layers.len()),
             filament_mm: 0.0,
-            layer_start_s: Vec::with_capacity(plan.layers.len()),
+            progress_marks: Vec::with_capacity(plan.layers.len() + 1),
         };
         em.setup(plan.layers.len());
         for (k, layer) in plan.layers.iter().enumerate() {
-            em.layer(k, layer, schedule);
+            em.layer(k, layer);
         }
-        em.finish(schedule.is_some());
+        em.finish();
         let print_time_s = em.estimator.elapsed_s();
-        EmitterResult {
-            output: BodyOutput {
-                text: em.out,
-                layers: em.layer_stats,
-                filament_mm: em.filament_mm,
-                print_time_s,
-                end_e_mm: em.e_exact,
-            },
-            layer_start_s: em.layer_start_s,
+        let text = if s.progress {
+            em.with_progress(print_time_s)
+        } else {
+            std::mem::take(&mut em.out)
+        };
+        BodyOutput {
+            text,
+            layers: em.layer_stats,
+            filament_mm: em.filament_mm,
+            print_time_s,
+            end_e_mm: em.e_exact,
         }
+    }
+
+    /// The text with the progress commands inserted at their marks: they need the total
+    /// time, known only at the end.
+    fn with_progress(&mut self, total_s: f64) -> String {
+        let mut text = String::with_capacity(self.out.len() + 40 * self.progress_marks.len());
+        let mut copied = 0;
+        for &(offset, elapsed_s, layer_number) in &self.progress_marks {
+            text.push_str(&self.out[copied..offset]);
+            copied = offset;
+            let (percent, remaining) = match layer_number {
+                Some(_) => progress_numbers(elapsed_s, total_s),
+                None => (100, 0),
+            };
+            for cmd in flavor::progress(self.s.firmware, percent, remaining, layer_number) {
+                text.push_str(&cmd);
+                text.push('\n');
+            }
+        }
+        text.push_str(&self.out[copied..]);
+        text
     }
 
     fn line(&mut self, text: &str) {
@@ -377,10 +382,9 @@ impl<'a> Emitter<'a> {
         self.e_exact = 0.0;
     }
 
-    fn layer(&mut self, k: usize, layer: &PlannedLayer, schedule: Option<&Schedule>) {
+    fn layer(&mut self, k: usize, layer: &PlannedLayer) {
         let s = self.s;
         let start_s = self.estimator.elapsed_s();
-        self.layer_start_s.push(start_s);
         self.layer_stats.push(LayerReport {
             index: layer.index,
             z_mm: layer.z_mm,
@@ -393,13 +397,8 @@ impl<'a> Emitter<'a> {
         self.line(&height_line);
         let cura_layer = format!(";LAYER:{k}");
         self.line(&cura_layer);
-        if let Some(schedule) = schedule {
-            let start = schedule.layer_start_s.get(k).copied().unwrap_or(start_s);
-            let (percent, remaining) = progress_numbers(start, schedule.total_s);
-            for cmd in flavor::progress(s.firmware, percent, remaining, Some(k + 1)) {
-                self.line(&cmd);
-            }
-        }
+        self.progress_marks
+            .push((self.out.len(), start_s, Some(k + 1)));
         if s.e_mode == EMode::Absolute && s.reset_e_each_layer && k > 0 {
             self.reset_e();
         }
@@ -432,7 +431,7 @@ impl<'a> Emitter<'a> {
         }
     }
 
-    fn finish(&mut self, with_progress: bool) {
+    fn finish(&mut self) {
         // Leave the nozzle retracted and lifted, as slicers do before the end G-code.
         if self.s.retraction.length_mm > 0.0 {
             self.retract();
@@ -442,11 +441,8 @@ impl<'a> Emitter<'a> {
                 self.z_move(z + self.s.retraction.z_hop_mm);
             }
         }
-        if with_progress {
-            for cmd in flavor::progress(self.s.firmware, 100, 0, None) {
-                self.line(&cmd);
-            }
-        }
+        let end_s = self.estimator.elapsed_s();
+        self.progress_marks.push((self.out.len(), end_s, None));
     }
 
     fn stats(&mut self) -> &mut LayerReport {
@@ -457,27 +453,36 @@ impl<'a> Emitter<'a> {
         &mut self.layer_stats[last]
     }
 
-    /// ` F…` when the feed rate changes, else nothing (F is modal).
-    fn feed(&mut self, speed_mm_s: f64) -> String {
+    /// Appends ` F…` when the feed rate changes, else nothing (F is modal).
+    fn push_feed(&mut self, speed_mm_s: f64) {
         let f = (speed_mm_s * 60.0).round();
-        if self.feed_mm_min == Some(f) {
-            String::new()
-        } else {
+        if self.feed_mm_min != Some(f) {
             self.feed_mm_min = Some(f);
-            format!(" F{}", num(f, 0))
+            self.out.push_str(" F");
+            push_num(&mut self.out, f, 0);
         }
     }
 
-    /// Moves E by `delta_mm` and returns the E word's value for the current mode. Relative
-    /// steps are differences of rounded positions, so they add up to the rounded total.
-    fn e_value(&mut self, delta_mm: f64) -> String {
+    /// Moves E by `delta_mm` and appends the E word for the current mode. Relative steps
+    /// are differences of rounded positions, so they add up to the rounded total.
+    fn push_e(&mut self, delta_mm: f64) {
         let before = round_e(self.e_exact);
         self.e_exact += delta_mm;
         let after = round_e(self.e_exact);
-        match self.s.e_mode {
-            EMode::Absolute => num(after, 5),
-            EMode::Relative => num(after - before, 5),
-        }
+        let value = match self.s.e_mode {
+            EMode::Absolute => after,
+            EMode::Relative => after - before,
+        };
+        self.out.push_str(" E");
+        push_num(&mut self.out, value, 5);
+    }
+
+    /// Appends ` X… Y…`.
+    fn push_xy(&mut self, p: [f64; 2]) {
+        self.out.push_str(" X");
+        push_num(&mut self.out, p[0], 3);
+        self.out.push_str(" Y");
+        push_num(&mut self.out, p[1], 3);
     }
 
     fn set_move_kind(&mut self, kind: MoveKind) {
@@ -505,10 +510,10 @@ impl<'a> Emitter<'a> {
                 self.s.travel_accel_mm_s2,
             );
         } else {
-            let e = self.e_value(-r.length_mm);
-            let f = self.feed(r.speed_mm_s);
-            let cmd = format!("G1 E{e}{f} ; retract");
-            self.line(&cmd);
+            self.out.push_str("G1");
+            self.push_e(-r.length_mm);
+            self.push_feed(r.speed_mm_s);
+            self.line(" ; retract");
         }
         self.estimator
             .isolated_move(r.length_mm, r.speed_mm_s, self.s.travel_accel_mm_s2);
@@ -525,10 +530,10 @@ impl<'a> Emitter<'a> {
                 self.s.travel_accel_mm_s2,
             );
         } else {
-            let e = self.e_value(r.length_mm);
-            let f = self.feed(r.speed_mm_s);
-            let cmd = format!("G1 E{e}{f} ; unretract");
-            self.line(&cmd);
+            self.out.push_str("G1");
+            self.push_e(r.length_mm);
+            self.push_feed(r.speed_mm_s);
+            self.line(" ; unretract");
         }
         self.estimator
             .isolated_move(r.length_mm, r.speed_mm_s, self.s.travel_accel_mm_s2);
@@ -536,9 +541,10 @@ impl<'a> Emitter<'a> {
 
     fn z_move(&mut self, z: f64) {
         let dz = self.z.map_or(z, |cur| (z - cur).abs());
-        let f = self.feed(self.s.z_speed_mm_s);
-        let cmd = format!("G1 Z{}{f}", num(z, 3));
-        self.line(&cmd);
+        self.out.push_str("G1 Z");
+        push_num(&mut self.out, z, 3);
+        self.push_feed(self.s.z_speed_mm_s);
+        self.out.push('\n');
         self.estimator
             .isolated_move(dz, self.s.z_speed_mm_s, self.s.travel_accel_mm_s2);
         self.z = Some(z);
@@ -550,9 +556,10 @@ impl<'a> Emitter<'a> {
 
     fn travel_xy(&mut self, target: [f64; 2]) {
         self.set_move_kind(MoveKind::Travel);
-        let f = self.feed(self.s.travel_speed_mm_s);
-        let cmd = format!("G1 X{} Y{}{f}", num(target[0], 3), num(target[1], 3));
-        self.line(&cmd);
+        self.out.push_str("G1");
+        self.push_xy(target);
+        self.push_feed(self.s.travel_speed_mm_s);
+        self.out.push('\n');
         if let Some(from) = self.pos {
             self.estimator.xy_move(
                 from,
@@ -634,9 +641,11 @@ impl<'a> Emitter<'a> {
         let mut from = points[0];
         for &to in &points[1..] {
             let length = distance(from, to);
-            let e = self.e_value(e_per_mm * length);
-            let f = self.feed(speed_mm_s);
-            let _ = writeln!(self.out, "G1 X{} Y{} E{e}{f}", num(to[0], 3), num(to[1], 3));
+            self.out.push_str("G1");
+            self.push_xy(to);
+            self.push_e(e_per_mm * length);
+            self.push_feed(speed_mm_s);
+            self.out.push('\n');
             self.estimator
                 .xy_move(from, to, speed_mm_s, self.s.print_accel_mm_s2);
             self.filament_mm += e_per_mm * length;

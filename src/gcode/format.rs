@@ -3,15 +3,27 @@
 
 /// `value` with at most `decimals` decimals, trailing zeros and point removed, `-0` as `0`.
 pub fn num(value: f64, decimals: usize) -> String {
-    let mut text = format!("{value:.decimals$}");
-    if text.contains('.') {
-        let trimmed = text.trim_end_matches('0').trim_end_matches('.').len();
-        text.truncate(trimmed);
-    }
-    if text == "-0" {
-        text = "0".to_string();
-    }
+    let mut text = String::new();
+    push_num(&mut text, value, decimals);
     text
+}
+
+/// [`num`] appended to `out` without an intermediate allocation (the writer's hot path).
+pub fn push_num(out: &mut String, value: f64, decimals: usize) {
+    use std::fmt::Write as _;
+    let start = out.len();
+    let _ = write!(out, "{value:.decimals$}");
+    if out[start..].contains('.') {
+        let kept = out[start..]
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .len();
+        out.truncate(start + kept);
+    }
+    if &out[start..] == "-0" {
+        out.truncate(start);
+        out.push('0');
+    }
 }
 
 /// A duration as PrusaSlicer writes it: `1d 2h 3m 4s`, leading zero units left out.

@@ -5,7 +5,8 @@
 //! on the bed with a skirt, [`body`] writes the layers for the firmware flavor ([`flavor`])
 //! with the comments viewers read and the time estimate of [`estimate`], and this module
 //! wraps the body in a header and the profile's start and end templates ([`template`]).
-//! [`write_gcode`] builds the text; [`write_gcode_file`] also writes it atomically. Slicer
+//! [`write_gcode`] builds the text; [`write_gcode_file`] also writes it atomically;
+//! [`run_stage`] is the stage as `toolpaths` and `design` run it (file + report). Slicer
 //! post-processing uses [`plan::plan_print`] and [`body::write_body`] with its own settings.
 
 pub mod body;
@@ -22,7 +23,7 @@ pub use body::{
 pub use plan::{plan_print, Placement};
 
 use crate::formats::report::LayerReport;
-use crate::formats::{PathsFile, Report};
+use crate::formats::{PathsFile, PlateFile, Report};
 use crate::profiles::{Material, Printer};
 use crate::Result;
 use format::num;
@@ -159,6 +160,25 @@ pub fn write_gcode_file(
 ) -> Result<GcodeOutput> {
     let output = write_gcode(paths, plate_outline, printer, material, options)?;
     crate::formats::write_atomic(out_path, |w| w.write_all(output.text.as_bytes()))?;
+    Ok(output)
+}
+
+/// The G-code stage of `toolpaths` and `design`: writes `out_path` (atomically) from the
+/// ordered layers of `plate`, with the skirt around the plate's vertices, then records the
+/// statistics and the stage's wall time (`timings_s.gcode`) in `report`.
+pub fn run_stage(
+    out_path: &Path,
+    paths: &PathsFile,
+    plate: &PlateFile,
+    printer: &Printer,
+    material: &Material,
+    options: &GcodeOptions,
+    report: &mut Report,
+) -> Result<GcodeOutput> {
+    let started = std::time::Instant::now();
+    let output = write_gcode_file(out_path, paths, &plate.vertices, printer, material, options)?;
+    output.stats.apply_to(report);
+    report.timings_s.gcode = started.elapsed().as_secs_f64();
     Ok(output)
 }
 
