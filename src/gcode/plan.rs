@@ -382,3 +382,81 @@ fn check_on_bed(layers: &[PlannedLayer], printer: &Printer) -> Result<BoundingBo
     )
     .ok_or_else(|| Error::usage("nothing to print: the layers have no paths"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::PathLayer;
+    use crate::profiles::{load_material, load_printer};
+
+    fn plate(width: f64, depth: f64) -> (PathsFile, Vec<[f64; 2]>) {
+        let outline = vec![[0.0, 0.0], [width, 0.0], [width, depth], [0.0, depth]];
+        let paths = PathsFile {
+            layers: vec![PathLayer {
+                index: 1,
+                z: 0.08,
+                paths: vec![vec![[1.0, 1.0], [width - 1.0, 1.0]]],
+            }],
+        };
+        (paths, outline)
+    }
+
+    fn plan(width: f64, depth: f64, copies: u32, printer: &str) -> Result<(PrintPlan, Placement)> {
+        let (paths, outline) = plate(width, depth);
+        let options = GcodeOptions {
+            copies,
+            ..GcodeOptions::default()
+        };
+        plan_print(
+            &paths,
+            &outline,
+            &load_printer(printer).unwrap(),
+            &load_material("polymax-pla-grey").unwrap(),
+            &options,
+        )
+    }
+
+    #[test]
+    fn grid_uses_the_room_the_bed_has() {
+        // 100 × 20 mm plates on a 300 × 300 mm bed: stacked in one column, since two
+        // columns would fill 71 % of the bed's width.
+        let (_, placement) = plan(100.0, 20.0, 3, "cr10s-pro").unwrap();
+        assert_eq!((placement.columns, placement.rows), (1, 3));
+        // Square plates: a square grid.
+        let (_, placement) = plan(50.0, 50.0, 4, "cr10s-pro").unwrap();
+        assert_eq!((placement.columns, placement.rows), (2, 2));
+        // Five copies leave a partial last row, still inside the bed.
+        let (plan5, placement) = plan(50.0, 50.0, 5, "cr10s-pro").unwrap();
+        assert_eq!(placement.copy_centers_mm.len(), 5);
+        assert_eq!(plan5.layers[0].paths.len(), 5);
+        assert!(placement.print_area.min[0] >= 0.0 && placement.print_area.max[1] <= 300.0);
+    }
+
+    #[test]
+    fn skirt_loops_sit_at_their_distances_outermost_first() {
+        let (plan, placement) = plan(20.0, 10.0, 1, "cr10s-pro").unwrap();
+        let skirt = &plan.layers[0].skirt;
+        assert_eq!(skirt.len(), 3);
+        let widths: Vec<f64> = skirt
+            .iter()
+            .map(|l| BoundingBox::of_points(l).unwrap().size()[0])
+            .collect();
+        // 3, 3.4 and 3.8 mm around the 20 mm wide plate, outermost first.
+        for (w, d) in widths.iter().zip([3.8, 3.4, 3.0]) {
+            assert!((w - (20.0 + 2.0 * d)).abs() < 1e-9, "{widths:?}");
+        }
+        assert!((placement.print_area.size()[0] - 27.6).abs() < 1e-9);
+        // The plate is centred on the bed.
+        assert_eq!(placement.copy_centers_mm, vec![[150.0, 150.0]]);
+        let c = placement.print_area.center();
+        assert!((c[0] - 150.0).abs() < 1e-9 && (c[1] - 150.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_plate_exactly_as_wide_as_the_bed_fits_only_without_skirt_margin() {
+        // The Ender-3 bed is 220 mm: 212.4 mm + 2 × 3.8 mm of skirt fits exactly.
+        assert!(plan(212.4, 10.0, 1, "ender3").is_ok());
+        let err = plan(212.5, 10.0, 1, "ender3").unwrap_err();
+        assert!(err.to_string().contains("does not fit"), "{err}");
+    }
+}
