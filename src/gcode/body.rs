@@ -803,6 +803,28 @@ mod tests {
     }
 
     #[test]
+    fn absolute_e_can_continue_from_a_slicer_position() {
+        let mut s = settings();
+        s.start_e_mm = 100.0;
+        s.reset_e_each_layer = false;
+        s.progress = false;
+        let body = write_body(&line_plan(&[10.0], &[]), &s).unwrap();
+        assert!(!body.text.contains("G92") && !body.text.contains("M73"));
+        assert!(
+            body.text.contains("G1 E94 F3600 ; retract"),
+            "{}",
+            body.text
+        );
+        let expected_end = 100.0 + body.filament_mm - s.retraction.length_mm;
+        assert!((body.end_e_mm - expected_end).abs() < 1e-12);
+        // Firmware retraction leaves E alone.
+        s.retraction.firmware_retraction = true;
+        let body = write_body(&line_plan(&[10.0], &[]), &s).unwrap();
+        assert!(body.text.contains("G10 ; retract") && !body.text.contains("G1 E94"));
+        assert!((body.end_e_mm - (100.0 + body.filament_mm)).abs() < 1e-12);
+    }
+
+    #[test]
     fn progress_numbers_count_down() {
         assert_eq!(progress_numbers(0.0, 600.0), (0, 10));
         assert_eq!(progress_numbers(300.0, 600.0), (50, 5));
