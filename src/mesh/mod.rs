@@ -1,8 +1,10 @@
 //! Triangle meshes: the target shell and the flat plate (METHOD.md §1).
 //!
-//! Owns reading and writing OBJ files, validation with precise messages, connectivity
-//! ([`Topology`]), Loop subdivision with its sparse subdivision matrix, and the discrete
-//! operators (cotangent Laplacian, lumped mass) the later stages assemble from.
+//! Owns reading and writing OBJ files ([`obj`]), validation with precise messages
+//! ([`validate`](mod@validate)), connectivity ([`Topology`]), Loop subdivision with its sparse
+//! subdivision matrix ([`subdivide`]), the discrete operators (cotangent Laplacian, lumped
+//! mass) the later stages assemble from ([`operators`]) and analytic example surfaces
+//! ([`shapes`]).
 
 pub mod obj;
 pub mod operators;
@@ -13,7 +15,10 @@ pub(crate) mod test_support;
 pub mod topology;
 pub mod validate;
 
+pub use obj::{read_obj, write_obj};
+pub use subdivide::subdivide_to_min_faces;
 pub use topology::{Topology, TopologyError};
+pub use validate::{load_target, validate, MeshError, MeshSummary};
 
 use nalgebra::Vector3;
 

@@ -11,9 +11,13 @@
 //!   [`read_obj_with_info`] reports how many. Point and line elements are ignored.
 //! - Errors name the line where possible (out-of-range face indices, unreadable numbers).
 //!
-//! `tobj` renumbers vertices in the order faces first use them. To keep the file's numbering,
-//! each `v` line is handed to `tobj` with its 0-based index in the colour slot, and the index
-//! is read back from the parsed vertex colour (exact in f64 up to 2⁵³ vertices).
+//! Only `v` and `f` lines matter to the geometry, so only they are handed to `tobj`: face
+//! corners reduced to their position index (`1/4/1` → `1`), which also means a broken
+//! `vt`/`vn` reference or a material line cannot reject a good mesh. `tobj` renumbers
+//! vertices in the order faces first use them; to keep the file's numbering, each `v` line
+//! goes to `tobj` with its 0-based index in the colour slot, and the index is read back from
+//! the parsed vertex colour (exact in f64 up to 2⁵³ vertices). Bytes that are not UTF-8
+//! (e.g. Latin-1 comments) are replaced, not rejected.
 //!
 //! Writing prints every coordinate with Rust's shortest round-trip `{}` formatting, so a
 //! write→read cycle reproduces the f64 values exactly, and replaces the file atomically
@@ -45,14 +49,14 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
 /// Reads a triangle mesh from an OBJ file and reports what was dropped.
 pub fn read_obj_with_info(path: &Path) -> Result<(TriMesh, ObjInfo)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|_| Error::input(path, "not a text OBJ file (contains invalid UTF-8)"))?;
+    // Invalid UTF-8 (usually in comments) becomes U+FFFD; in a number it fails to parse.
+    let text = String::from_utf8_lossy(&bytes);
     parse_obj(&text).map_err(|message| Error::input(path, message))
 }
 
 /// Parses OBJ text; errors are one-line messages without the file name.
 pub fn parse_obj(text: &str) -> std::result::Result<(TriMesh, ObjInfo), String> {
-    let (tagged, file_vertices) = tag_vertex_lines(text)?;
+    let (tagged, file_vertices) = geometry_lines_for_tobj(text)?;
     // `..Default::default()` keeps this compiling if another crate enables the tobj features
     // (`merging`, `reordering`) that add fields.
     #[allow(clippy::needless_update)]
@@ -113,17 +117,31 @@ fn tokens(line: &str) -> (Option<&str>, Vec<&str>) {
     (words.next(), words.collect())
 }
 
-/// Rewrites every `v` line as `v x y z <index> 0 0` (see the module docs) and counts them.
-/// Checks the vertex lines' shape on the way so errors can name the line.
-fn tag_vertex_lines(text: &str) -> std::result::Result<(String, usize), String> {
+/// Keeps only the geometry for tobj: every `v` line as `v x y z <index> 0 0` (see the
+/// module docs) and every `f` line with position indices only. Returns the text and the
+/// number of vertices. Checks the vertex lines' shape on the way so errors name the line.
+fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), String> {
     let mut out = String::with_capacity(text.len() + text.len() / 4);
     let mut count = 0usize;
     for (line_no, line) in text.lines().enumerate() {
         let (keyword, values) = tokens(line);
-        if keyword != Some("v") {
-            // Comments are cut here because tobj only understands whole-line comments.
-            out.push_str(line.split('#').next().unwrap_or(""));
+        if keyword == Some("f") {
+            if values.len() < 3 {
+                return Err(format!(
+                    "line {}: a face needs at least 3 vertices, found {}",
+                    line_no + 1,
+                    values.len()
+                ));
+            }
+            out.push('f');
+            for corner in values {
+                out.push(' ');
+                out.push_str(corner.split('/').next().unwrap_or(""));
+            }
             out.push('\n');
+            continue;
+        }
+        if keyword != Some("v") {
             continue;
         }
         let line_no = line_no + 1;
@@ -179,18 +197,11 @@ fn describe_load_error(text: &str, vertex_count: usize, error: tobj::LoadError) 
             "a face refers to a vertex that does not exist (the file defines {vertex_count} vertices)"
         ),
         tobj::LoadError::FaceParseError => "a face line could not be read".to_string(),
-        // Normal/texcoord indices are ignored for the geometry, but tobj still checks them.
-        tobj::LoadError::FaceNormalOutOfBounds => {
-            "a face refers to a normal (vn) that does not exist".to_string()
-        }
-        tobj::LoadError::FaceTexCoordOutOfBounds => {
-            "a face refers to a texture coordinate (vt) that does not exist".to_string()
-        }
         other => format!("cannot read OBJ: {other}"),
     }
 }
 
-/// First face (or line) element whose vertex index is unreadable or out of range, as a message.
+/// First face corner whose vertex index is unreadable or out of range, as a message.
 fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
     let mut defined_so_far = 0usize;
     for (line_no, line) in text.lines().enumerate() {
@@ -198,7 +209,7 @@ fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
         let (keyword, values) = tokens(line);
         match keyword {
             Some("v") => defined_so_far += 1,
-            Some("f") | Some("l") => {
+            Some("f") => {
                 for value in values {
                     let index_text = value.split('/').next().unwrap_or("");
                     let Ok(index) = index_text.parse::<i64>() else {
@@ -327,6 +338,14 @@ mod tests {
     }
 
     #[test]
+    fn broken_texture_and_normal_references_do_not_matter() {
+        // vt 9 and vn 7 do not exist, and the material line is empty: geometry is fine.
+        let text = "usemtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/9/7 2/9/7 3/9/7\nl 1 2\n";
+        let (mesh, _) = parse_obj(text).unwrap();
+        assert_eq!(mesh.faces, vec![[0, 1, 2]]);
+    }
+
+    #[test]
     fn negative_indices_and_comments_are_understood() {
         let text = "v 0 0 0 # origin\nv 1 0 0\nv 0 1 0\nf -3 -2 -1 # last three\n";
         let (mesh, _) = parse_obj(text).unwrap();
@@ -362,6 +381,8 @@ mod tests {
         );
         let message = parse_obj("v 0 0 0\nv 1 zero 0\n").unwrap_err();
         assert_eq!(message, "line 2: cannot read vertex coordinate `zero`");
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
+        assert_eq!(message, "line 3: a face needs at least 3 vertices, found 2");
         let message = parse_obj("v 0 0\n").unwrap_err();
         assert!(
             message.starts_with("line 1: a vertex needs 3 coordinates"),
