@@ -97,9 +97,52 @@ pub fn cotangent_laplacian_from_cotangents(
             triplets.push(Triplet::new(j, i, -w));
         }
     }
-    // Duplicate entries are summed by faer; the indices are in range by construction.
-    SparseColMat::try_new_from_triplets(vertex_count, vertex_count, &triplets)
-        .expect("Laplacian triplets index a vertex_count × vertex_count matrix")
+    sparse_from_triplets(vertex_count, vertex_count, &triplets)
+}
+
+/// Assembles a sparse matrix from `(row, col, value)` triplets, summing duplicates, with
+/// sorted row indices in each column. Same result as faer's `try_new_from_triplets`, but a
+/// bucket sort by column makes it several times faster on mesh-sized inputs (millions of
+/// entries, a dozen per column). Panics if an index is out of range (a caller bug).
+pub fn sparse_from_triplets(
+    nrows: usize,
+    ncols: usize,
+    triplets: &[Triplet<usize, usize, f64>],
+) -> SparseColMat<usize, f64> {
+    let mut start = vec![0usize; ncols + 1];
+    for t in triplets {
+        assert!(t.row < nrows && t.col < ncols, "triplet index out of range");
+        start[t.col + 1] += 1;
+    }
+    for j in 0..ncols {
+        start[j + 1] += start[j];
+    }
+    let mut next = start.clone();
+    let mut bucket = vec![(0usize, 0.0f64); triplets.len()];
+    for t in triplets {
+        bucket[next[t.col]] = (t.row, t.val);
+        next[t.col] += 1;
+    }
+    let mut col_ptr = Vec::with_capacity(ncols + 1);
+    let mut row_idx = Vec::with_capacity(triplets.len());
+    let mut values = Vec::with_capacity(triplets.len());
+    col_ptr.push(0);
+    for j in 0..ncols {
+        let column = &mut bucket[start[j]..start[j + 1]];
+        column.sort_unstable_by_key(|&(row, _)| row);
+        for &(row, value) in column.iter() {
+            if row_idx.len() > col_ptr[j] && row_idx.last() == Some(&row) {
+                *values.last_mut().expect("values parallel row_idx") += value;
+            } else {
+                row_idx.push(row);
+                values.push(value);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    let symbolic =
+        faer::sparse::SymbolicSparseColMat::new_checked(nrows, ncols, col_ptr, None, row_idx);
+    SparseColMat::new(symbolic, values)
 }
 
 /// Cotangent Laplacian of the mesh (`positions.len()` square, positive semi-definite; see the
@@ -317,6 +360,31 @@ mod tests {
                 gradient[i]
             );
         }
+    }
+
+    #[test]
+    fn triplet_assembly_matches_faer_and_sums_duplicates() {
+        let mut rng = TestRng::new(9);
+        let triplets: Vec<_> = (0..500)
+            .map(|_| {
+                let row = (rng.next_u64() % 13) as usize;
+                let col = (rng.next_u64() % 7) as usize;
+                Triplet::new(row, col, rng.uniform(-1.0, 1.0))
+            })
+            .collect();
+        let ours = sparse_from_triplets(13, 7, &triplets);
+        let faers = SparseColMat::try_new_from_triplets(13, 7, &triplets).unwrap();
+        assert_eq!(ours.symbolic().col_ptr(), faers.symbolic().col_ptr());
+        assert_eq!(ours.symbolic().row_idx(), faers.symbolic().row_idx());
+        for (a, b) in ours.val().iter().zip(faers.val()) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        // An empty column and an empty matrix are fine.
+        let sparse =
+            sparse_from_triplets(3, 3, &[Triplet::new(2, 0, 1.0), Triplet::new(2, 0, 2.0)]);
+        assert_eq!(sparse.symbolic().col_ptr(), &[0, 1, 1, 1]);
+        assert_eq!(sparse.val(), &[3.0]);
+        assert_eq!(sparse_from_triplets(0, 0, &[]).compute_nnz(), 0);
     }
 
     #[test]

@@ -18,7 +18,7 @@
 use faer::sparse::{SparseColMat, Triplet};
 use faer::Par;
 
-use super::operators::sparse_times_points;
+use super::operators::{sparse_from_triplets, sparse_times_points};
 use super::{Topology, TriMesh};
 use crate::{Error, Result};
 
@@ -90,8 +90,7 @@ pub fn loop_subdivide(mesh: &TriMesh, topology: &Topology) -> (TriMesh, SparseCo
             }
         }
     }
-    let subdivision = SparseColMat::try_new_from_triplets(new_count, old_count, &triplets)
-        .expect("subdivision triplets index a new × old matrix");
+    let subdivision = sparse_from_triplets(new_count, old_count, &triplets);
 
     let faces = mesh
         .faces
@@ -110,7 +109,7 @@ pub fn loop_subdivide(mesh: &TriMesh, topology: &Topology) -> (TriMesh, SparseCo
 /// The `n × n` identity as a sparse matrix (zero subdivision steps).
 pub fn sparse_identity(n: usize) -> SparseColMat<usize, f64> {
     let triplets: Vec<_> = (0..n).map(|i| Triplet::new(i, i, 1.0)).collect();
-    SparseColMat::try_new_from_triplets(n, n, &triplets).expect("diagonal indices are in range")
+    sparse_from_triplets(n, n, &triplets)
 }
 
 /// Number of Loop steps needed to reach at least `min_faces` faces from `faces` faces.
