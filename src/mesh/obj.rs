@@ -135,8 +135,15 @@ fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), S
             }
             out.push('f');
             for corner in values {
+                let position = corner.split('/').next().unwrap_or("");
+                if position.is_empty() {
+                    return Err(format!(
+                        "line {}: face corner `{corner}` has no vertex index",
+                        line_no + 1
+                    ));
+                }
                 out.push(' ');
-                out.push_str(corner.split('/').next().unwrap_or(""));
+                out.push_str(position);
             }
             out.push('\n');
             continue;
@@ -383,6 +390,8 @@ mod tests {
         assert_eq!(message, "line 2: cannot read vertex coordinate `zero`");
         let message = parse_obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
         assert_eq!(message, "line 3: a face needs at least 3 vertices, found 2");
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 /3\n").unwrap_err();
+        assert_eq!(message, "line 4: face corner `/3` has no vertex index");
         let message = parse_obj("v 0 0\n").unwrap_err();
         assert!(
             message.starts_with("line 1: a vertex needs 3 coordinates"),
