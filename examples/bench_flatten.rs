@@ -1,0 +1,200 @@
+//! Benchmark of the flattening (issue 4, item 8): parameterization time (Tutte + ARAP +
+//! anisotropic local/global + smoothing) and distortion for saddle (2048 faces, wD 0), beetle
+//! (2112 faces, wD 0) and face (3996 faces, wD 0.1), then every shared mesh at its paper
+//! width and wD to show that all of them flatten.
+//!
+//! Run: `cargo run --release --example bench_flatten [MESH_DIR]` (default
+//! `../shared/meshes`, resolved from the crate root).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use shrink_morph::flatten::{flatten, scale_to_width, FlattenOptions, Flattening};
+use shrink_morph::mesh::{Topology, TriMesh};
+
+/// Reads `v`/`f` lines of an OBJ file (polygons fan-triangulated).
+// TODO(merge): replace with crate::mesh::obj::read_obj.
+fn read_obj_minimal(path: &Path) -> Result<TriMesh, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut mesh = TriMesh::default();
+    for line in text.lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f64> = it.take(3).filter_map(|s| s.parse().ok()).collect();
+                if c.len() != 3 {
+                    return Err(format!("bad vertex line: {line}"));
+                }
+                mesh.positions.push(Vector3::new(c[0], c[1], c[2]));
+            }
+            Some("f") => {
+                let n = mesh.positions.len() as i64;
+                let idx: Vec<usize> = it
+                    .filter_map(|s| s.split('/').next()?.parse::<i64>().ok())
+                    .map(|i| {
+                        if i < 0 {
+                            (n + i) as usize
+                        } else {
+                            (i - 1) as usize
+                        }
+                    })
+                    .collect();
+                for k in 1..idx.len().saturating_sub(1) {
+                    mesh.faces.push([idx[0], idx[k], idx[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(mesh)
+}
+
+/// One midpoint 1→4 split of every face (stand-in for Loop subdivision until it is merged:
+/// same face count, no smoothing of positions).
+// TODO(merge): replace with crate::mesh::subdivide (Loop).
+fn midpoint_split(mesh: &TriMesh) -> TriMesh {
+    let mut positions = mesh.positions.clone();
+    let mut midpoint = std::collections::HashMap::new();
+    let mut mid = |a: usize, b: usize, positions: &mut Vec<Vector3<f64>>| -> usize {
+        *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
+            positions.push(0.5 * (positions[a] + positions[b]));
+            positions.len() - 1
+        })
+    };
+    let mut faces = Vec::with_capacity(mesh.faces.len() * 4);
+    for &[a, b, c] in &mesh.faces {
+        let ab = mid(a, b, &mut positions);
+        let bc = mid(b, c, &mut positions);
+        let ca = mid(c, a, &mut positions);
+        faces.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+    }
+    TriMesh::new(positions, faces)
+}
+
+fn run(
+    dir: &Path,
+    name: &str,
+    width_mm: f64,
+    wd: f64,
+    min_faces: usize,
+) -> Result<Flattening, String> {
+    let mut mesh = read_obj_minimal(&dir.join(format!("{name}.obj")))?;
+    mesh = scale_to_width(&mesh, width_mm).map_err(|e| e.to_string())?;
+    while mesh.faces.len() < min_faces {
+        mesh = midpoint_split(&mesh);
+    }
+    let topology = Topology::build(mesh.positions.len(), &mesh.faces).map_err(|e| e.to_string())?;
+    let options = FlattenOptions {
+        width_mm,
+        smoothing_wd: wd,
+        ..FlattenOptions::default()
+    };
+    // BENCH_HANDOFF overrides the local/global → Newton hand-over tolerance.
+    let options = match std::env::var("BENCH_HANDOFF")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        Some(handoff) => FlattenOptions {
+            newton_handoff: handoff,
+            ..options
+        },
+        None => options,
+    };
+    let started = Instant::now();
+    let result = flatten(&mesh, &topology, 0.58, 1.08, &options).map_err(|e| e.to_string())?;
+    let wall = started.elapsed().as_secs_f64();
+    let t = &result.timings;
+    let it = &result.iterations;
+    let d = &result.distortion;
+    let holes = topology.boundary_loops.len().saturating_sub(1);
+    println!(
+        "{name:15} faces {:5} holes {holes} wD {wd:<4} | total {:.4} s (wall {wall:.4}) = tutte {:.4} + arap {:.4} ({} it{}) + aniso {:.4} ({} it{}) + smooth {:.4} (newton {:.4} s, {} it{})",
+        mesh.faces.len(),
+        t.total_s,
+        t.tutte_s,
+        t.arap_s,
+        it.arap,
+        if it.arap_converged { "" } else { ", NOT converged" },
+        t.anisotropic_s,
+        it.anisotropic,
+        if it.anisotropic_converged { "" } else { ", NOT converged" },
+        t.smoothing_s,
+        t.newton_s,
+        it.newton,
+        if it.newton_converged {
+            ""
+        } else if it.newton_stalled {
+            ", stalled"
+        } else {
+            ", NOT converged"
+        },
+    );
+    println!(
+        "{:15} |σ_big−1/λ1| mean {:.2e} max {:.2e}; |σ_small−1/λ2| mean {:.2e} max {:.2e}; plate faces CCW: {}",
+        "",
+        d.big_mean,
+        d.big_max,
+        d.small_mean,
+        d.small_max,
+        result
+            .target
+            .faces
+            .iter()
+            .all(|f| shrink_morph::flatten::geometry::signed_area_2d(&result.plate_positions, f) > 0.0)
+    );
+    Ok(result)
+}
+
+/// `BENCH_ONLY=name` restricts the run to one mesh (for profiling).
+fn selected(name: &str) -> bool {
+    std::env::var("BENCH_ONLY").map_or(true, |only| only == name)
+}
+
+fn main() {
+    let dir = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes"));
+    let dir = if dir.exists() {
+        dir
+    } else {
+        PathBuf::from("/work/shared/meshes")
+    };
+    println!("benchmark (reference C++, 2 cores: saddle 0.10 s, beetle 1.24 s, face 7.1 s)");
+    let mut failed = false;
+    for (name, width, wd, min_faces) in [
+        ("saddle", 100.0, 0.0, 2048),
+        ("beetle", 200.0, 0.0, 2112),
+        ("face", 200.0, 0.1, 3996),
+    ] {
+        if !selected(name) {
+            continue;
+        }
+        if let Err(e) = run(&dir, name, width, wd, min_faces) {
+            println!("{name}: FAILED: {e}");
+            failed = true;
+        }
+    }
+    println!("all six meshes (paper widths and wD, min-faces 1000, midpoint splits):");
+    for (name, width, wd) in [
+        ("hemisphere", 150.0, 0.1),
+        ("hemisphere-big", 150.0, 0.1),
+        ("saddle", 100.0, 0.0),
+        ("beetle", 200.0, 0.0),
+        ("face", 200.0, 0.1),
+        ("top", 250.0, 0.0),
+        ("hat", 100.0, 0.1),
+    ] {
+        if !selected(name) {
+            continue;
+        }
+        if let Err(e) = run(&dir, name, width, wd, 1000) {
+            println!("{name}: FAILED: {e}");
+            failed = true;
+        }
+    }
+    if failed {
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,164 @@
+//! Local/global parameterization (Liu et al. 2008) with prescribed singular values
+//! (METHOD.md §2, ARAP and anisotropic bullets). The local step replaces, per face and in
+//! parallel, the Jacobian's singular values by the targets (closed-form 2×2 SVD through the
+//! conformal invariants of [`super::geometry`]); the global step is one cotangent-Laplacian
+//! solve for both plate coordinates, with the Laplacian factorized once at construction.
+
+use faer::Mat;
+use nalgebra::Vector2;
+use rayon::prelude::*;
+
+use super::geometry::{invariants_to_jacobian, SurfaceFrames};
+use super::sparse::{Factor, SymmetricPattern};
+
+/// A local/global solver bound to one surface, its Laplacian factorized once.
+#[derive(Debug)]
+pub struct LocalGlobalSolver<'a> {
+    frames: &'a SurfaceFrames,
+    factor: Factor,
+    free_index: Vec<Option<usize>>,
+    pinned_vertex: usize,
+    /// L[free, pinned] column: moves the pinned vertex's contribution to the right side.
+    pinned_coupling: Vec<f64>,
+}
+
+/// What a local/global run did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalGlobalReport {
+    /// Local/global iterations performed.
+    pub iterations: usize,
+    /// Largest per-face change of a singular value in the last iteration.
+    pub last_change: f64,
+    /// True when `last_change` fell below the tolerance.
+    pub converged: bool,
+}
+
+impl<'a> LocalGlobalSolver<'a> {
+    /// Assembles and factorizes the cotangent Laplacian of `frames` over `vertex_count`
+    /// vertices, with one vertex pinned to remove the translation.
+    pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, String> {
+        let pinned_vertex = frames.faces.first().ok_or("the mesh has no faces")?[0];
+        let mut free_index = vec![None; vertex_count];
+        let mut next = 0;
+        for (v, slot) in free_index.iter_mut().enumerate() {
+            if v != pinned_vertex {
+                *slot = Some(next);
+                next += 1;
+            }
+        }
+        let elements: Vec<Vec<usize>> = frames.faces.iter().map(|f| f.to_vec()).collect();
+        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+        let mut values = pattern.zero_values();
+        let mut pinned_coupling = vec![0.0; next];
+        for (f, face) in frames.faces.iter().enumerate() {
+            let block = frames.laplacian_block(f);
+            pattern.add_element(&mut values, f, &block);
+            for i in 0..3 {
+                for j in 0..3 {
+                    if let (Some(r), true) = (free_index[face[i]], face[j] == pinned_vertex) {
+                        pinned_coupling[r] += block[3 * i + j];
+                    }
+                }
+            }
+        }
+        // A vertex without faces or a second component makes this singular: say so.
+        let factor = pattern
+            .factorize(&values)
+            .map_err(|e| format!("{e} (is the mesh one connected piece?)"))?;
+        Ok(LocalGlobalSolver {
+            frames,
+            factor,
+            free_index,
+            pinned_vertex,
+            pinned_coupling,
+        })
+    }
+
+    /// Runs local/global iterations on `plate` towards singular values (`target_big`,
+    /// `target_small`) until no face's singular values change by more than `tolerance`
+    /// between iterations, or `max_iterations` is reached.
+    pub fn solve(
+        &self,
+        plate: &mut [Vector2<f64>],
+        target_big: f64,
+        target_small: f64,
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> LocalGlobalReport {
+        let frames = self.frames;
+        let n_free = self.pinned_coupling.len();
+        let half_sum = 0.5 * (target_big + target_small);
+        let half_diff = 0.5 * (target_big - target_small);
+        let mut previous: Option<Vec<(f64, f64)>> = None;
+        let mut report = LocalGlobalReport {
+            iterations: 0,
+            last_change: f64::INFINITY,
+            converged: false,
+        };
+        let mut rhs = Mat::<f64>::zeros(n_free, 2);
+        loop {
+            // Local step: nearest matrix with the target singular values, same singular
+            // vectors (and the orientation-preserving one when the face is flipped). The
+            // singular values of the current plate come out of the same pass.
+            let local: Vec<((f64, f64), [f64; 4])> = (0..frames.face_count())
+                .into_par_iter()
+                .with_min_len(256)
+                .map(|f| {
+                    let [e, h, ff, g] = frames.invariants(f, plate);
+                    let q = (e * e + h * h).sqrt();
+                    let r = (ff * ff + g * g).sqrt();
+                    let (ce, ch) = if q > 0.0 { (e / q, h / q) } else { (1.0, 0.0) };
+                    let (cf, cg) = if r > 0.0 { (ff / r, g / r) } else { (1.0, 0.0) };
+                    let target = invariants_to_jacobian([
+                        half_sum * ce,
+                        half_sum * ch,
+                        half_diff * cf,
+                        half_diff * cg,
+                    ]);
+                    ((q + r, q - r), target)
+                })
+                .collect();
+            let current: Vec<(f64, f64)> = local.iter().map(|l| l.0).collect();
+            if let Some(previous) = &previous {
+                report.last_change = current
+                    .iter()
+                    .zip(previous)
+                    .map(|(c, p)| (c.0 - p.0).abs().max((c.1 - p.1).abs()))
+                    .fold(0.0, f64::max);
+                if report.last_change < tolerance {
+                    report.converged = true;
+                    break;
+                }
+            }
+            if report.iterations >= max_iterations {
+                break;
+            }
+            previous = Some(current);
+            // Global step: L x = Σ_f A_f ∇φ_i · T_f row, per coordinate.
+            let pinned = plate[self.pinned_vertex];
+            for r in 0..n_free {
+                rhs[(r, 0)] = -self.pinned_coupling[r] * pinned.x;
+                rhs[(r, 1)] = -self.pinned_coupling[r] * pinned.y;
+            }
+            for (f, face) in frames.faces.iter().enumerate() {
+                let [a, b, c, d] = local[f].1;
+                let area = frames.areas[f];
+                for (k, &v) in face.iter().enumerate() {
+                    if let Some(r) = self.free_index[v] {
+                        let g = frames.grads[f][k];
+                        rhs[(r, 0)] += area * (a * g.x + b * g.y);
+                        rhs[(r, 1)] += area * (c * g.x + d * g.y);
+                    }
+                }
+            }
+            self.factor.solve_in_place(&mut rhs);
+            for (v, p) in plate.iter_mut().enumerate() {
+                if let Some(r) = self.free_index[v] {
+                    *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
+                }
+            }
+            report.iterations += 1;
+        }
+        report
+    }
+}

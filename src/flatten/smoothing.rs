@@ -1,0 +1,630 @@
+//! Smoothed parameterization (paper eq. 12, METHOD.md §2 "optional smoothing"): Newton's
+//! method on
+//! E(P) = Σ_f A_f/A · ((σ_big − 1/λ1)² + (σ_small − 1/λ2)²) + wD · Σ_e w_e sin²(α_f − α_g)
+//! over the plate positions P, with exact gradients and Hessians derived by hand in the
+//! conformal invariants `[E, H, F, G]` of each face's Jacobian (see [`super::geometry`]).
+//!
+//! In those coordinates σ_big = Q + R and σ_small = Q − R (Q = |(E, H)|, R = |(F, G)|), so
+//! the distortion is 2(Q² + R²) − 2(s₁ + s₂)Q − 2(s₁ − s₂)R + const: a quadratic minus two
+//! cones, whose Hessians project onto the PSD cone in closed form. The smoothness term is
+//! (1 − cos Φ)/2 with Φ = 2α_f − 2α_g = β_f + γ_f − β_g − γ_g, β = atan2(H, E),
+//! γ = atan2(G, F): doubled angles, so α and α + π are the same line everywhere.
+//! The Newton matrix sums per-element PSD parts; its sparsity pattern and symbolic Cholesky
+//! are built once; steps are backtracked until the energy decreases and no face flips.
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
+use rayon::prelude::*;
+
+use super::geometry::{singular_values, SurfaceFrames};
+use super::sparse::SymmetricPattern;
+
+/// Maps a face's six plate coordinates (x0, y0, x1, y1, x2, y2) to `[E, H, F, G]`.
+type InvariantMap = SMatrix<f64, 4, 6>;
+
+/// Per-element value, gradient and Hessian in the element's local variables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementDerivatives<const N: usize> {
+    /// Energy of the element.
+    pub value: f64,
+    /// Gradient.
+    pub gradient: SVector<f64, N>,
+    /// Hessian: exact, or its PSD part when projection was asked for.
+    pub hessian: SMatrix<f64, N, N>,
+}
+
+/// The smoothed-parameterization energy of one surface.
+#[derive(Debug, Clone)]
+pub struct SmoothingEnergy<'a> {
+    frames: &'a SurfaceFrames,
+    maps: Vec<InvariantMap>,
+    /// Weight A_f / A of each face's distortion.
+    face_weights: Vec<f64>,
+    /// Interior edges as (face f, face g, wD · w_e).
+    edge_terms: Vec<(usize, usize, f64)>,
+    target_big: f64,
+    target_small: f64,
+}
+
+/// What a Newton run did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonReport {
+    /// Newton iterations performed.
+    pub iterations: usize,
+    /// Energy at the start.
+    pub initial_energy: f64,
+    /// Energy at the end.
+    pub final_energy: f64,
+    /// Last Newton decrement −gᵀd / 2.
+    pub decrement: f64,
+    /// True when the decrement fell below the tolerance.
+    pub converged: bool,
+    /// True when Newton stopped because the energy no longer decreased (to round-off, or
+    /// because every further step would turn a face over) before meeting the tolerance.
+    pub stalled: bool,
+}
+
+impl<'a> SmoothingEnergy<'a> {
+    /// Sets up the energy. `edge_faces` and `dual_weights` are per mesh edge (boundary edges
+    /// are skipped); `wd` is the smoothing weight wD; the targets are 1/λ1 and 1/λ2.
+    pub fn new(
+        frames: &'a SurfaceFrames,
+        edge_faces: &[[Option<usize>; 2]],
+        dual_weights: &[f64],
+        wd: f64,
+        target_big: f64,
+        target_small: f64,
+    ) -> Self {
+        let total_area = frames.total_area();
+        let maps = (0..frames.face_count())
+            .map(|f| invariant_map(&frames.grads[f]))
+            .collect();
+        let face_weights = frames.areas.iter().map(|a| a / total_area).collect();
+        let edge_terms = if wd > 0.0 {
+            edge_faces
+                .iter()
+                .zip(dual_weights)
+                .filter_map(|(ef, &w)| match ef {
+                    [Some(f), Some(g)] if w > 0.0 => Some((*f, *g, wd * w)),
+                    _ => None,
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        SmoothingEnergy {
+            frames,
+            maps,
+            face_weights,
+            edge_terms,
+            target_big,
+            target_small,
+        }
+    }
+
+    fn face_variables(&self, f: usize, plate: &[Vector2<f64>]) -> SVector<f64, 6> {
+        let [a, b, c] = self.frames.faces[f].map(|v| plate[v]);
+        SVector::<f64, 6>::from([a.x, a.y, b.x, b.y, c.x, c.y])
+    }
+
+    fn invariants(&self, f: usize, plate: &[Vector2<f64>]) -> Vector4<f64> {
+        self.maps[f] * self.face_variables(f, plate)
+    }
+
+    /// Distortion term of face `f` in its six plate coordinates.
+    pub fn face_element(
+        &self,
+        f: usize,
+        plate: &[Vector2<f64>],
+        project: bool,
+    ) -> ElementDerivatives<6> {
+        let inv = self.invariants(f, plate);
+        let d = distortion_in_invariants(
+            inv,
+            self.face_weights[f],
+            self.target_big,
+            self.target_small,
+            project,
+        );
+        let map = &self.maps[f];
+        ElementDerivatives {
+            value: d.value,
+            gradient: map.transpose() * d.gradient,
+            hessian: map.transpose() * d.hessian * map,
+        }
+    }
+
+    /// Smoothness term of interior edge term `e` in the twelve coordinates of its two faces
+    /// (face f's corners, then face g's; shared vertices appear twice).
+    pub fn edge_element(
+        &self,
+        e: usize,
+        plate: &[Vector2<f64>],
+        project: bool,
+    ) -> ElementDerivatives<12> {
+        let (f, g, weight) = self.edge_terms[e];
+        let d = alignment_in_invariants(
+            self.invariants(f, plate),
+            self.invariants(g, plate),
+            weight,
+            project,
+        );
+        let mut map = SMatrix::<f64, 8, 12>::zeros();
+        map.fixed_view_mut::<4, 6>(0, 0).copy_from(&self.maps[f]);
+        map.fixed_view_mut::<4, 6>(4, 6).copy_from(&self.maps[g]);
+        ElementDerivatives {
+            value: d.value,
+            gradient: map.transpose() * d.gradient,
+            hessian: map.transpose() * d.hessian * map,
+        }
+    }
+
+    /// Number of interior-edge smoothness terms.
+    pub fn edge_term_count(&self) -> usize {
+        self.edge_terms.len()
+    }
+
+    /// Total energy at `plate`.
+    pub fn energy(&self, plate: &[Vector2<f64>]) -> f64 {
+        let faces: f64 = (0..self.frames.face_count())
+            .into_par_iter()
+            .map(|f| {
+                let (big, small) = singular_values(self.invariants(f, plate).into());
+                self.face_weights[f]
+                    * ((big - self.target_big).powi(2) + (small - self.target_small).powi(2))
+            })
+            .sum();
+        let edges: f64 = self
+            .edge_terms
+            .par_iter()
+            .map(|&(f, g, w)| {
+                let phi = doubled_angle(self.invariants(f, plate))
+                    - doubled_angle(self.invariants(g, plate));
+                0.5 * w * (1.0 - phi.cos())
+            })
+            .sum();
+        faces + edges
+    }
+
+    /// Newton's method from `plate` (modified in place) until the Newton decrement −gᵀd/2 is
+    /// below `tolerance` or `max_iterations` steps were taken. One vertex is pinned (the
+    /// translation); the rotation gauge is handled by a small diagonal shift.
+    pub fn minimize(
+        &self,
+        plate: &mut [Vector2<f64>],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Result<NewtonReport, String> {
+        let frames = self.frames;
+        let n_vertices = plate.len();
+        let pinned = frames.faces.first().ok_or("the mesh has no faces")?[0];
+        let mut free_index = vec![None; 2 * n_vertices];
+        let mut next = 0;
+        for (u, slot) in free_index.iter_mut().enumerate() {
+            if u / 2 != pinned {
+                *slot = Some(next);
+                next += 1;
+            }
+        }
+        let face_unknowns = |f: usize| -> Vec<usize> {
+            frames.faces[f]
+                .iter()
+                .flat_map(|&v| [2 * v, 2 * v + 1])
+                .collect()
+        };
+        let mut elements: Vec<Vec<usize>> = (0..frames.face_count()).map(face_unknowns).collect();
+        for &(f, g, _) in &self.edge_terms {
+            let mut unknowns = face_unknowns(f);
+            unknowns.extend(face_unknowns(g));
+            elements.push(unknowns);
+        }
+        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+
+        let mut energy = self.energy(plate);
+        let mut report = NewtonReport {
+            iterations: 0,
+            initial_energy: energy,
+            final_energy: energy,
+            decrement: f64::INFINITY,
+            converged: false,
+            stalled: false,
+        };
+        let mut shift_scale = 1e-10;
+        let mut previous_energy = energy;
+        let mut stagnant_steps = 0;
+        // Gradient and Hessian values (exact, or per-element PSD parts) at `plate`.
+        let assemble = |plate: &[Vector2<f64>], project: bool| -> (Vec<f64>, Vec<f64>) {
+            let face_parts: Vec<ElementDerivatives<6>> = (0..frames.face_count())
+                .into_par_iter()
+                .map(|f| self.face_element(f, plate, project))
+                .collect();
+            let edge_parts: Vec<ElementDerivatives<12>> = (0..self.edge_terms.len())
+                .into_par_iter()
+                .map(|e| self.edge_element(e, plate, project))
+                .collect();
+            let mut values = pattern.zero_values();
+            let mut gradient = vec![0.0; next];
+            let mut scatter = |element: usize, g: &[f64], h: &[f64]| {
+                for (&u, &gu) in elements[element].iter().zip(g) {
+                    if let Some(r) = free_index[u] {
+                        gradient[r] += gu;
+                    }
+                }
+                pattern.add_element(&mut values, element, h);
+            };
+            // nalgebra is column-major; the Hessians are symmetric, so row-major is equal.
+            for (f, part) in face_parts.iter().enumerate() {
+                scatter(f, part.gradient.as_slice(), part.hessian.as_slice());
+            }
+            let n_faces = frames.face_count();
+            for (e, part) in edge_parts.iter().enumerate() {
+                scatter(
+                    n_faces + e,
+                    part.gradient.as_slice(),
+                    part.hessian.as_slice(),
+                );
+            }
+            (gradient, values)
+        };
+        while report.iterations < max_iterations {
+            // Exact Hessian first (fast final convergence); where it is indefinite, the sum
+            // of projected element Hessians with a gauge shift raised until it factorizes.
+            let (gradient, exact) = assemble(plate, false);
+            let exact_scale = pattern.mean_diagonal(&exact).abs().max(f64::MIN_POSITIVE);
+            let mut shifted = exact.clone();
+            pattern.shift_diagonal(&mut shifted, 1e-10 * exact_scale);
+            let factor = match pattern.factorize(&shifted) {
+                Ok(factor) => factor,
+                Err(_) => {
+                    let (_, values) = assemble(plate, true);
+                    let diagonal_scale = pattern.mean_diagonal(&values).max(f64::MIN_POSITIVE);
+                    loop {
+                        let mut shifted = values.clone();
+                        pattern.shift_diagonal(&mut shifted, shift_scale * diagonal_scale);
+                        match pattern.factorize(&shifted) {
+                            Ok(factor) => break factor,
+                            Err(e) if shift_scale > 1.0 => return Err(e),
+                            Err(_) => shift_scale *= 100.0,
+                        }
+                    }
+                }
+            };
+            let neg_gradient: Vec<f64> = gradient.iter().map(|g| -g).collect();
+            let direction = factor.solve(&neg_gradient);
+            let slope: f64 = gradient.iter().zip(&direction).map(|(g, d)| g * d).sum();
+            report.decrement = -0.5 * slope;
+            if std::env::var_os("SMOOTH_DEBUG").is_some() {
+                eprintln!(
+                    "newton {} energy {energy:.15e} decrement {:.3e} shift {shift_scale:.1e}",
+                    report.iterations, report.decrement
+                );
+            }
+            if !(report.decrement.is_finite()) {
+                return Err("Newton direction is not finite".into());
+            }
+            if report.decrement < tolerance {
+                report.converged = true;
+                break;
+            }
+            // Backtracking: sufficient decrease and no face turned over.
+            let start = plate.to_vec();
+            let mut step = 1.0;
+            let mut accepted = false;
+            for _ in 0..50 {
+                for (v, p) in plate.iter_mut().enumerate() {
+                    let dx = free_index[2 * v].map_or(0.0, |r| direction[r]);
+                    let dy = free_index[2 * v + 1].map_or(0.0, |r| direction[r]);
+                    *p = start[v] + step * Vector2::new(dx, dy);
+                }
+                let no_flip = (0..frames.face_count())
+                    .into_par_iter()
+                    .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0);
+                if no_flip {
+                    let trial = self.energy(plate);
+                    if trial <= energy + 1e-4 * step * slope {
+                        energy = trial;
+                        accepted = true;
+                        break;
+                    }
+                }
+                step *= 0.5;
+            }
+            report.iterations += 1;
+            if !accepted {
+                plate.copy_from_slice(&start);
+                // The local model is poor (a face about to turn over, or round-off): move
+                // towards gradient descent by raising the shift; stop when that fails too.
+                if shift_scale >= 1e2 {
+                    report.stalled = true;
+                    break;
+                }
+                shift_scale = (shift_scale * 1e3).min(1e2);
+                continue;
+            }
+            if previous_energy - energy <= 1e-13 * previous_energy.abs() {
+                stagnant_steps += 1;
+                if stagnant_steps >= 3 {
+                    report.stalled = true;
+                    break;
+                }
+            } else {
+                stagnant_steps = 0;
+            }
+            previous_energy = energy;
+            // A successful step means the shift can relax again.
+            shift_scale = (shift_scale * 0.1).max(1e-10);
+        }
+        report.final_energy = energy;
+        Ok(report)
+    }
+}
+
+/// The 4×6 linear map from a face's plate coordinates to its `[E, H, F, G]`, given the
+/// face's hat-function gradients (a = Σ x_k gx_k, b = Σ x_k gy_k, c = Σ y_k gx_k, …).
+fn invariant_map(grads: &[Vector2<f64>; 3]) -> InvariantMap {
+    let mut m = InvariantMap::zeros();
+    for (k, g) in grads.iter().enumerate() {
+        let (x, y) = (2 * k, 2 * k + 1);
+        m[(0, x)] = 0.5 * g.x; // E = (a + d)/2
+        m[(0, y)] = 0.5 * g.y;
+        m[(1, x)] = -0.5 * g.y; // H = (c − b)/2
+        m[(1, y)] = 0.5 * g.x;
+        m[(2, x)] = 0.5 * g.x; // F = (a − d)/2
+        m[(2, y)] = -0.5 * g.y;
+        m[(3, x)] = 0.5 * g.y; // G = (b + c)/2
+        m[(3, y)] = 0.5 * g.x;
+    }
+    m
+}
+
+/// 2β_f-type doubled angle of a face: β + γ = 2α.
+fn doubled_angle(inv: Vector4<f64>) -> f64 {
+    inv[1].atan2(inv[0]) + inv[3].atan2(inv[2])
+}
+
+/// Norm of a 2-vector kept away from zero so that derivatives stay finite at isotropy.
+fn safe_norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y + 1e-300).sqrt()
+}
+
+/// weight · ((σ_big − s_big)² + (σ_small − s_small)²) in `[E, H, F, G]`.
+pub fn distortion_in_invariants(
+    inv: Vector4<f64>,
+    weight: f64,
+    target_big: f64,
+    target_small: f64,
+    project: bool,
+) -> ElementDerivatives<4> {
+    let sum = target_big + target_small;
+    let diff = target_big - target_small;
+    let mut gradient = Vector4::zeros();
+    let mut hessian = SMatrix::<f64, 4, 4>::zeros();
+    let mut value = target_big * target_big + target_small * target_small;
+    // Two independent blocks: (E, H) with the cone weight `sum`, (F, G) with `diff`.
+    for (block, cone) in [(0usize, sum), (2usize, diff)] {
+        let (x, y) = (inv[block], inv[block + 1]);
+        let norm = safe_norm(x, y);
+        let n = Vector2::new(x, y) / norm;
+        value += 2.0 * norm * norm - 2.0 * cone * norm;
+        let g = 4.0 * Vector2::new(x, y) - 2.0 * cone * n;
+        let radial = n * n.transpose();
+        let tangential = Matrix2::identity() - radial;
+        let tangential_curvature = 4.0 - 2.0 * cone / norm;
+        let h = if project {
+            4.0 * radial + tangential_curvature.max(0.0) * tangential
+        } else {
+            4.0 * radial + tangential_curvature * tangential
+        };
+        gradient.fixed_rows_mut::<2>(block).copy_from(&g);
+        hessian.fixed_view_mut::<2, 2>(block, block).copy_from(&h);
+    }
+    ElementDerivatives {
+        value: weight * value,
+        gradient: weight * gradient,
+        hessian: weight * hessian,
+    }
+}
+
+/// Gradient and Hessian of atan2(y, x).
+fn angle_derivatives(x: f64, y: f64) -> (Vector2<f64>, Matrix2<f64>) {
+    let r2 = x * x + y * y + 1e-300;
+    let g = Vector2::new(-y, x) / r2;
+    let r4 = r2 * r2;
+    let h = Matrix2::new(2.0 * x * y, y * y - x * x, y * y - x * x, -2.0 * x * y) / r4;
+    (g, h)
+}
+
+/// PSD part of a symmetric 2×2 matrix (negative eigenvalue clamped to zero).
+fn psd_part_2x2(m: Matrix2<f64>) -> Matrix2<f64> {
+    let eig = m.symmetric_eigen();
+    let mut out = Matrix2::zeros();
+    for k in 0..2 {
+        let lambda = eig.eigenvalues[k];
+        if lambda > 0.0 {
+            let v = eig.eigenvectors.column(k);
+            out += lambda * v * v.transpose();
+        }
+    }
+    out
+}
+
+/// weight · sin²(α_f − α_g) = weight · (1 − cos(2α_f − 2α_g))/2 in the invariants of the two
+/// faces (`[E, H, F, G]_f` then `_g`). The projected Hessian keeps the PSD part of each
+/// summand (cos Φ clamped at 0 on the rank-one term, each 2×2 angle block projected).
+pub fn alignment_in_invariants(
+    inv_f: Vector4<f64>,
+    inv_g: Vector4<f64>,
+    weight: f64,
+    project: bool,
+) -> ElementDerivatives<8> {
+    let mut grad_phi = SVector::<f64, 8>::zeros();
+    let mut blocks = [Matrix2::zeros(); 4];
+    let mut phi = 0.0;
+    for (slot, (inv, sign)) in [(inv_f, 1.0), (inv_g, -1.0)].into_iter().enumerate() {
+        for half in 0..2 {
+            let (x, y) = (inv[2 * half], inv[2 * half + 1]);
+            phi += sign * y.atan2(x);
+            let (g, h) = angle_derivatives(x, y);
+            let at = 4 * slot + 2 * half;
+            grad_phi.fixed_rows_mut::<2>(at).copy_from(&(sign * g));
+            blocks[2 * slot + half] = sign * h;
+        }
+    }
+    let (sin, cos) = phi.sin_cos();
+    let half_w = 0.5 * weight;
+    let mut hessian = (if project { cos.max(0.0) } else { cos }) * grad_phi * grad_phi.transpose();
+    for (k, block) in blocks.iter().enumerate() {
+        let b = sin * block;
+        let part = if project { psd_part_2x2(b) } else { b };
+        let mut view = hessian.fixed_view_mut::<2, 2>(2 * k, 2 * k);
+        view += part;
+    }
+    ElementDerivatives {
+        value: half_w * (1.0 - cos),
+        gradient: half_w * sin * grad_phi,
+        hessian: half_w * hessian,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flatten::geometry::{dual_cotan_weights, SurfaceFrames};
+    use nalgebra::Vector3;
+
+    /// Finite-difference check of an element's gradient and exact Hessian.
+    fn check_derivatives<const N: usize>(
+        x0: SVector<f64, N>,
+        eval: impl Fn(SVector<f64, N>) -> ElementDerivatives<N>,
+    ) {
+        let base = eval(x0);
+        let h = 1e-6;
+        for i in 0..N {
+            let mut xp = x0;
+            let mut xm = x0;
+            xp[i] += h;
+            xm[i] -= h;
+            let (p, m) = (eval(xp), eval(xm));
+            let fd_grad = (p.value - m.value) / (2.0 * h);
+            let scale = 1.0 + base.gradient.abs().max();
+            assert!(
+                (fd_grad - base.gradient[i]).abs() < 1e-6 * scale,
+                "gradient {i}: fd {fd_grad} vs {}",
+                base.gradient[i]
+            );
+            let fd_hess = (p.gradient - m.gradient) / (2.0 * h);
+            let hscale = 1.0 + base.hessian.abs().max();
+            for j in 0..N {
+                assert!(
+                    (fd_hess[j] - base.hessian[(j, i)]).abs() < 1e-5 * hscale,
+                    "hessian ({j},{i}): fd {} vs {}",
+                    fd_hess[j],
+                    base.hessian[(j, i)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn distortion_derivatives_match_finite_differences() {
+        let x0 = Vector4::new(1.2, 0.3, -0.35, 0.2);
+        check_derivatives(x0, |x| distortion_in_invariants(x, 0.7, 1.72, 0.93, false));
+    }
+
+    #[test]
+    fn alignment_derivatives_match_finite_differences() {
+        let x0 = SVector::<f64, 8>::from([1.2, 0.3, -0.35, 0.2, 1.1, -0.2, 0.4, 0.25]);
+        check_derivatives(x0, |x| {
+            alignment_in_invariants(
+                x.fixed_rows::<4>(0).into(),
+                x.fixed_rows::<4>(4).into(),
+                0.8,
+                false,
+            )
+        });
+    }
+
+    fn two_face_setup() -> (Vec<Vector3<f64>>, Vec<[usize; 3]>, Vec<Vector2<f64>>) {
+        let pos = vec![
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.1, 0.2),
+            Vector3::new(0.4, 0.9, -0.1),
+            Vector3::new(0.8, -0.8, 0.3),
+        ];
+        let faces = vec![[0, 1, 2], [1, 0, 3]];
+        let plate = vec![
+            Vector2::new(0.1, 0.0),
+            Vector2::new(1.6, 0.2),
+            Vector2::new(0.5, 1.0),
+            Vector2::new(1.3, -0.7),
+        ];
+        (pos, faces, plate)
+    }
+
+    #[test]
+    fn element_derivatives_in_plate_coordinates_match_finite_differences() {
+        let (pos, faces, plate) = two_face_setup();
+        let frames = SurfaceFrames::new(&pos, &faces).unwrap();
+        let edges = vec![[0, 1]];
+        let ef = vec![[Some(0), Some(1)]];
+        let w = dual_cotan_weights(&pos, &faces, &edges, &ef);
+        assert!(w[0] > 0.0);
+        let energy = SmoothingEnergy::new(&frames, &ef, &w, 0.3, 1.72, 0.93);
+        assert_eq!(energy.edge_term_count(), 1);
+        // Face element: its six coordinates are the corners of face 0.
+        let x0 = SVector::<f64, 6>::from_iterator(
+            faces[0].iter().flat_map(|&v| [plate[v].x, plate[v].y]),
+        );
+        check_derivatives(x0, |x| {
+            let mut p = plate.clone();
+            for (k, &v) in faces[0].iter().enumerate() {
+                p[v] = Vector2::new(x[2 * k], x[2 * k + 1]);
+            }
+            energy.face_element(0, &p, false)
+        });
+        // Edge element: vary one shared vertex through both copies at once.
+        let base = energy.edge_element(0, &plate, false);
+        let h = 1e-6;
+        for c in 0..2 {
+            let mut pp = plate.clone();
+            let mut pm = plate.clone();
+            pp[0][c] += h;
+            pm[0][c] -= h;
+            let fd = (energy.edge_element(0, &pp, false).value
+                - energy.edge_element(0, &pm, false).value)
+                / (2.0 * h);
+            // Vertex 0 is corner 0 of face 0 (local 0/1) and corner 1 of face 1 (8/9).
+            let analytic = base.gradient[c] + base.gradient[8 + c];
+            assert!((fd - analytic).abs() < 1e-7 * (1.0 + analytic.abs()));
+        }
+        // Total energy equals the sum of the elements.
+        let total = energy.face_element(0, &plate, false).value
+            + energy.face_element(1, &plate, false).value
+            + base.value;
+        assert!((energy.energy(&plate) - total).abs() < 1e-12);
+    }
+
+    #[test]
+    fn projected_hessians_are_positive_semidefinite() {
+        let inv_f = Vector4::new(0.5, 0.3, -0.35, 0.2);
+        let inv_g = Vector4::new(-0.4, 0.6, 0.4, -0.25);
+        let d = distortion_in_invariants(inv_f, 1.0, 1.72, 0.93, true);
+        assert!(d.hessian.symmetric_eigen().eigenvalues.min() > -1e-12);
+        let exact = distortion_in_invariants(inv_f, 1.0, 1.72, 0.93, false);
+        assert!(exact.hessian.symmetric_eigen().eigenvalues.min() < 0.0);
+        let a = alignment_in_invariants(inv_f, inv_g, 1.0, true);
+        assert!(a.hessian.symmetric_eigen().eigenvalues.min() > -1e-12);
+    }
+
+    #[test]
+    fn alignment_is_a_line_field_term() {
+        // Rotating face g's path direction by π (β → β + 2π is the identity; γ → γ + 2π as
+        // well), or by π/2, must give identical or maximal energy respectively.
+        let inv_f = Vector4::new(1.2, 0.3, -0.35, 0.2);
+        let aligned = alignment_in_invariants(inv_f, inv_f, 1.0, false);
+        assert!(aligned.value.abs() < 1e-15);
+        // Quarter turn of the anti-similarity axis γ by π: α turns by π/2.
+        let turned = Vector4::new(1.2, 0.3, 0.35, -0.2);
+        let crossed = alignment_in_invariants(inv_f, turned, 1.0, false);
+        assert!((crossed.value - 1.0).abs() < 1e-12);
+    }
+}
