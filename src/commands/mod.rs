@@ -3,6 +3,7 @@
 
 pub mod args;
 pub mod calibrate;
+pub mod design;
 
 use crate::{Error, Result};
 use args::{CalibrateCommand, Cli, Command};
@@ -20,7 +21,7 @@ pub fn run(cli: &Cli) -> Result<()> {
             .build_global();
     }
     match &cli.command {
-        Command::Design(_) => Err(Error::NotBuilt("design".into())),
+        Command::Design(a) => design::run(a, cli.quiet),
         Command::Simulate(_) => Err(Error::NotBuilt("simulate".into())),
         Command::Toolpaths(_) => Err(Error::NotBuilt("toolpaths".into())),
         Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),

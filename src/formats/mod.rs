@@ -4,6 +4,7 @@
 
 pub mod paths;
 pub mod plate;
+pub mod ply;
 pub mod report;
 
 pub use paths::{PathLayer, PathsFile};

@@ -1,0 +1,299 @@
+//! `shrink-morph design`: the whole pipeline (METHOD.md §1–5, then §6–8 where built):
+//! target → plate and θ1 → simulation with θ2 = 0 → θ2 optimization → files of CONTRACT.md.
+//!
+//! Everything is computed before anything is written, and every file is written atomically,
+//! so a failing run leaves no half-written output.
+
+use super::args::DesignArgs;
+use crate::flatten::{self, FlattenOptions};
+use crate::formats::{ply, report, PlateFile, Report};
+use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
+use crate::inverse::{self, InverseOptions};
+use crate::mesh::{self, Topology, TriMesh};
+use crate::profiles::{load_material, load_printer, Material};
+use crate::progress::Progress;
+use crate::simulate::{NewtonOptions, ShellModel};
+use crate::{Error, Result};
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Regularization weights of METHOD.md §4.
+const W_MASS: f64 = 0.01;
+const W_LAPLACIAN: f64 = 0.01;
+
+/// What a design run computed, before it is written.
+pub struct Design {
+    /// Target at the final scale (same vertices and faces as the plate).
+    pub target: TriMesh,
+    /// The plate with θ1 and the optimized θ2.
+    pub plate: PlateFile,
+    /// Equilibrium with θ2 = 0.
+    pub simulated_initial: Vec<Vector3<f64>>,
+    /// Equilibrium with the optimized θ2.
+    pub simulated: Vec<Vector3<f64>>,
+    /// The report so far.
+    pub report: Report,
+}
+
+/// Per-vertex distances and their average and maximum in % of the target's bbox diagonal.
+pub fn distances(target: &TriMesh, shape: &[Vector3<f64>]) -> (Vec<f64>, report::Distance) {
+    let d: Vec<f64> = target
+        .positions
+        .iter()
+        .zip(shape)
+        .map(|(a, b)| (a - b).norm())
+        .collect();
+    let diag = target.bounding_box_diagonal();
+    let avg = d.iter().sum::<f64>() / d.len().max(1) as f64;
+    let max = d.iter().copied().fold(0.0, f64::max);
+    (
+        d,
+        report::Distance {
+            avg_pct: 100.0 * avg / diag,
+            max_pct: 100.0 * max / diag,
+        },
+    )
+}
+
+fn check_options(args: &DesignArgs) -> Result<()> {
+    let o = &args.options;
+    if !(o.width.is_finite() && o.width > 0.0) {
+        return Err(Error::usage(format!(
+            "--width must be a positive number of mm, got {}",
+            o.width
+        )));
+    }
+    if !(o.smoothing.is_finite() && o.smoothing >= 0.0) {
+        return Err(Error::usage(format!(
+            "--smoothing must be zero or positive, got {}",
+            o.smoothing
+        )));
+    }
+    if o.min_faces == 0 {
+        return Err(Error::usage("--min-faces must be at least 1"));
+    }
+    if let Some(layers) = o.layers {
+        if layers < 2 {
+            return Err(Error::usage(format!(
+                "--layers must be at least 2, got {layers}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The material with `--layers` applied.
+pub fn material_with_layers(name: &str, layers: Option<u32>) -> Result<Material> {
+    let mut material = load_material(name)?;
+    if let Some(layers) = layers {
+        // Keep the simulation thickness consistent with the printed one.
+        let ratio = f64::from(layers) / f64::from(material.print.layers);
+        if let Some(h) = material.print.simulation_thickness_mm.as_mut() {
+            *h *= ratio;
+        }
+        material.print.layers = layers;
+    }
+    Ok(material)
+}
+
+/// Runs the pipeline up to the optimized plate.
+pub fn compute(
+    target_path: &Path,
+    args: &DesignArgs,
+    material: &Material,
+    progress: Progress,
+) -> Result<Design> {
+    let o = &args.options;
+    let started = Instant::now();
+    let mut report = Report::default();
+
+    let (input, _topology, _summary) = mesh::load_target(target_path)?;
+    let spinner = progress.spinner("flatten");
+    let t = Instant::now();
+    let scaled = flatten::scale_to_width(&input, o.width)?;
+    let (prepared, _subdivision) = mesh::subdivide_to_min_faces(&scaled, o.min_faces)?;
+    let prepared_topology = Topology::build(prepared.vertex_count(), &prepared.faces)
+        .map_err(|e| Error::computation("subdivide", e.to_string()))?;
+    let flat_options = FlattenOptions {
+        width_mm: o.width,
+        smoothing_wd: o.smoothing,
+        ..FlattenOptions::default()
+    };
+    let flat = flatten::flatten(
+        &prepared,
+        &prepared_topology,
+        material.shrinkage.lambda1,
+        material.shrinkage.lambda2,
+        &flat_options,
+    )?;
+    report.timings_s.parameterization = t.elapsed().as_secs_f64();
+    report.distortion = Some(flat.distortion.clone());
+    spinner.finish_and_clear();
+    let target = flat.target.clone();
+    report.faces = target.face_count();
+    report.vertices = target.vertex_count();
+
+    let topology = Topology::build(target.vertex_count(), &target.faces)
+        .map_err(|e| Error::computation("flatten", e.to_string()))?;
+    let model = ShellModel::new(
+        &flat.plate_positions,
+        &target.faces,
+        &topology,
+        &flat.theta1,
+        material,
+    )?;
+
+    // Initial simulation from the target shape (selects the branch near it).
+    let spinner = progress.spinner("simulate");
+    let t = Instant::now();
+    let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default())?;
+    let zero = vec![0.0; target.vertex_count()];
+    let target_x = to_coordinates(&target.positions);
+    let x0 = inverse::EquilibriumModel::equilibrium(&mut forward, &zero, &target_x)?;
+    report.iterations.newton_initial = forward.newton_iterations;
+    report.timings_s.simulation = t.elapsed().as_secs_f64();
+    spinner.finish_and_clear();
+    let simulated_initial = to_points(&x0);
+    report.distance_initial = distances(&target, &simulated_initial).1;
+
+    let spinner = progress.spinner("optimize θ2");
+    let t = Instant::now();
+    let objective = objective_for_target(&target, W_MASS, W_LAPLACIAN);
+    let result = inverse::optimize(
+        &mut forward,
+        &objective,
+        &zero,
+        &x0,
+        &InverseOptions::default(),
+        |i, f, dec| {
+            spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
+        },
+    )?;
+    report.timings_s.optimization = t.elapsed().as_secs_f64();
+    report.iterations.gauss_newton = result.iterations;
+    spinner.finish_and_clear();
+    let simulated = to_points(&result.positions);
+    report.distance_optimized = distances(&target, &simulated).1;
+    report.timings_s.total = started.elapsed().as_secs_f64();
+
+    let plate = PlateFile::new(
+        flat.plate_positions.iter().map(|p| [p.x, p.y]).collect(),
+        target.faces.clone(),
+        flat.theta1.clone(),
+        result.theta.clone(),
+        Some(material.clone()),
+    );
+    Ok(Design {
+        target,
+        plate,
+        simulated_initial,
+        simulated,
+        report,
+    })
+}
+
+/// Default output directory: `<stem>.morph/` next to the target.
+pub fn default_out_dir(target: &Path) -> PathBuf {
+    let stem = target
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "target".into());
+    target.with_file_name(format!("{stem}.morph"))
+}
+
+/// Writes the files of a design into `dir`.
+pub fn write_outputs(dir: &Path, design: &Design) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    design.plate.write(&dir.join("plate.json"))?;
+    mesh::write_obj(&dir.join("target.obj"), &design.target)?;
+    let faces = design.target.faces.clone();
+    mesh::write_obj(
+        &dir.join("simulated_initial.obj"),
+        &TriMesh::new(design.simulated_initial.clone(), faces.clone()),
+    )?;
+    let simulated = TriMesh::new(design.simulated.clone(), faces);
+    mesh::write_obj(&dir.join("simulated.obj"), &simulated)?;
+    let (d, _) = distances(&design.target, &design.simulated);
+    let (d0, _) = distances(&design.target, &design.simulated_initial);
+    // One colour scale for both shapes, so the pictures compare.
+    let top = d0.iter().chain(&d).copied().fold(0.0, f64::max);
+    ply::write_colored_ply(
+        &dir.join("simulated.ply"),
+        &simulated,
+        &d,
+        (0.0, top),
+        "shrink-morph simulated shape, colour = distance to target (mm)",
+    )?;
+    ply::write_colored_ply(
+        &dir.join("simulated_initial.ply"),
+        &TriMesh::new(
+            design.simulated_initial.clone(),
+            design.target.faces.clone(),
+        ),
+        &d0,
+        (0.0, top),
+        "shrink-morph simulated shape with theta2 = 0, colour = distance to target (mm)",
+    )?;
+    crate::formats::write_json(&dir.join("report.json"), &design.report)
+}
+
+/// Prints the summary table on stderr.
+pub fn print_summary(report: &Report, dir: &Path) {
+    let t = &report.timings_s;
+    eprintln!(
+        "{} faces, {} vertices → {}",
+        report.faces,
+        report.vertices,
+        dir.display()
+    );
+    eprintln!("  phase             time (s)   distance avg / max (% of bbox diagonal)");
+    eprintln!("  flatten         {:>10.2}", t.parameterization);
+    eprintln!(
+        "  simulate θ2 = 0 {:>10.2}   {:.2} / {:.2}   ({} Newton iterations)",
+        t.simulation,
+        report.distance_initial.avg_pct,
+        report.distance_initial.max_pct,
+        report.iterations.newton_initial
+    );
+    eprintln!(
+        "  optimize θ2     {:>10.2}   {:.2} / {:.2}   ({} Gauss-Newton steps)",
+        t.optimization,
+        report.distance_optimized.avg_pct,
+        report.distance_optimized.max_pct,
+        report.iterations.gauss_newton
+    );
+    if t.trajectories + t.ordering + t.gcode > 0.0 {
+        eprintln!("  toolpaths       {:>10.2}", t.trajectories + t.ordering);
+        eprintln!(
+            "  G-code          {:>10.2}   {:.0} mm filament, {:.0} min",
+            t.gcode,
+            report.filament_mm,
+            report.print_time_s / 60.0
+        );
+    }
+    eprintln!("  total           {:>10.2}", t.total);
+}
+
+/// Runs `design`.
+pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
+    check_options(args)?;
+    // Profiles first: a broken profile must fail before minutes of computation.
+    let _printer = load_printer(&args.options.profiles.printer)?;
+    let material = material_with_layers(&args.options.profiles.material, args.options.layers)?;
+    let dir = args
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| default_out_dir(&args.target));
+    let progress = Progress::new(quiet);
+    let design = compute(&args.target, args, &material, progress)?;
+    write_outputs(&dir, &design)?;
+    if !quiet {
+        print_summary(&design.report, &dir);
+        eprintln!(
+            "toolpaths and G-code: not built yet in this version; the plate is in {}",
+            dir.join("plate.json").display()
+        );
+    }
+    Ok(())
+}
