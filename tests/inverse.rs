@@ -100,7 +100,7 @@ fn optimization_approaches_a_reachable_target() {
         &zero,
         &target_x,
         &InverseOptions::default(),
-        |_, _, _| {},
+        |_, _, _, _| {},
     )
     .unwrap();
     let fin = objective.distance_term(&result.positions);

@@ -160,13 +160,17 @@ pub fn compute(
     let spinner = progress.spinner("optimize θ2");
     let t = Instant::now();
     let objective = objective_for_target(&target, W_MASS, W_LAPLACIAN);
+    let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
     let result = inverse::optimize(
         &mut forward,
         &objective,
         &zero,
         &x0,
         &InverseOptions::default(),
-        |i, f, dec| {
+        |i, f, dec, step| {
+            if verbose {
+                eprintln!("gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}");
+            }
             spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
         },
     )?;

@@ -310,7 +310,7 @@ pub fn optimize<M: EquilibriumModel>(
     theta_start: &[f64],
     x_start: &[f64],
     options: &InverseOptions,
-    mut on_step: impl FnMut(usize, f64, f64),
+    mut on_step: impl FnMut(usize, f64, f64, f64),
 ) -> Result<InverseResult> {
     let started = Instant::now();
     let n = model.position_count();
@@ -381,7 +381,7 @@ pub fn optimize<M: EquilibriumModel>(
         f = new_f;
         history.push(f);
         iterations += 1;
-        on_step(iterations, f, decrement);
+        on_step(iterations, f, decrement, s);
     }
 
     Ok(InverseResult {
@@ -533,7 +533,7 @@ mod tests {
             &[0.0; 5],
             &[0.0; 20],
             &InverseOptions::default(),
-            |_, _, _| {},
+            |_, _, _, _| {},
         )
         .unwrap();
         assert!(result.converged, "decrement {}", result.decrement);
@@ -563,7 +563,7 @@ mod tests {
             &[0.0; 5],
             &[0.0; 20],
             &opts,
-            |_, _, _| {},
+            |_, _, _, _| {},
         )
         .unwrap();
         let b = optimize(
@@ -572,7 +572,7 @@ mod tests {
             &[0.0; 5],
             &[0.0; 20],
             &opts,
-            |_, _, _| {},
+            |_, _, _, _| {},
         )
         .unwrap();
         let norm = |t: &[f64]| t.iter().map(|v| v * v).sum::<f64>();
