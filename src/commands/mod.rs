@@ -1,1 +1,3 @@
-//! commands (stage not built yet).
+//! commands: one module per `shrink-morph` subcommand (CONTRACT.md "Commands").
+
+pub mod plugins;

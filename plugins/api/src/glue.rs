@@ -230,8 +230,7 @@ pub unsafe fn order_via(
             return Err("curve offsets are not increasing from 0 to the point count".to_string());
         }
         let ordering: Ordering = order(&request)?;
-        if ordering.order.len() != raw.curve_count || ordering.reversed.len() != raw.curve_count
-        {
+        if ordering.order.len() != raw.curve_count || ordering.reversed.len() != raw.curve_count {
             return Err(format!(
                 "the plugin ordered {} curves (reversal flags for {}) instead of {}",
                 ordering.order.len(),

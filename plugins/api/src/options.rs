@@ -81,9 +81,7 @@ impl Options {
         match self.get(key) {
             None => Ok(None),
             Some(v) => v.parse::<u64>().map(Some).map_err(|_| {
-                OptionError(format!(
-                    "option {key}={v}: expected a non-negative integer"
-                ))
+                OptionError(format!("option {key}={v}: expected a non-negative integer"))
             }),
         }
     }
@@ -99,7 +97,10 @@ mod tests {
         assert_eq!(o.u64("a").unwrap(), Some(3));
         assert_eq!(o.f64("b").unwrap(), Some(2.5));
         assert_eq!(o.f64("c").unwrap(), None);
-        assert!(Options::parse("c=1", &["a"]).unwrap_err().0.contains("unknown option `c`"));
+        assert!(Options::parse("c=1", &["a"])
+            .unwrap_err()
+            .0
+            .contains("unknown option `c`"));
         assert!(Options::parse("a", &["a"]).is_err());
         assert!(Options::parse("a=x", &["a"]).unwrap().f64("a").is_err());
         assert!(Options::parse("a=nan", &["a"]).unwrap().f64("a").is_err());

@@ -247,10 +247,16 @@ mod tests {
             .map(|i| if i % 2 == 0 { 80f64 } else { -80f64 }.to_radians())
             .collect();
         let mean = mean_line_angle(&request(&v, &f, &field, "")).unwrap();
-        assert!((mean.abs() - std::f64::consts::FRAC_PI_2).abs() < 0.05, "mean {mean}");
+        assert!(
+            (mean.abs() - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+            "mean {mean}"
+        );
         let curves = generate(&request(&v, &f, &field, "")).unwrap();
         for c in &curves {
-            assert!((c[0][0] - c[1][0]).abs() < 0.1, "lines must be vertical: {c:?}");
+            assert!(
+                (c[0][0] - c[1][0]).abs() < 0.1,
+                "lines must be vertical: {c:?}"
+            );
         }
         assert_eq!(curves.len(), 8);
     }
@@ -271,7 +277,11 @@ mod tests {
             .iter()
             .filter(|c| c[0][1] > 3.0 && c[0][1] < 4.0)
             .collect();
-        assert_eq!(through_hole.len(), 4, "two lines, each cut in two: {through_hole:?}");
+        assert_eq!(
+            through_hole.len(),
+            4,
+            "two lines, each cut in two: {through_hole:?}"
+        );
         for c in through_hole {
             assert!(c[1][0] <= 2.0 + 1e-9 || c[0][0] >= 4.0 - 1e-9);
         }

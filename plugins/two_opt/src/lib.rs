@@ -379,10 +379,7 @@ impl<'a> Search<'a> {
         if p < self.n() {
             let y = self.b(p);
             let xy = dist(x, y);
-            (
-                dist(x, u) + dist(v, y) - xy,
-                dist(x, v) + dist(u, y) - xy,
-            )
+            (dist(x, u) + dist(v, y) - xy, dist(x, v) + dist(u, y) - xy)
         } else {
             (dist(x, u), dist(x, v))
         }
@@ -613,7 +610,13 @@ mod tests {
             }
         }
         let mut best = f64::INFINITY;
-        go(endpoints, start, &mut (0..endpoints.len()).collect(), 0.0, &mut best);
+        go(
+            endpoints,
+            start,
+            &mut (0..endpoints.len()).collect(),
+            0.0,
+            &mut best,
+        );
         best
     }
 
@@ -621,7 +624,10 @@ mod tests {
         let mut seen = vec![false; n];
         ordering.order.len() == n
             && ordering.reversed.len() == n
-            && ordering.order.iter().all(|&c| c < n && !std::mem::replace(&mut seen[c], true))
+            && ordering
+                .order
+                .iter()
+                .all(|&c| c < n && !std::mem::replace(&mut seen[c], true))
     }
 
     #[test]
@@ -665,7 +671,11 @@ mod tests {
             assert_eq!(search.pos[c], p);
         }
         let exact = travel_mm(&endpoints, start, &tour);
-        assert!((exact - search.cost).abs() < 1e-6 * exact, "{exact} vs {}", search.cost);
+        assert!(
+            (exact - search.cost).abs() < 1e-6 * exact,
+            "{exact} vs {}",
+            search.cost
+        );
     }
 
     #[test]
