@@ -301,7 +301,10 @@ fn misbehaving_plugins_are_refused_with_clear_errors_and_the_host_survives() {
             "invalid permutation: position 0 holds curve 27 of 20",
         ),
         // The Rust glue already refuses a wrong length before the host sees it.
-        ("short", "ordered 19 curves (reversal flags for 20) instead of 20"),
+        (
+            "short",
+            "ordered 19 curves (reversal flags for 20) instead of 20",
+        ),
         ("error", "failed: asked to fail"),
     ] {
         let err = faulty

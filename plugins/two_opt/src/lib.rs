@@ -503,7 +503,7 @@ impl<'a> Search<'a> {
         let mut steps = 0u32;
         while let Some(c) = queue.pop() {
             steps = steps.wrapping_add(1);
-            if steps % 64 == 0 && Instant::now() >= deadline {
+            if steps.is_multiple_of(64) && Instant::now() >= deadline {
                 while queue.pop().is_some() {}
                 return;
             }
