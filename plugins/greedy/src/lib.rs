@@ -41,10 +41,12 @@ pub fn request_endpoints(request: &OrderingRequest<'_>) -> Result<Vec<[[f64; 2];
     Ok(endpoints)
 }
 
-/// Distance between two points.
+/// Distance between two points. Plain `sqrt` rather than `hypot`: coordinates are in mm,
+/// far from overflow, and `hypot` dominated the 2opt search time.
 #[inline]
 pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    let (dx, dy) = (a[0] - b[0], a[1] - b[1]);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// Total travel (mm, pen-up moves only) of printing the curves in `ordering` from `start`.

@@ -7,7 +7,8 @@
 //! Moves:
 //! - 2-opt: reverse a run of curves and flip each of them (also a single curve, or the
 //!   tail); the travel inside the run is unchanged, so only the two boundary moves change;
-//! - Or-opt: move a run of 1–3 curves elsewhere, in either direction.
+//! - Or-opt: move a run of 1–3 curves, or the whole tail of the tour, elsewhere, in either
+//!   direction.
 //!
 //! Candidates come from neighbour lists (the k nearest endpoints of each endpoint), so a
 //! pass costs O(n·k) evaluations and thousands of curves stay fast. After the local optimum,
@@ -16,7 +17,9 @@
 //! result is a deterministic function of the input, the options and the seed unless the time
 //! budget cuts the search short.
 //!
-//! Options: `time_budget_ms` (default 150), `kicks` (default 30 per curve, at most 100000),
+//! Options: `time_budget_ms` (default 180: a safety limit so that a layer never takes more
+//! than about 0.2 s), `kicks` (default 2000, which a layer of a 100 mm plate — a few hundred
+//! curves — finishes in well under 0.1 s, so the default result is deterministic),
 //! `neighbors` (k, default 10).
 
 use std::collections::VecDeque;
@@ -40,8 +43,8 @@ pub const OPTION_KEYS: &[&str] = &["time_budget_ms", "kicks", "neighbors"];
 pub struct Settings {
     /// Wall-time limit of the whole search.
     pub time_budget: Duration,
-    /// Number of double-bridge kicks; `None` = 30 per curve, at most 100000.
-    pub kicks: Option<u64>,
+    /// Number of double-bridge kicks.
+    pub kicks: u64,
     /// Length of each endpoint's neighbour list.
     pub neighbors: usize,
     /// Seed of the kick positions.
@@ -51,8 +54,8 @@ pub struct Settings {
 impl Default for Settings {
     fn default() -> Self {
         Settings {
-            time_budget: Duration::from_millis(150),
-            kicks: None,
+            time_budget: Duration::from_millis(180),
+            kicks: 2000,
             neighbors: 10,
             seed: 0,
         }
@@ -69,7 +72,9 @@ pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
     if let Some(ms) = options.u64("time_budget_ms")? {
         settings.time_budget = Duration::from_millis(ms);
     }
-    settings.kicks = options.u64("kicks")?;
+    if let Some(kicks) = options.u64("kicks")? {
+        settings.kicks = kicks;
+    }
     if let Some(k) = options.u64("neighbors")? {
         if !(1..=64).contains(&k) {
             return Err(format!("option neighbors={k}: expected 1 to 64"));
@@ -109,9 +114,7 @@ pub fn improve(
     }
     search.local_search(&mut queue, deadline);
 
-    let kicks = settings
-        .kicks
-        .unwrap_or_else(|| (30 * n as u64).min(100_000));
+    let kicks = settings.kicks;
     if n >= 3 {
         let mut rng = SplitMix64(settings.seed ^ 0x9e37_79b9_7f4a_7c15);
         let mut best_seq = search.seq.clone();
@@ -206,7 +209,7 @@ struct Search<'a> {
     neighbors: Vec<u32>,
     k: usize,
     /// Nearest endpoint ids of the start point.
-    start_neighbors: Vec<usize>,
+    start_neighbors: Vec<u32>,
     seq: Vec<usize>,
     rev: Vec<bool>,
     pos: Vec<usize>,
@@ -232,7 +235,11 @@ impl<'a> Search<'a> {
                 neighbors.push(*list.last().unwrap_or(&0) as u32);
             }
         }
-        let start_neighbors = grid.k_nearest(start, k, usize::MAX);
+        let start_neighbors = grid
+            .k_nearest(start, k, usize::MAX)
+            .into_iter()
+            .map(|x| x as u32)
+            .collect();
         let mut pos = vec![0; n];
         for (p, &c) in initial.order.iter().enumerate() {
             pos[c] = p;
@@ -321,14 +328,14 @@ impl<'a> Search<'a> {
         let n = self.n();
         let (a, b) = (self.a(p), self.b(p));
         let base = dist(a, b);
-        let a_list: Vec<usize> = if p == 0 {
-            self.start_neighbors.clone()
+        let a_list: &[u32] = if p == 0 {
+            &self.start_neighbors
         } else {
-            let e = self.exit_id(self.seq[p - 1]);
-            self.neighbor_list(e).iter().map(|&x| x as usize).collect()
+            self.neighbor_list(self.exit_id(self.seq[p - 1]))
         };
         // New move from `a` to an exit q: q closes a reversed run on either side of p.
-        for q in a_list {
+        for &q in a_list {
+            let q = q as usize;
             if dist(a, self.point(q)) >= base - MIN_GAIN_MM {
                 break;
             }
@@ -399,18 +406,21 @@ impl<'a> Search<'a> {
         if removal_gain <= MIN_GAIN_MM {
             return None;
         }
-        let mut targets: Vec<usize> = vec![0, n];
-        for &q in self
+        let neighbor_targets = self
             .neighbor_list(u_id)
             .iter()
             .chain(self.neighbor_list(v_id))
-        {
-            let q = q as usize;
-            let m = self.pos[q / 2];
-            targets.push(if self.is_exit(q) { m + 1 } else { m });
-        }
+            .map(|&q| {
+                let q = q as usize;
+                let m = self.pos[q / 2];
+                if self.is_exit(q) {
+                    m + 1
+                } else {
+                    m
+                }
+            });
         let mut best: Option<(usize, bool, f64)> = None;
-        for p in targets {
+        for p in [0, n].into_iter().chain(neighbor_targets) {
             if (s..=t + 1).contains(&p) {
                 continue;
             }
@@ -470,29 +480,44 @@ impl<'a> Search<'a> {
                 return true;
             }
         }
+        // Runs of 1–3 curves containing c, and the whole tail after each of c's travel moves
+        // (moving the tail elsewhere, e.g. reversed to the front, repairs a tour that starts
+        // in the middle of a stack of lines, which short runs cannot).
+        let mut runs = [(0usize, 0usize); 8];
+        let mut run_count = 0;
         for len in 1..=3usize {
             for s in i.saturating_sub(len - 1)..=i {
-                let t = s + len - 1;
-                if t >= n {
-                    continue;
+                if s + len - 1 < n {
+                    runs[run_count] = (s, s + len - 1);
+                    run_count += 1;
                 }
-                if let Some((p, reversed, delta)) = self.or_opt(s, t) {
-                    let run_ends = [self.seq[s], self.seq[t]];
-                    let mut around = vec![];
-                    for q in [s, t + 1, p] {
-                        if q > 0 {
-                            around.push(self.seq[q - 1]);
-                        }
-                        if q < n {
-                            around.push(self.seq[q]);
-                        }
+            }
+        }
+        for j in [i, i + 1] {
+            if j >= 1 && j < n {
+                runs[run_count] = (j, n - 1);
+                run_count += 1;
+            }
+        }
+        for &(s, t) in &runs[..run_count] {
+            if let Some((p, reversed, delta)) = self.or_opt(s, t) {
+                // Curves next to the three changed places, before the move.
+                let mut touched = [usize::MAX; 8];
+                touched[0] = self.seq[s];
+                touched[1] = self.seq[t];
+                for (k, q) in [s, t + 1, p].into_iter().enumerate() {
+                    if q > 0 {
+                        touched[2 + 2 * k] = self.seq[q - 1];
                     }
-                    self.apply_or_opt(s, t, p, reversed, delta);
-                    for c in run_ends.into_iter().chain(around) {
-                        queue.push(c);
+                    if q < n {
+                        touched[3 + 2 * k] = self.seq[q];
                     }
-                    return true;
                 }
+                self.apply_or_opt(s, t, p, reversed, delta);
+                for c in touched.into_iter().filter(|&c| c != usize::MAX) {
+                    queue.push(c);
+                }
+                return true;
             }
         }
         false
@@ -685,7 +710,7 @@ mod tests {
         let greedy = greedy_ordering(&endpoints, start);
         let settings = Settings {
             time_budget: Duration::from_secs(30),
-            kicks: Some(2000),
+            kicks: 2000,
             seed: 5,
             ..Settings::default()
         };
