@@ -90,8 +90,13 @@ fn copy_rust_plugin(base: &str, dir: &Path) -> PathBuf {
     to
 }
 
-/// Compiles the C test plugin with extra `defines` into `dir/file_name`.
+/// Compiles the C trajectory test plugin with extra `defines` into `dir/file_name`.
 fn compile_c_plugin(dir: &Path, file_name: &str, defines: &[&str]) -> PathBuf {
+    compile_c_source("c_lines.c", dir, file_name, defines)
+}
+
+/// Compiles `tests/plugin_fixtures/<source>` as a shared library `dir/file_name`.
+fn compile_c_source(source: &str, dir: &Path, file_name: &str, defines: &[&str]) -> PathBuf {
     let out = dir.join(file_name);
     let status = Command::new("gcc")
         .args([
@@ -99,7 +104,7 @@ fn compile_c_plugin(dir: &Path, file_name: &str, defines: &[&str]) -> PathBuf {
         ])
         .arg(format!("-I{REPO}/plugins/api"))
         .args(defines)
-        .arg(format!("{REPO}/tests/plugin_fixtures/c_lines.c"))
+        .arg(format!("{REPO}/tests/plugin_fixtures/{source}"))
         .arg("-o")
         .arg(&out)
         .arg("-lm")
