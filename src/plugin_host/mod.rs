@@ -378,3 +378,46 @@ pub fn ordering_from_file(path: &Path) -> Result<OrderingPlugin> {
     registry.plugins.push(plugin.clone());
     registry.ordering(&plugin.info.name)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn handles_can_be_shared_across_threads() {
+        fn assert_send_sync<T: Send + Sync>() {}
+        assert_send_sync::<TrajectoryPlugin>();
+        assert_send_sync::<OrderingPlugin>();
+        assert_send_sync::<PluginRegistry>();
+    }
+
+    #[test]
+    fn applying_an_ordering_reorders_and_reverses_curves() {
+        let curves = vec![
+            vec![[0.0, 0.0], [1.0, 0.0]],
+            vec![[5.0, 5.0], [6.0, 5.0], [7.0, 6.0]],
+        ];
+        let ordering = Ordering {
+            order: vec![1, 0],
+            reversed: vec![false, true],
+        };
+        let printed = apply_ordering(&curves, &ordering);
+        assert_eq!(printed[0], vec![[7.0, 6.0], [6.0, 5.0], [5.0, 5.0]]);
+        assert_eq!(printed[1], curves[0]);
+    }
+
+    #[test]
+    fn builtins_are_listed_with_kind_versions_and_origin() {
+        let registry = PluginRegistry::builtins_only();
+        let listing = registry.listing();
+        let rows: Vec<&str> = listing.lines().collect();
+        assert!(
+            rows[0].starts_with("NAME") && rows[0].contains("ORIGIN"),
+            "{listing}"
+        );
+        assert!(rows[1].starts_with("raster ") && rows[1].contains("trajectory"));
+        assert!(rows[2].starts_with("2opt ") && rows[2].contains("ordering"));
+        assert!(rows[3].starts_with("greedy ") && rows[3].ends_with("built-in"));
+        assert!(registry.refusals().is_empty() && registry.check_refusals().is_ok());
+    }
+}

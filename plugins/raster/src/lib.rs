@@ -38,6 +38,21 @@ pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, S
         None => mean_line_angle(request)?,
     };
     let offset_mm = options.f64("offset_mm")?.unwrap_or(0.0);
+    // Refuse line counts that could only exhaust memory (a 1 m plate at 0.1 µm spacing).
+    let (s_lo, s_hi) =
+        request
+            .vertices
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                let s = -p[0] * angle_rad.sin() + p[1] * angle_rad.cos();
+                (lo.min(s), hi.max(s))
+            });
+    if (s_hi - s_lo) / spacing_mm > 1e7 {
+        return Err(format!(
+            "spacing {spacing_mm} mm is too small for a plate {:.1} mm across",
+            s_hi - s_lo
+        ));
+    }
     let min_length_mm = options.f64("min_length_mm")?.unwrap_or(0.5 * spacing_mm);
     Ok(raster_lines(
         request.vertices,
@@ -295,6 +310,11 @@ mod tests {
         let curves = generate(&request(&v, &f, &field, "angle_deg=0 offset_mm=0.1")).unwrap();
         assert!((curves[0][0][1] - 0.35).abs() < 1e-9);
         assert!(generate(&request(&v, &f, &field, "angle=3")).is_err());
+        let tiny = TrajectoryRequest {
+            spacing_mm: 1e-9,
+            ..request(&v, &f, &field, "")
+        };
+        assert!(generate(&tiny).unwrap_err().contains("too small"));
         let nan_field = vec![f64::NAN; v.len()];
         assert!(generate(&request(&v, &f, &nan_field, "")).is_err());
     }
