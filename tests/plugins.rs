@@ -34,24 +34,25 @@ fn lib_file_name(base: &str) -> String {
     )
 }
 
-/// Builds the plugin `cdylib`s with the profile of this test binary (cargo only rebuilds
-/// what changed) and returns the directory holding them.
+/// Builds the plugin `cdylib`s with the `plugin-test` profile (release code without LTO,
+/// a few seconds from scratch; cargo only rebuilds what changed) into this test's target
+/// directory and returns the directory holding them.
 fn built_plugin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let exe = std::env::current_exe().expect("test executable path");
-        // target/<profile>/deps/plugins-<hash>
-        let profile_dir = exe.parent().and_then(Path::parent).expect("profile dir");
-        let target_dir = profile_dir.parent().expect("target dir");
-        let profile = profile_dir.file_name().unwrap().to_str().unwrap();
-        let cargo_profile = if profile == "debug" { "dev" } else { profile };
+        // <target>/<profile>/deps/plugins-<hash>
+        let target_dir = exe
+            .ancestors()
+            .nth(3)
+            .expect("target directory above the test executable");
         let mut cmd = Command::new(env!("CARGO"));
         cmd.current_dir(REPO)
             .args([
                 "build",
                 "--quiet",
                 "--profile",
-                cargo_profile,
+                "plugin-test",
                 "--target-dir",
             ])
             .arg(target_dir);
@@ -67,7 +68,7 @@ fn built_plugin_dir() -> &'static Path {
             "built plugin libraries in {:.1} s",
             began.elapsed().as_secs_f64()
         );
-        profile_dir.to_path_buf()
+        target_dir.join("plugin-test")
     })
 }
 
