@@ -4,6 +4,7 @@
 pub mod args;
 pub mod calibrate;
 pub mod design;
+pub mod plugins;
 
 use crate::{Error, Result};
 use args::{CalibrateCommand, Cli, Command};
@@ -29,6 +30,6 @@ pub fn run(cli: &Cli) -> Result<()> {
             Err(Error::NotBuilt("calibrate print".into()))
         }
         Command::Calibrate(CalibrateCommand::Fit(a)) => calibrate::fit(a, cli.quiet),
-        Command::Plugins(_) => Err(Error::NotBuilt("plugins".into())),
+        Command::Plugins(a) => plugins::run(&a.plugin_dirs),
     }
 }
