@@ -45,7 +45,7 @@ pub struct FlattenOptions {
     /// reach `tolerance`; Newton finishes in a few. Set it ≤ `tolerance` to run
     /// local/global alone to `tolerance` (then Newton runs only when wD > 0).
     pub newton_handoff: f64,
-    /// Newton convergence: Newton decrement −gᵀd/2 of the (area-normalized) energy.
+    /// Newton convergence: Newton decrement −gᵀd/2 relative to the energy.
     pub newton_tolerance: f64,
     /// Iteration cap of the smoothing Newton.
     pub max_newton_iterations: usize,
@@ -58,8 +58,8 @@ impl Default for FlattenOptions {
             smoothing_wd: 0.0,
             tolerance: 1e-8,
             max_iterations: 20_000,
-            newton_handoff: 1e-5,
-            newton_tolerance: 1e-12,
+            newton_handoff: 1e-4,
+            newton_tolerance: 1e-6,
             max_newton_iterations: 200,
         }
     }

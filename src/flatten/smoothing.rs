@@ -165,28 +165,30 @@ impl<'a> SmoothingEnergy<'a> {
 
     /// Total energy at `plate`.
     pub fn energy(&self, plate: &[Vector2<f64>]) -> f64 {
-        let faces: f64 = (0..self.frames.face_count())
+        // Per face once: distortion and the unit complex number e^{2iα}.
+        let per_face: Vec<(f64, Vector2<f64>)> = (0..self.frames.face_count())
             .into_par_iter()
+            .with_min_len(512)
             .map(|f| {
-                let (big, small) = singular_values(self.invariants(f, plate).into());
-                self.face_weights[f]
-                    * ((big - self.target_big).powi(2) + (small - self.target_small).powi(2))
+                let inv = self.invariants(f, plate);
+                let (big, small) = singular_values(inv.into());
+                let distortion = self.face_weights[f]
+                    * ((big - self.target_big).powi(2) + (small - self.target_small).powi(2));
+                (distortion, doubled_direction(inv))
             })
-            .sum();
+            .collect();
+        let faces: f64 = per_face.iter().map(|p| p.0).sum();
         let edges: f64 = self
             .edge_terms
             .par_iter()
-            .map(|&(f, g, w)| {
-                let phi = doubled_angle(self.invariants(f, plate))
-                    - doubled_angle(self.invariants(g, plate));
-                0.5 * w * (1.0 - phi.cos())
-            })
+            .with_min_len(512)
+            .map(|&(f, g, w)| 0.5 * w * (1.0 - per_face[f].1.dot(&per_face[g].1)))
             .sum();
         faces + edges
     }
 
     /// Newton's method from `plate` (modified in place) until the Newton decrement −gᵀd/2 is
-    /// below `tolerance` or `max_iterations` steps were taken. One vertex is pinned (the
+    /// below `tolerance` times the energy, the energy stalls, or `max_iterations` steps were taken. One vertex is pinned (the
     /// translation); the rotation gauge is handled by a small diagonal shift.
     pub fn minimize(
         &self,
@@ -231,6 +233,7 @@ impl<'a> SmoothingEnergy<'a> {
         let mut shift_scale = 1e-10;
         let mut previous_energy = energy;
         let mut stagnant_steps = 0;
+        let mut start_mode = 0u8;
         // Gradient and Hessian values (exact, or per-element PSD parts) at `plate`.
         let assemble = |plate: &[Vector2<f64>], project: bool| -> (Vec<f64>, Vec<f64>) {
             let face_parts: Vec<ElementDerivatives<6>> = (0..frames.face_count())
@@ -268,40 +271,68 @@ impl<'a> SmoothingEnergy<'a> {
         while report.iterations < max_iterations {
             // Exact Hessian first (fast final convergence); where it is indefinite, the sum
             // of projected element Hessians with a gauge shift raised until it factorizes.
-            let (gradient, exact) = assemble(plate, false);
-            let exact_scale = pattern.mean_diagonal(&exact).abs().max(f64::MIN_POSITIVE);
-            let mut shifted = exact.clone();
-            pattern.shift_diagonal(&mut shifted, 1e-10 * exact_scale);
-            let factor = match pattern.factorize(&shifted) {
-                Ok(factor) => factor,
-                Err(_) => {
-                    let (_, values) = assemble(plate, true);
-                    let diagonal_scale = pattern.mean_diagonal(&values).max(f64::MIN_POSITIVE);
-                    loop {
-                        let mut shifted = values.clone();
-                        pattern.shift_diagonal(&mut shifted, shift_scale * diagonal_scale);
-                        match pattern.factorize(&shifted) {
-                            Ok(factor) => break factor,
-                            Err(e) if shift_scale > 1.0 => return Err(e),
-                            Err(_) => shift_scale *= 100.0,
+            // Modes: 0 exact Hessian, 1 blend 0.9·exact + 0.1·projected, 2 projected. Each
+            // iteration starts at the mode that last worked (retrying exact every 8
+            // iterations): far from the optimum the exact Hessian keeps failing, and each
+            // failed attempt costs an assembly and a factorization.
+            if report.iterations.is_multiple_of(8) {
+                start_mode = 0;
+            }
+            let (gradient, first) = assemble(plate, start_mode == 2);
+            let scale = pattern.mean_diagonal(&first).abs().max(f64::MIN_POSITIVE);
+            let try_factor = |values: &[f64], shift: f64| {
+                let mut shifted = values.to_vec();
+                pattern.shift_diagonal(&mut shifted, shift);
+                pattern.factorize(&shifted).ok()
+            };
+            let mut factor = None;
+            if start_mode == 0 {
+                factor = try_factor(&first, 1e-10 * scale);
+            }
+            if factor.is_none() {
+                let (exact, projected) = if start_mode == 2 {
+                    (None, first)
+                } else {
+                    (Some(first), assemble(plate, true).1)
+                };
+                if let Some(exact) = exact {
+                    let blend: Vec<f64> = exact
+                        .iter()
+                        .zip(&projected)
+                        .map(|(e, p)| 0.9 * e + 0.1 * p)
+                        .collect();
+                    factor = try_factor(&blend, 1e-10 * scale);
+                    start_mode = 1;
+                }
+                if factor.is_none() {
+                    start_mode = 2;
+                    let diagonal_scale = pattern.mean_diagonal(&projected).max(f64::MIN_POSITIVE);
+                    while factor.is_none() {
+                        factor = try_factor(&projected, shift_scale * diagonal_scale);
+                        if factor.is_none() {
+                            if shift_scale > 1.0 {
+                                return Err("the Newton matrix cannot be factorized".into());
+                            }
+                            shift_scale *= 100.0;
                         }
                     }
                 }
+            } else {
+                start_mode = 0;
+            }
+            let Some(factor) = factor else {
+                return Err("the Newton matrix cannot be factorized".into());
             };
             let neg_gradient: Vec<f64> = gradient.iter().map(|g| -g).collect();
             let direction = factor.solve(&neg_gradient);
             let slope: f64 = gradient.iter().zip(&direction).map(|(g, d)| g * d).sum();
             report.decrement = -0.5 * slope;
-            if std::env::var_os("SMOOTH_DEBUG").is_some() {
-                eprintln!(
-                    "newton {} energy {energy:.15e} decrement {:.3e} shift {shift_scale:.1e}",
-                    report.iterations, report.decrement
-                );
-            }
             if !(report.decrement.is_finite()) {
                 return Err("Newton direction is not finite".into());
             }
-            if report.decrement < tolerance {
+            // Relative to the energy: its scale depends on wD and on how far the target is
+            // from developable.
+            if report.decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
                 report.converged = true;
                 break;
             }
@@ -340,7 +371,7 @@ impl<'a> SmoothingEnergy<'a> {
                 shift_scale = (shift_scale * 1e3).min(1e2);
                 continue;
             }
-            if previous_energy - energy <= 1e-13 * previous_energy.abs() {
+            if previous_energy - energy <= 1e-9 * previous_energy.abs() {
                 stagnant_steps += 1;
                 if stagnant_steps >= 3 {
                     report.stalled = true;
@@ -376,9 +407,12 @@ fn invariant_map(grads: &[Vector2<f64>; 3]) -> InvariantMap {
     m
 }
 
-/// 2β_f-type doubled angle of a face: β + γ = 2α.
-fn doubled_angle(inv: Vector4<f64>) -> f64 {
-    inv[1].atan2(inv[0]) + inv[3].atan2(inv[2])
+/// (cos 2α, sin 2α) of a face from its invariants, without trigonometry:
+/// e^{2iα} = e^{iβ}·e^{iγ} = (E + iH)(F + iG)/(QR).
+fn doubled_direction(inv: Vector4<f64>) -> Vector2<f64> {
+    let (e, h, f, g) = (inv[0], inv[1], inv[2], inv[3]);
+    let v = Vector2::new(e * f - h * g, e * g + h * f);
+    v / v.norm().max(f64::MIN_POSITIVE)
 }
 
 /// Norm of a 2-vector kept away from zero so that derivatives stay finite at isotropy.
@@ -458,18 +492,19 @@ pub fn alignment_in_invariants(
 ) -> ElementDerivatives<8> {
     let mut grad_phi = SVector::<f64, 8>::zeros();
     let mut blocks = [Matrix2::zeros(); 4];
-    let mut phi = 0.0;
     for (slot, (inv, sign)) in [(inv_f, 1.0), (inv_g, -1.0)].into_iter().enumerate() {
         for half in 0..2 {
             let (x, y) = (inv[2 * half], inv[2 * half + 1]);
-            phi += sign * y.atan2(x);
             let (g, h) = angle_derivatives(x, y);
             let at = 4 * slot + 2 * half;
             grad_phi.fixed_rows_mut::<2>(at).copy_from(&(sign * g));
             blocks[2 * slot + half] = sign * h;
         }
     }
-    let (sin, cos) = phi.sin_cos();
+    // cos Φ + i sin Φ = e^{2iα_f} · conj(e^{2iα_g}).
+    let (uf, ug) = (doubled_direction(inv_f), doubled_direction(inv_g));
+    let cos = uf.dot(&ug);
+    let sin = uf.y * ug.x - uf.x * ug.y;
     let half_w = 0.5 * weight;
     let mut hessian = (if project { cos.max(0.0) } else { cos }) * grad_phi * grad_phi.transpose();
     for (k, block) in blocks.iter().enumerate() {
@@ -543,7 +578,9 @@ mod tests {
         });
     }
 
-    fn two_face_setup() -> (Vec<Vector3<f64>>, Vec<[usize; 3]>, Vec<Vector2<f64>>) {
+    type Setup = (Vec<Vector3<f64>>, Vec<[usize; 3]>, Vec<Vector2<f64>>);
+
+    fn two_face_setup() -> Setup {
         let pos = vec![
             Vector3::new(0.0, 0.0, 0.0),
             Vector3::new(1.0, 0.1, 0.2),

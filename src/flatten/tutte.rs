@@ -158,7 +158,7 @@ mod tests {
     fn tutte_with_a_hole_is_injective() {
         // Remove the two triangles of an interior cell to make a hole.
         let (pos, mut faces) = grid(6);
-        faces.retain(|f| !(f[0] == 3 * 7 + 3 && (f[1] == 3 * 7 + 4 || f[2] == 4 * 7 + 4)));
+        faces.retain(|f| !(f[0] == 3 * 7 + 3 && (f[1] == 3 * 7 + 4 || f[1] == 4 * 7 + 4)));
         assert_eq!(faces.len(), 70);
         let mut topo = crate::mesh::Topology::build(pos.len(), &faces).unwrap();
         topo.sort_loops_by_length(|a, b| (pos[a] - pos[b]).norm());
