@@ -78,6 +78,7 @@ fn run(
     width_mm: f64,
     wd: f64,
     min_faces: usize,
+    handoff: Option<f64>,
 ) -> Result<Flattening, String> {
     let mut mesh = read_obj_minimal(&dir.join(format!("{name}.obj")))?;
     mesh = scale_to_width(&mesh, width_mm).map_err(|e| e.to_string())?;
@@ -90,11 +91,11 @@ fn run(
         smoothing_wd: wd,
         ..FlattenOptions::default()
     };
-    // BENCH_HANDOFF overrides the local/global → Newton hand-over tolerance.
-    let options = match std::env::var("BENCH_HANDOFF")
+    // `handoff` (or BENCH_HANDOFF) overrides the local/global → Newton hand-over tolerance.
+    let env_handoff = std::env::var("BENCH_HANDOFF")
         .ok()
-        .and_then(|s| s.parse().ok())
-    {
+        .and_then(|s| s.parse().ok());
+    let options = match handoff.or(env_handoff) {
         Some(handoff) => FlattenOptions {
             newton_handoff: handoff,
             ..options
@@ -171,9 +172,17 @@ fn main() {
         if !selected(name) {
             continue;
         }
-        if let Err(e) = run(&dir, name, width, wd, min_faces) {
+        if let Err(e) = run(&dir, name, width, wd, min_faces, None) {
             println!("{name}: FAILED: {e}");
             failed = true;
+        }
+        // Reference-like: local/global alone to the 1e-8 criterion (distortion baseline).
+        if std::env::var_os("BENCH_BASELINE").is_some() {
+            print!("  baseline (local/global only): ");
+            if let Err(e) = run(&dir, name, width, wd, min_faces, Some(0.0)) {
+                println!("{name}: FAILED: {e}");
+                failed = true;
+            }
         }
     }
     println!("all six meshes (paper widths and wD, min-faces 1000, midpoint splits):");
@@ -189,7 +198,7 @@ fn main() {
         if !selected(name) {
             continue;
         }
-        if let Err(e) = run(&dir, name, width, wd, 1000) {
+        if let Err(e) = run(&dir, name, width, wd, 1000, None) {
             println!("{name}: FAILED: {e}");
             failed = true;
         }

@@ -94,9 +94,9 @@ pub struct FlattenIterations {
     pub anisotropic: usize,
     /// True when the anisotropic local/global met the tolerance.
     pub anisotropic_converged: bool,
-    /// Smoothing Newton iterations.
+    /// Newton iterations (anisotropic finish plus smoothing).
     pub newton: usize,
-    /// True when the Newton decrement met its tolerance (or no Newton ran).
+    /// True when the last Newton run met its decrement tolerance (or no Newton ran).
     pub newton_converged: bool,
     /// True when Newton stopped on a stalled energy instead (see
     /// [`smoothing::NewtonReport::stalled`]).
@@ -253,20 +253,33 @@ pub fn flatten(
     center_and_align(positions, &mut plate);
 
     iterations.newton_converged = true;
-    let run_newton = options.smoothing_wd > 0.0 || options.newton_handoff > options.tolerance;
-    if run_newton {
-        let t = Instant::now();
-        let weights = geometry::dual_cotan_weights(
+    // Newton, first finishing the anisotropic step (distortion only, as converged
+    // local/global would), then the smoothing from that converged map, as the reference
+    // orders them.
+    let weights = if options.smoothing_wd > 0.0 {
+        geometry::dual_cotan_weights(
             positions,
             &target.faces,
             &topology.edges,
             &topology.edge_faces,
-        );
+        )
+    } else {
+        Vec::new()
+    };
+    let stages = [
+        (0.0, options.newton_handoff > options.tolerance),
+        (options.smoothing_wd, options.smoothing_wd > 0.0),
+    ];
+    for (wd, wanted) in stages {
+        if !wanted {
+            continue;
+        }
+        let t = Instant::now();
         let energy = SmoothingEnergy::new(
             &frames,
             &topology.edge_faces,
             &weights,
-            options.smoothing_wd,
+            wd,
             1.0 / lambda1,
             1.0 / lambda2,
         );
@@ -276,16 +289,16 @@ pub fn flatten(
                 options.newton_tolerance,
                 options.max_newton_iterations,
             )
-            .map_err(|e| Error::computation(STAGE, format!("smoothing Newton: {e}")))?;
-        iterations.newton = newton.iterations;
+            .map_err(|e| Error::computation(STAGE, format!("Newton (wD = {wd}): {e}")))?;
+        iterations.newton += newton.iterations;
         iterations.newton_converged = newton.converged;
         iterations.newton_stalled = newton.stalled;
-        timings.newton_s = t.elapsed().as_secs_f64();
-        if options.smoothing_wd > 0.0 {
-            timings.smoothing_s = t.elapsed().as_secs_f64();
+        let seconds = t.elapsed().as_secs_f64();
+        timings.newton_s += seconds;
+        if wd > 0.0 {
+            timings.smoothing_s = seconds;
         } else {
-            // Newton only finished the anisotropic step: the stage is converged if it is.
-            timings.anisotropic_s += t.elapsed().as_secs_f64();
+            timings.anisotropic_s += seconds;
             iterations.anisotropic_converged = newton.converged;
         }
     }
