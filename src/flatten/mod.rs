@@ -5,6 +5,11 @@
 //! local/global ([`local_global`]), the optional smoothing Newton ([`smoothing`]), the final
 //! scaling to the width, θ1 per face and the counter-clockwise orientation convention.
 //! [`scale_to_width`] is the scaling step of the preparation (§1).
+//!
+//! Departure from the reference, for speed: the anisotropic local/global runs until its
+//! per-face singular values change by less than [`FlattenOptions::newton_handoff`] (1e-4)
+//! and Newton on the same energy finishes it (local/global converges linearly: thousands
+//! of iterations to reach 1e-8). `newton_handoff = 0` restores local/global alone.
 
 pub mod geometry;
 pub mod local_global;

@@ -9,8 +9,11 @@
 //! cones, whose Hessians project onto the PSD cone in closed form. The smoothness term is
 //! (1 − cos Φ)/2 with Φ = 2α_f − 2α_g = β_f + γ_f − β_g − γ_g, β = atan2(H, E),
 //! γ = atan2(G, F): doubled angles, so α and α + π are the same line everywhere.
-//! The Newton matrix sums per-element PSD parts; its sparsity pattern and symbolic Cholesky
-//! are built once; steps are backtracked until the energy decreases and no face flips.
+//! The Newton matrix is the exact Hessian when it factorizes, else 0.9·exact + 0.1·(sum of
+//! per-element PSD parts), else the PSD parts with a growing diagonal shift; its sparsity
+//! pattern and symbolic Cholesky are built once; steps are backtracked until the energy
+//! decreases (Armijo) and no face turns over. With wD = 0 the same code finishes the
+//! anisotropic local/global (the distortion term is the energy local/global decreases).
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
 use rayon::prelude::*;
@@ -272,10 +275,10 @@ impl<'a> SmoothingEnergy<'a> {
             // Exact Hessian first (fast final convergence); where it is indefinite, the sum
             // of projected element Hessians with a gauge shift raised until it factorizes.
             // Modes: 0 exact Hessian, 1 blend 0.9·exact + 0.1·projected, 2 projected. Each
-            // iteration starts at the mode that last worked (retrying exact every 8
+            // iteration starts at the mode that last worked (retrying exact every 2
             // iterations): far from the optimum the exact Hessian keeps failing, and each
             // failed attempt costs an assembly and a factorization.
-            if report.iterations.is_multiple_of(8) {
+            if report.iterations.is_multiple_of(2) {
                 start_mode = 0;
             }
             let (gradient, first) = assemble(plate, start_mode == 2);
