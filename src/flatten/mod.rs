@@ -5,6 +5,11 @@
 //! local/global ([`local_global`]), the optional smoothing Newton ([`smoothing`]), the final
 //! scaling to the width, θ1 per face and the counter-clockwise orientation convention.
 //! [`scale_to_width`] is the scaling step of the preparation (§1).
+//!
+//! Departure from the reference, for speed: the anisotropic local/global runs until its
+//! per-face singular values change by less than [`FlattenOptions::newton_handoff`] (1e-4)
+//! and Newton on the same energy finishes it (local/global converges linearly: thousands
+//! of iterations to reach 1e-8). `newton_handoff = 0` restores local/global alone.
 
 pub mod geometry;
 pub mod local_global;
@@ -45,7 +50,7 @@ pub struct FlattenOptions {
     /// reach `tolerance`; Newton finishes in a few. Set it ≤ `tolerance` to run
     /// local/global alone to `tolerance` (then Newton runs only when wD > 0).
     pub newton_handoff: f64,
-    /// Newton convergence: Newton decrement −gᵀd/2 of the (area-normalized) energy.
+    /// Newton convergence: Newton decrement −gᵀd/2 relative to the energy.
     pub newton_tolerance: f64,
     /// Iteration cap of the smoothing Newton.
     pub max_newton_iterations: usize,
@@ -58,8 +63,8 @@ impl Default for FlattenOptions {
             smoothing_wd: 0.0,
             tolerance: 1e-8,
             max_iterations: 20_000,
-            newton_handoff: 1e-5,
-            newton_tolerance: 1e-12,
+            newton_handoff: 1e-4,
+            newton_tolerance: 1e-6,
             max_newton_iterations: 200,
         }
     }
@@ -94,9 +99,9 @@ pub struct FlattenIterations {
     pub anisotropic: usize,
     /// True when the anisotropic local/global met the tolerance.
     pub anisotropic_converged: bool,
-    /// Smoothing Newton iterations.
+    /// Newton iterations (anisotropic finish plus smoothing).
     pub newton: usize,
-    /// True when the Newton decrement met its tolerance (or no Newton ran).
+    /// True when the last Newton run met its decrement tolerance (or no Newton ran).
     pub newton_converged: bool,
     /// True when Newton stopped on a stalled energy instead (see
     /// [`smoothing::NewtonReport::stalled`]).
@@ -253,20 +258,33 @@ pub fn flatten(
     center_and_align(positions, &mut plate);
 
     iterations.newton_converged = true;
-    let run_newton = options.smoothing_wd > 0.0 || options.newton_handoff > options.tolerance;
-    if run_newton {
-        let t = Instant::now();
-        let weights = geometry::dual_cotan_weights(
+    // Newton, first finishing the anisotropic step (distortion only, as converged
+    // local/global would), then the smoothing from that converged map, as the reference
+    // orders them.
+    let weights = if options.smoothing_wd > 0.0 {
+        geometry::dual_cotan_weights(
             positions,
             &target.faces,
             &topology.edges,
             &topology.edge_faces,
-        );
+        )
+    } else {
+        Vec::new()
+    };
+    let stages = [
+        (0.0, options.newton_handoff > options.tolerance),
+        (options.smoothing_wd, options.smoothing_wd > 0.0),
+    ];
+    for (wd, wanted) in stages {
+        if !wanted {
+            continue;
+        }
+        let t = Instant::now();
         let energy = SmoothingEnergy::new(
             &frames,
             &topology.edge_faces,
             &weights,
-            options.smoothing_wd,
+            wd,
             1.0 / lambda1,
             1.0 / lambda2,
         );
@@ -276,16 +294,16 @@ pub fn flatten(
                 options.newton_tolerance,
                 options.max_newton_iterations,
             )
-            .map_err(|e| Error::computation(STAGE, format!("smoothing Newton: {e}")))?;
-        iterations.newton = newton.iterations;
+            .map_err(|e| Error::computation(STAGE, format!("Newton (wD = {wd}): {e}")))?;
+        iterations.newton += newton.iterations;
         iterations.newton_converged = newton.converged;
         iterations.newton_stalled = newton.stalled;
-        timings.newton_s = t.elapsed().as_secs_f64();
-        if options.smoothing_wd > 0.0 {
-            timings.smoothing_s = t.elapsed().as_secs_f64();
+        let seconds = t.elapsed().as_secs_f64();
+        timings.newton_s += seconds;
+        if wd > 0.0 {
+            timings.smoothing_s = seconds;
         } else {
-            // Newton only finished the anisotropic step: the stage is converged if it is.
-            timings.anisotropic_s += t.elapsed().as_secs_f64();
+            timings.anisotropic_s += seconds;
             iterations.anisotropic_converged = newton.converged;
         }
     }
