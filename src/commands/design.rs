@@ -282,22 +282,35 @@ pub fn print_summary(report: &Report, dir: &Path) {
 /// Runs `design`.
 pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     check_options(args)?;
-    // Profiles first: a broken profile must fail before minutes of computation.
-    let _printer = load_printer(&args.options.profiles.printer)?;
+    // Profiles and plugins first: a broken profile or an unknown plugin must fail before
+    // minutes of computation.
+    let printer = load_printer(&args.options.profiles.printer)?;
     let material = material_with_layers(&args.options.profiles.material, args.options.layers)?;
-    let dir = args
-        .out_dir
-        .clone()
-        .unwrap_or_else(|| default_out_dir(&args.target));
+    let registry = crate::plugin_host::PluginRegistry::discover(&args.options.paths.plugin_dirs)?;
+    registry.trajectory(&args.options.paths.trajectory)?;
+    registry.ordering(&args.options.paths.ordering)?;
+    let dir = args.out_dir.clone().unwrap_or_else(|| default_out_dir(&args.target));
     let progress = Progress::new(quiet);
-    let design = compute(&args.target, args, &material, progress)?;
+    let started = Instant::now();
+    let mut design = compute(&args.target, args, &material, progress)?;
+    let model = args.target.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    // The G-code stage checks the bed, temperatures and heights before it writes anything,
+    // and it runs before the other files are written: a refusal leaves no output.
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
+    let profiles = super::toolpaths::Profiles {
+        printer: &printer,
+        material: &material,
+        printer_name: &args.options.profiles.printer,
+        material_name: &args.options.profiles.material,
+    };
+    let gcode_path = dir.join("plate.gcode");
+    let paths_path = dir.join("paths.json");
+    let outputs = super::toolpaths::Outputs { gcode: &gcode_path, paths_json: Some(&paths_path), pictures_dir: Some(&dir) };
+    super::toolpaths::run_stages(&design.plate, &profiles, &args.options.paths, &model, &outputs, &mut design.report, progress)?;
+    design.report.timings_s.total = started.elapsed().as_secs_f64();
     write_outputs(&dir, &design)?;
     if !quiet {
         print_summary(&design.report, &dir);
-        eprintln!(
-            "toolpaths and G-code: not built yet in this version; the plate is in {}",
-            dir.join("plate.json").display()
-        );
     }
     Ok(())
 }

@@ -5,6 +5,7 @@ pub mod args;
 pub mod calibrate;
 pub mod design;
 pub mod plugins;
+pub mod toolpaths;
 
 use crate::{Error, Result};
 use args::{CalibrateCommand, Cli, Command};
@@ -24,7 +25,7 @@ pub fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
         Command::Design(a) => design::run(a, cli.quiet),
         Command::Simulate(_) => Err(Error::NotBuilt("simulate".into())),
-        Command::Toolpaths(_) => Err(Error::NotBuilt("toolpaths".into())),
+        Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),
         Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),
         Command::Calibrate(CalibrateCommand::Print(_)) => {
             Err(Error::NotBuilt("calibrate print".into()))

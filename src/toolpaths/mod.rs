@@ -1,5 +1,102 @@
 //! Toolpaths (METHOD.md §6–7): per-layer direction fields on the plate, curves from the
-//! trajectory plugin, order from the ordering plugin, and one SVG picture per layer.
+//! trajectory plugin, order and direction from the ordering plugin, one SVG picture per
+//! layer. The plate's θ1 and θ2 are used exactly as optimized.
 
 pub mod field;
 pub mod svg;
+
+use crate::formats::{PathLayer, PathsFile, PlateFile};
+use crate::mesh::Topology;
+use crate::plugin_host::{apply_ordering, OrderingPlugin, TrajectoryPlugin, TrajectoryRequest};
+use crate::profiles::Material;
+use crate::{Error, Result};
+use std::time::Instant;
+
+/// Ordered paths of every layer and the time spent.
+#[derive(Debug, Clone)]
+pub struct Toolpaths {
+    /// Layers in print order, in plate coordinates.
+    pub paths: PathsFile,
+    /// Seconds in the trajectory plugin, summed over layers.
+    pub trajectory_s: f64,
+    /// Seconds in the ordering plugin, summed over layers.
+    pub ordering_s: f64,
+}
+
+/// Plate outline and holes as closed polygons (outline first).
+pub fn plate_outlines(plate: &PlateFile) -> Result<Vec<Vec<[f64; 2]>>> {
+    let mut topology = Topology::build(plate.vertices.len(), &plate.faces)
+        .map_err(|e| Error::computation("toolpaths", format!("plate mesh: {e}")))?;
+    let v = &plate.vertices;
+    topology.sort_loops_by_length(|a, b| (v[a][0] - v[b][0]).hypot(v[a][1] - v[b][1]));
+    Ok(topology.boundary_loops.iter().map(|l| l.iter().map(|&i| v[i]).collect()).collect())
+}
+
+/// Runs the trajectory and ordering plugins on every layer of `plate`.
+pub fn generate(
+    plate: &PlateFile,
+    material: &Material,
+    trajectory: &TrajectoryPlugin,
+    ordering: &OrderingPlugin,
+    mut on_layer: impl FnMut(u32),
+) -> Result<Toolpaths> {
+    let layers = material.print.layers;
+    let height = material.print.layer_height_mm;
+    let areas: Vec<f64> = plate
+        .faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|i| plate.vertices[i]);
+            0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
+        })
+        .collect();
+    let theta1_vertex = field::vertex_angles_from_faces(plate.vertices.len(), &plate.faces, &plate.theta1, &areas);
+    // The first layer starts from the plate's corner nearest the bed origin.
+    let mut start = plate
+        .vertices
+        .iter()
+        .fold([f64::INFINITY; 2], |lo, p| [lo[0].min(p[0]), lo[1].min(p[1])]);
+    let (mut trajectory_s, mut ordering_s) = (0.0, 0.0);
+    let mut out = Vec::with_capacity(layers as usize);
+    for k in 1..=layers {
+        let field = field::layer_field(&theta1_vertex, &plate.theta2, k, layers);
+        let z = f64::from(k) * height;
+        let t = Instant::now();
+        let curves = trajectory.generate(&TrajectoryRequest {
+            plate_vertices: &plate.vertices,
+            faces: &plate.faces,
+            field_angle_rad: &field,
+            spacing_mm: material.print.path_spacing_mm,
+            layer_index: k,
+            layer_count: layers,
+            layer_height_mm: height,
+            layer_z_mm: z,
+            options: "",
+            seed: u64::from(k),
+        })?;
+        trajectory_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let order = ordering.order(&curves, start, "", u64::from(k))?;
+        let ordered = apply_ordering(&curves, &order);
+        ordering_s += t.elapsed().as_secs_f64();
+        if let Some(last) = ordered.last().and_then(|c| c.last()) {
+            start = *last;
+        }
+        out.push(PathLayer { index: k, z, paths: ordered });
+        on_layer(k);
+    }
+    Ok(Toolpaths { paths: PathsFile { layers: out }, trajectory_s, ordering_s })
+}
+
+/// Writes `layers/layer-NN.svg` pictures into `dir`.
+pub fn write_layer_pictures(dir: &std::path::Path, plate: &PlateFile, paths: &PathsFile) -> Result<()> {
+    let outlines = plate_outlines(plate)?;
+    let layers_dir = dir.join("layers");
+    std::fs::create_dir_all(&layers_dir).map_err(|e| Error::io(&layers_dir, &e))?;
+    for layer in &paths.layers {
+        let svg = svg::layer_svg(&format!("layer {} (z = {:.2} mm)", layer.index, layer.z), &outlines, &layer.paths);
+        let path = layers_dir.join(format!("layer-{:02}.svg", layer.index));
+        crate::formats::write_atomic(&path, |w| w.write_all(svg.as_bytes()))?;
+    }
+    Ok(())
+}
