@@ -304,6 +304,17 @@ fn metric_theta1(
         .collect()
 }
 
+/// CPU time (user + system, all threads) of this process so far (s), from /proc/self/stat.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command name (which is in parentheses): utime is the 12th, stime 13th.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + fields.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
 fn peak_memory_kib() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
@@ -311,6 +322,9 @@ fn peak_memory_kib() -> Option<u64> {
 }
 
 fn main() {
+    if std::env::var_os("BENCH_FAER_SEQ").is_some() {
+        faer::set_global_parallelism(faer::Par::Seq);
+    }
     let dir = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "/work/shared/meshes".to_string());
@@ -353,8 +367,27 @@ fn main() {
         }
         let topology = Topology::build(target.len(), &faces).expect("manifold mesh");
         let mut plate = stand_in_plate(&target, &faces, &topology, l1 * l2);
-        anisotropic_arap(&target, &faces, &mut plate, (l1, l2), 50);
+        let arap_iters = std::env::var("BENCH_ARAP")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(50);
+        anisotropic_arap(&target, &faces, &mut plate, (l1, l2), arap_iters);
+        {
+            let m = ShellModel::new(
+                &plate,
+                &faces,
+                &topology,
+                &metric_theta1(&plate, &target, &faces),
+                &material,
+            )
+            .unwrap();
+            println!(
+                "  start energy {:.4}",
+                m.energy(&target, &vec![0.0; plate.len()]).unwrap()
+            );
+        }
         let theta1 = metric_theta1(&plate, &target, &faces);
+        let cpu_start = cpu_seconds();
         let setup = Instant::now();
         let model =
             ShellModel::new(&plate, &faces, &topology, &theta1, &material).expect("valid plate");
@@ -364,6 +397,7 @@ fn main() {
         let eq = solver
             .solve(&model, &theta2, &target, &NewtonOptions::default())
             .expect("solve");
+        println!("  final energy {:.4}", eq.energy);
         let flipped = faces
             .iter()
             .filter(|f| (plate[f[1]] - plate[f[0]]).perp(&(plate[f[2]] - plate[f[0]])) <= 0.0)
@@ -372,6 +406,7 @@ fn main() {
             println!("  note: {flipped} stand-in plate faces are flipped");
         }
         let total = setup_s + eq.seconds;
+        let cpu = cpu_seconds() - cpu_start;
         println!(
             "{:<8} {:>6} {:>6} {:>6} {:>5} {:>10.1} {:>9.3} {:>10.2e} {:>10.1} {:>7.1}x",
             name,
@@ -397,8 +432,8 @@ fn main() {
             println!("  WARNING: {name} did not converge");
         }
         println!(
-            "  setup {:.3} s (model, pattern, symbolic factorization); derivatives {:.3} s, factorization {:.3} s, line search {:.3} s",
-            setup_s, eq.seconds_derivatives, eq.seconds_factorization, eq.seconds_line_search
+            "  setup {:.3} s (model, pattern, symbolic factorization); derivatives {:.3} s, factorization {:.3} s, line search {:.3} s; CPU time {:.2} s (all threads)",
+            setup_s, eq.seconds_derivatives, eq.seconds_factorization, eq.seconds_line_search, cpu
         );
     }
     match peak_memory_kib() {

@@ -1,14 +1,22 @@
-//! Physics tests of the forward simulation (METHOD.md §3; issue 3, item 5).
+//! Physics tests of the forward simulation (METHOD.md §3; issue 3, item 5), the global
+//! derivative checks of the model and the `simulate` command end to end.
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use shrink_morph::commands::simulate::{run, SimulateArgs};
+use shrink_morph::formats::PlateFile;
 use shrink_morph::mesh::Topology;
 use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
 use shrink_morph::simulate::{
-    perturbed_flat_start, solve_equilibrium, Equilibrium, NewtonOptions, ShellModel,
+    perturbed_flat_start, solve_equilibrium, triangle_shape_operator, Equilibrium, NewtonOptions,
+    ShellModel,
 };
+use std::collections::HashMap;
 
-/// A rectangle `[0, w] × [0, h]` cut into squares of side `cell`, two triangles each (CCW).
-fn grid(w: f64, h: f64, cell: f64) -> (Vec<Vector2<f64>>, Vec<[usize; 3]>) {
+type Mesh2 = (Vec<Vector2<f64>>, Vec<[usize; 3]>);
+
+/// A rectangle `[0, w] × [0, h]` cut into squares of side `cell`, two triangles each (CCW),
+/// diagonals alternating so the mesh has no preferred diagonal direction.
+fn grid(w: f64, h: f64, cell: f64) -> Mesh2 {
     let nx = (w / cell).round() as usize;
     let ny = (h / cell).round() as usize;
     let mut pos = Vec::new();
@@ -24,7 +32,6 @@ fn grid(w: f64, h: f64, cell: f64) -> (Vec<Vector2<f64>>, Vec<[usize; 3]>) {
     let mut faces = Vec::new();
     for j in 0..ny {
         for i in 0..nx {
-            // Alternate the diagonal so the mesh has no preferred diagonal direction.
             if (i + j) % 2 == 0 {
                 faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
                 faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
@@ -37,111 +44,28 @@ fn grid(w: f64, h: f64, cell: f64) -> (Vec<Vector2<f64>>, Vec<[usize; 3]>) {
     (pos, faces)
 }
 
-/// A rectangle `[0, w] × [0, h]` covered by near-equilateral triangles of side about `side`
-/// (rows offset by half a side; the ends of odd rows are clipped to the rectangle).
-fn equilateral_grid(w: f64, h: f64, side: f64) -> (Vec<Vector2<f64>>, Vec<[usize; 3]>) {
-    let nx = (w / side).round() as usize;
-    let ny = (h / (side * 3f64.sqrt() / 2.0)).round() as usize;
-    let dx = w / nx as f64;
-    let dy = h / ny as f64;
-    let mut pos = Vec::new();
-    let mut rows: Vec<Vec<usize>> = Vec::new();
-    for j in 0..=ny {
-        let mut row = Vec::new();
-        let y = j as f64 * dy;
-        if j % 2 == 0 {
-            for i in 0..=nx {
-                row.push(pos.len());
-                pos.push(Vector2::new(i as f64 * dx, y));
-            }
-        } else {
-            row.push(pos.len());
-            pos.push(Vector2::new(0.0, y));
-            for i in 0..nx {
-                row.push(pos.len());
-                pos.push(Vector2::new((i as f64 + 0.5) * dx, y));
-            }
-            row.push(pos.len());
-            pos.push(Vector2::new(w, y));
-        }
-        rows.push(row);
-    }
-    let mut faces = Vec::new();
-    for j in 0..ny {
-        let (even, odd, even_below) = if j % 2 == 0 {
-            (&rows[j], &rows[j + 1], true)
-        } else {
-            (&rows[j + 1], &rows[j], false)
-        };
-        let mut push = |t: [usize; 3]| {
-            faces.push(if even_below { t } else { [t[0], t[2], t[1]] });
-        };
-        // Even rows hold points at i·dx; odd rows at 0, (i + ½)·dx and w.
-        for i in 0..nx {
-            push([even[i], even[i + 1], odd[i + 1]]);
-        }
-        for i in 0..=nx {
-            push([even[i], odd[i + 1], odd[i]]);
-        }
-    }
-    (pos, faces)
-}
-
-/// A ribbon `[0, w] × [0, h]` meshed so that its triangles become near-equilateral with sides
-/// of about `side` after shrinking by λ1 along `phi` and λ2 across it, as the simulated plates
-/// of the design pipeline (whose deformed mesh is the well-shaped target) are: lattice
-/// triangles mapped to the plate, kept when inside the rectangle (ragged free edges).
-fn prestretched_ribbon(
-    w: f64,
-    h: f64,
-    side: f64,
-    phi: f64,
-    lambda: (f64, f64),
-) -> (Vec<Vector2<f64>>, Vec<[usize; 3]>) {
-    let rot = nalgebra::Rotation2::new(phi);
-    let stretch = nalgebra::Matrix2::new(1.0 / lambda.0, 0.0, 0.0, 1.0 / lambda.1);
-    let map = rot.matrix() * stretch * rot.matrix().transpose();
-    let inv = map.try_inverse().unwrap();
+/// Equilateral lattice triangles of side `side` whose three vertices satisfy `inside`.
+fn lattice_mesh(side: f64, extent: f64, inside: impl Fn(&Vector2<f64>) -> bool) -> Mesh2 {
     let a = Vector2::new(side, 0.0);
     let b = Vector2::new(0.5 * side, 0.5 * 3f64.sqrt() * side);
-    let lattice = nalgebra::Matrix2::from_columns(&[a, b]);
-    let to_ij = (inv_lattice(&lattice)) * inv;
-    // Range of lattice indices covering the rectangle.
-    let corners = [
-        Vector2::new(0.0, 0.0),
-        Vector2::new(w, 0.0),
-        Vector2::new(0.0, h),
-        Vector2::new(w, h),
-    ];
-    let ij: Vec<Vector2<f64>> = corners.iter().map(|c| to_ij * c).collect();
-    let lo = ij
-        .iter()
-        .fold(Vector2::repeat(f64::INFINITY), |m, p| m.inf(p))
-        .map(|v| v.floor() as i64 - 1);
-    let hi = ij
-        .iter()
-        .fold(Vector2::repeat(f64::NEG_INFINITY), |m, p| m.sup(p))
-        .map(|v| v.ceil() as i64 + 1);
-    let inside =
-        |p: &Vector2<f64>| p.x >= -1e-9 && p.x <= w + 1e-9 && p.y >= -1e-9 && p.y <= h + 1e-9;
-    let point = |i: i64, j: i64| map * (lattice * Vector2::new(i as f64, j as f64));
-    let mut index = std::collections::HashMap::new();
+    let range = (2.0 * extent / side).ceil() as i64 + 2;
+    let point = |i: i64, j: i64| a * i as f64 + b * j as f64;
+    let mut index = HashMap::new();
     let mut pos = Vec::new();
     let mut faces = Vec::new();
-    let mut id = |i: i64, j: i64, pos: &mut Vec<Vector2<f64>>| {
-        *index.entry((i, j)).or_insert_with(|| {
-            pos.push(point(i, j));
-            pos.len() - 1
-        })
-    };
-    for i in lo.x..hi.x {
-        for j in lo.y..hi.y {
+    for i in -range..range {
+        for j in -range..range {
             for tri in [
                 [(i, j), (i + 1, j), (i, j + 1)],
                 [(i + 1, j), (i + 1, j + 1), (i, j + 1)],
             ] {
-                if tri.iter().all(|&(a, b)| inside(&point(a, b))) {
-                    faces.push(tri.map(|(a, b)| id(a, b, &mut pos)));
+                if tri.iter().all(|&(p, q)| inside(&point(p, q))) {
+                    faces.push(tri.map(|(p, q)| {
+                        *index.entry((p, q)).or_insert_with(|| {
+                            pos.push(point(p, q));
+                            pos.len() - 1
+                        })
+                    }));
                 }
             }
         }
@@ -149,12 +73,12 @@ fn prestretched_ribbon(
     (pos, faces)
 }
 
-fn inv_lattice(m: &nalgebra::Matrix2<f64>) -> nalgebra::Matrix2<f64> {
-    m.try_inverse().unwrap()
-}
-
 fn material() -> Material {
     load_material(DEFAULT_MATERIAL).unwrap()
+}
+
+fn centroid2(pos: &[Vector2<f64>], f: &[usize; 3]) -> Vector2<f64> {
+    f.iter().map(|&v| pos[v]).sum::<Vector2<f64>>() / 3.0
 }
 
 fn simulate(
@@ -168,80 +92,27 @@ fn simulate(
     let model = ShellModel::new(pos, faces, &topo, theta1, mat).unwrap();
     let x0 = perturbed_flat_start(&model);
     let eq = solve_equilibrium(&model, theta2, &x0, &NewtonOptions::default()).unwrap();
-    eprintln!(
-        "{} faces: {} iterations ({} projected), decrement {:.2e}, {:.2} s",
-        faces.len(),
-        eq.iterations,
-        eq.projected_iterations,
-        eq.decrement,
-        eq.seconds
-    );
     assert!(eq.converged, "no convergence: decrement {}", eq.decrement);
+    assert!(eq.decrement < 1e-6);
     (model, eq)
 }
 
-#[test]
-fn free_ribbon_stretches_and_curls_along_the_paths() {
-    let mat = material();
-    let h = mat.simulation_thickness_mm();
-    let (l1, l2) = (mat.shrinkage.lambda1, mat.shrinkage.lambda2);
-    let kappa = mat.shrinkage.delta_lambda / (l1 * h);
-    assert!((kappa - 0.0321).abs() < 1e-3);
-    for phi_deg in [0.0f64, 30.0, 45.0, 90.0] {
-        let phi = phi_deg.to_radians();
-        let (pos, faces) = if std::env::var("EQ").is_ok() {
-            equilateral_grid(80.0, 20.0, 1.0)
-        } else if std::env::var("PRE").is_ok() {
-            prestretched_ribbon(80.0, 20.0, 0.8, phi, (l1, l2))
-        } else {
-            grid(80.0, 20.0, 1.0)
-        };
-        let theta1 = vec![phi; faces.len()];
-        let theta2 = vec![0.0; pos.len()];
-        let (model, eq) = simulate(&pos, &faces, &theta1, &theta2, &mat);
-        let interior: Vec<usize> = (0..faces.len())
-            .filter(|&f| {
-                let c = faces[f].iter().map(|&v| pos[v]).sum::<Vector2<f64>>() / 3.0;
-                c.x > 10.0 && c.x < 70.0 && c.y > 5.0 && c.y < 15.0
-            })
-            .collect();
-        let mut stretch = Vector2::zeros();
-        let mut curv = Matrix2::zeros();
-        for &f in &interior {
-            let fg = model.deformation_gradient(f, &eq.positions);
-            stretch += Vector2::new(fg.column(0).norm(), fg.column(1).norm());
-            curv += model.path_frame_curvature(f, &eq.positions);
-        }
-        stretch /= interior.len() as f64;
-        curv /= interior.len() as f64;
-        eprintln!("phi {phi_deg}: stretch {stretch:?} curvature {curv:?} (expected {kappa})");
-        let fit = fitted_curvature(
-            &model,
-            &eq.positions,
-            &pos,
-            |c| c.x > 15.0 && c.x < 65.0 && c.y > 6.0 && c.y < 14.0,
-            3.0,
-        );
-        eprintln!("   fitted {fit:?}");
-    }
-}
-
-/// Mean curvature tensor `[[κ_path, τ], [τ, κ_across]]` (mm⁻¹, sign convention of the model:
-/// negative when bending towards the normal), measured geometrically: a quadratic height
-/// function is fitted to the deformed vertices within `radius_mm` (plate distance) of each
-/// sample vertex, in the frame of the deformed path direction.
+/// Mean curvature tensor `[[κ_path, τ], [τ, κ_across]]` (mm⁻¹, the model's sign convention:
+/// negative when bending towards the normal), measured geometrically and independently of the
+/// model's shape operator: a quadratic height function is fitted to the deformed vertices
+/// within `radius_mm` (plate distance) of sample faces, in the frame of the deformed path
+/// direction.
 fn fitted_curvature(
     model: &ShellModel,
     x: &[Vector3<f64>],
-    plate: &[Vector2<f64>],
     keep: impl Fn(Vector2<f64>) -> bool,
     radius_mm: f64,
 ) -> Matrix2<f64> {
-    let faces = model.faces();
+    let plate = model.plate_positions();
     let mut sum = Matrix2::zeros();
     let mut count = 0;
-    for (f, face) in faces.iter().enumerate() {
-        let c = face.iter().map(|&v| plate[v]).sum::<Vector2<f64>>() / 3.0;
+    for (f, face) in model.faces().iter().enumerate() {
+        let c = centroid2(plate, face);
         if !keep(c) || f % 7 != 0 {
             continue;
         }
@@ -267,7 +138,138 @@ fn fitted_curvature(
         sum += -Matrix2::new(2.0 * coef[0], coef[1], coef[1], 2.0 * coef[2]);
         count += 1;
     }
+    assert!(count > 10);
     sum / count as f64
+}
+
+#[test]
+fn free_ribbon_stretches_and_curls_along_the_paths() {
+    let mat = material();
+    let h = mat.simulation_thickness_mm();
+    let (l1, l2) = (mat.shrinkage.lambda1, mat.shrinkage.lambda2);
+    let kappa = mat.shrinkage.delta_lambda / (l1 * h);
+    assert!((kappa - 0.0321).abs() < 1e-3);
+    let (pos, faces) = grid(80.0, 20.0, 1.0);
+    let interior = |c: Vector2<f64>| c.x > 15.0 && c.x < 65.0 && c.y > 6.0 && c.y < 14.0;
+    for phi_deg in [0.0f64, 30.0, 45.0, 90.0] {
+        let phi = phi_deg.to_radians();
+        let (model, eq) = simulate(
+            &pos,
+            &faces,
+            &vec![phi; faces.len()],
+            &vec![0.0; pos.len()],
+            &mat,
+        );
+        let inner: Vec<usize> = (0..faces.len())
+            .filter(|&f| interior(centroid2(&pos, &faces[f])))
+            .collect();
+        let mut stretch = Vector2::zeros();
+        let mut curv = Matrix2::zeros();
+        for &f in &inner {
+            let fg = model.deformation_gradient(f, &eq.positions);
+            stretch += Vector2::new(fg.column(0).norm(), fg.column(1).norm());
+            curv += model.path_frame_curvature(f, &eq.positions);
+        }
+        stretch /= inner.len() as f64;
+        curv /= inner.len() as f64;
+        let fitted = fitted_curvature(&model, &eq.positions, interior, 3.0);
+        eprintln!(
+            "φ = {phi_deg}°: stretch {:.4} {:.4}, curvature (model) {:.5} {:.5} twist {:.5}, \
+             (fit) {:.5} {:.5} twist {:.5}; expected {kappa:.5}",
+            stretch.x,
+            stretch.y,
+            curv[(0, 0)],
+            curv[(1, 1)],
+            curv[(0, 1)],
+            fitted[(0, 0)],
+            fitted[(1, 1)],
+            fitted[(0, 1)]
+        );
+        assert!(
+            (stretch.x / l1 - 1.0).abs() < 0.02,
+            "φ {phi_deg}: {stretch}"
+        );
+        assert!(
+            (stretch.y / l2 - 1.0).abs() < 0.02,
+            "φ {phi_deg}: {stretch}"
+        );
+        for c in [curv, fitted] {
+            // Curls towards +z (negative in the model's convention) along the paths.
+            assert!((-c[(0, 0)] / kappa - 1.0).abs() < 0.05, "φ {phi_deg}: {c}");
+            assert!(c[(0, 1)].abs() < 0.05 * kappa, "φ {phi_deg}: twist {c}");
+            // Across the paths: within 5 % when the paths follow the grid lines; on this
+            // grid at 30°/45° the triangle shape operator errs by ±50 % on alternate faces
+            // (it is exact only on average), and the discrete minimizer trades it for ~11 %
+            // of transverse curvature (measured 0.0035 and 0.0039 mm⁻¹).
+            let across_tol = if phi_deg % 90.0 == 0.0 { 0.05 } else { 0.15 };
+            assert!(
+                c[(1, 1)].abs() < across_tol * kappa,
+                "φ {phi_deg}: across {c}"
+            );
+        }
+    }
+}
+
+/// Best rigid alignment (Kabsch) of `a` onto `b`: the largest remaining vertex distance.
+fn rigid_distance(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> f64 {
+    let ca = a.iter().sum::<Vector3<f64>>() / a.len() as f64;
+    let cb = b.iter().sum::<Vector3<f64>>() / b.len() as f64;
+    let mut cov = Matrix3::zeros();
+    for (p, q) in a.iter().zip(b) {
+        cov += (p - ca) * (q - cb).transpose();
+    }
+    let svd = cov.svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let mut d = Matrix3::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = vt.transpose() * d * u.transpose();
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (r * (p - ca) - (q - cb)).norm())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn rotating_plate_and_paths_together_gives_the_same_shape() {
+    let mat = material();
+    let (pos, faces) = grid(30.0, 20.0, 1.25);
+    let centre = Vector2::new(15.0, 10.0);
+    // A varying path field and a varying θ2, so every term of the energy matters.
+    let theta1: Vec<f64> = faces
+        .iter()
+        .map(|f| {
+            let c = centroid2(&pos, f);
+            0.05 * c.x + 0.4 * (c.y / 6.0).sin()
+        })
+        .collect();
+    let theta2: Vec<f64> = pos.iter().map(|p| 0.2 * (p.x / 10.0).cos()).collect();
+    let (_, reference) = simulate(&pos, &faces, &theta1, &theta2, &mat);
+    let diagonal = (30.0f64.powi(2) + 20.0f64.powi(2)).sqrt();
+    let z_extent = reference
+        .positions
+        .iter()
+        .map(|p| p.z)
+        .fold(f64::NEG_INFINITY, f64::max)
+        - reference
+            .positions
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::INFINITY, f64::min);
+    assert!(
+        z_extent > 1.0,
+        "the plate must actually bend ({z_extent} mm)"
+    );
+    for angle_deg in [17.0f64, 45.0, 90.0] {
+        let angle = angle_deg.to_radians();
+        let rotated = rotate_points(&pos, angle, centre);
+        let theta1_rot: Vec<f64> = theta1.iter().map(|t| t + angle).collect();
+        let (_, eq) = simulate(&rotated, &faces, &theta1_rot, &theta2, &mat);
+        let dist = rigid_distance(&eq.positions, &reference.positions);
+        eprintln!("rotation {angle_deg}°: max distance {dist:.2e} mm");
+        assert!(dist < 1e-3 * diagonal, "rotation {angle_deg}°: {dist} mm");
+    }
 }
 
 /// Rotates plate points by `angle` about `centre`.
@@ -277,116 +279,535 @@ fn rotate_points(pos: &[Vector2<f64>], angle: f64, centre: Vector2<f64>) -> Vec<
 }
 
 #[test]
-fn scratch_cylinder_operator() {
-    use shrink_morph::simulate::triangle_shape_operator;
+fn shape_operator_gives_inverse_radius_on_cylinders_and_spheres() {
     let radius = 20.0;
-    for (name, (pos, faces)) in [
-        ("eq", equilateral_grid(40.0, 40.0, 1.0)),
-        ("grid", grid(40.0, 40.0, 1.0)),
-    ] {
-        for alpha_deg in [0.0f64, 30.0, 45.0, 90.0] {
-            let plate = rotate_points(&pos, alpha_deg.to_radians(), Vector2::new(20.0, 20.0));
-            // Wrap u = x around a cylinder with axis along y.
-            let x: Vec<Vector3<f64>> = plate
-                .iter()
-                .map(|p| {
-                    let a = (p.x - 20.0) / radius;
-                    Vector3::new(radius * a.sin(), p.y, radius * (1.0 - a.cos()))
-                })
-                .collect();
-            let topo = Topology::build(x.len(), &faces).unwrap();
-            let mut m = Matrix2::zeros();
-            let mut n = 0;
-            for f in 0..faces.len() {
-                let c = faces[f].iter().map(|&v| plate[v]).sum::<Vector2<f64>>() / 3.0;
-                if (c - Vector2::new(20.0, 20.0)).norm() > 8.0 {
-                    continue;
-                }
-                let op = triangle_shape_operator(&x, &faces, &topo, f);
-                let cc = faces[f].iter().map(|&v| x[v]).sum::<Vector3<f64>>() / 3.0;
-                let a = cc.x.atan2(radius - cc.z);
-                let e1 = Vector3::new(a.cos(), 0.0, a.sin());
-                let e2 = Vector3::new(0.0, 1.0, 0.0);
-                let mm = Matrix2::new(
-                    e1.dot(&(op * e1)),
-                    e1.dot(&(op * e2)),
-                    e2.dot(&(op * e1)),
-                    e2.dot(&(op * e2)),
-                );
-                if n < 4 {
-                    eprintln!("   face {f}: {:?}", mm * radius);
-                }
-                m += mm;
-                n += 1;
+    // Strip-triangulated cylinder (a grid wrapped around the axis y), and the same wrapped
+    // at 30° to the grid lines and on an equilateral mesh: 1/R along the circles, 0 along the
+    // axis, per face for the strip and on average otherwise.
+    let cases: [(&str, Mesh2, f64, bool); 3] = [
+        ("strip", grid(40.0, 40.0, 1.0), 0.0, true),
+        ("grid at 30°", grid(40.0, 40.0, 1.0), 30.0, false),
+        (
+            "equilateral at 17°",
+            lattice_mesh(1.0, 40.0, |p| p.x.abs() < 20.0 && p.y.abs() < 20.0),
+            17.0,
+            true,
+        ),
+    ];
+    for (name, (pos, faces), angle_deg, per_face) in cases {
+        let centre = if name == "equilateral at 17°" {
+            Vector2::zeros()
+        } else {
+            Vector2::new(20.0, 20.0)
+        };
+        let plate = rotate_points(&pos, angle_deg.to_radians(), centre);
+        let x: Vec<Vector3<f64>> = plate
+            .iter()
+            .map(|p| {
+                let a = (p.x - centre.x) / radius;
+                Vector3::new(radius * a.sin(), p.y, radius * (1.0 - a.cos()))
+            })
+            .collect();
+        let topo = Topology::build(x.len(), &faces).unwrap();
+        let mut mean = Matrix2::zeros();
+        let mut n = 0;
+        for f in 0..faces.len() {
+            if (centroid2(&plate, &faces[f]) - centre).norm() > 8.0 {
+                continue;
             }
-            eprintln!("{name} {alpha_deg}: {:?}", m * (radius / n as f64));
+            let op = triangle_shape_operator(&x, &faces, &topo, f);
+            let c = faces[f].iter().map(|&v| x[v]).sum::<Vector3<f64>>() / 3.0;
+            let a = c.x.atan2(radius - c.z);
+            let around = Vector3::new(a.cos(), 0.0, a.sin());
+            let axis = Vector3::y();
+            let m = Matrix2::new(
+                around.dot(&(op * around)),
+                around.dot(&(op * axis)),
+                axis.dot(&(op * around)),
+                axis.dot(&(op * axis)),
+            ) * radius;
+            if per_face {
+                // Bends towards its +z normal: −1/R in this convention.
+                assert!((m[(0, 0)] + 1.0).abs() < 0.02, "{name} face {f}: {m}");
+                assert!(
+                    m[(1, 1)].abs() < 0.02 && m[(0, 1)].abs() < 0.02,
+                    "{name}: {m}"
+                );
+            }
+            mean += m;
+            n += 1;
+        }
+        mean /= n as f64;
+        assert!((mean[(0, 0)] + 1.0).abs() < 0.02, "{name}: {mean}");
+        assert!(
+            mean[(1, 1)].abs() < 0.02 && mean[(0, 1)].abs() < 0.02,
+            "{name}: {mean}"
+        );
+    }
+
+    // Sphere: subdivided icosahedron, outward normals: +1/R in every tangent direction.
+    let (x, faces) = icosphere(radius, 4);
+    let topo = Topology::build(x.len(), &faces).unwrap();
+    let mut worst: f64 = 0.0;
+    let mut mean_all = 0.0;
+    let mut principal_mean = [0.0; 2];
+    for f in 0..faces.len() {
+        let op = triangle_shape_operator(&x, &faces, &topo, f);
+        let [a, b, c] = faces[f].map(|v| x[v]);
+        let n = (b - a).cross(&(c - a)).normalize();
+        let eig = nalgebra::SymmetricEigen::new(op * radius);
+        let mut vals: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+        vals.sort_by(f64::total_cmp);
+        // One eigenvalue (the normal direction) is zero, the two tangent ones are 1/R.
+        assert!(vals[0].abs() < 1e-9, "face {f}: {vals:?}");
+        assert!((n.dot(&(op * n))).abs() < 1e-9);
+        let mean = 0.5 * (vals[1] + vals[2]);
+        worst = worst.max((mean - 1.0).abs());
+        mean_all += mean / faces.len() as f64;
+        principal_mean[0] += vals[1] / faces.len() as f64;
+        principal_mean[1] += vals[2] / faces.len() as f64;
+        // Per face the operator is only consistent on average on the irregular triangles of a
+        // subdivided icosahedron (it is exact on equilateral ones): a loose per-face bound,
+        // the 2 % bound on the average below.
+        assert!((mean - 1.0).abs() < 0.2, "face {f}: {vals:?}");
+    }
+    eprintln!(
+        "sphere: mean {mean_all:.4}, principal means {principal_mean:?}, worst per-face mean-curvature error {worst:.4}"
+    );
+    assert!(
+        (mean_all - 1.0).abs() < 0.02,
+        "sphere mean curvature {mean_all}"
+    );
+    for p in principal_mean {
+        assert!(
+            (p - 1.0).abs() < 0.02,
+            "sphere principal curvatures {principal_mean:?}"
+        );
+    }
+}
+
+/// Icosahedron subdivided `levels` times, projected onto the sphere of `radius`.
+fn icosphere(radius: f64, levels: usize) -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut x: Vec<Vector3<f64>> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vector3::new(p[0], p[1], p[2]).normalize())
+    .collect();
+    let mut faces: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut next = Vec::new();
+        for &[a, b, c] in &faces {
+            let mut m = |i: usize, j: usize| {
+                *mid.entry((i.min(j), i.max(j))).or_insert_with(|| {
+                    x.push((0.5 * (x[i] + x[j])).normalize());
+                    x.len() - 1
+                })
+            };
+            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
+            next.extend_from_slice(&[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    (x.into_iter().map(|p| p * radius).collect(), faces)
+}
+
+/// Sum of angle defects 2π − Σ angles over vertices within `radius_mm` (plate) of the
+/// centre: the integrated Gaussian curvature there.
+fn angle_defect(
+    plate: &[Vector2<f64>],
+    faces: &[[usize; 3]],
+    x: &[Vector3<f64>],
+    boundary: &[bool],
+    radius_mm: f64,
+) -> f64 {
+    let mut angle_sum = vec![0.0; x.len()];
+    for f in faces {
+        for k in 0..3 {
+            let (a, b, c) = (x[f[k]], x[f[(k + 1) % 3]], x[f[(k + 2) % 3]]);
+            angle_sum[f[k]] += (b - a).angle(&(c - a));
+        }
+    }
+    (0..x.len())
+        .filter(|&v| !boundary[v] && plate[v].norm() < radius_mm)
+        .map(|v| std::f64::consts::TAU - angle_sum[v])
+        .sum()
+}
+
+#[test]
+fn circular_paths_make_a_dome_and_radial_paths_a_saddle() {
+    let mat = material();
+    let (l1, l2) = (mat.shrinkage.lambda1, mat.shrinkage.lambda2);
+    // Radial paths make a strong singularity at the centre (an excess angle of 5.4 rad), where
+    // the exact Hessian is indefinite for most of the solve: a small disc keeps it quick.
+    let disc_radius = 12.0;
+    let (pos, faces) = lattice_mesh(1.25, disc_radius, |p| p.norm() <= disc_radius);
+    let topo = Topology::build(pos.len(), &faces).unwrap();
+    let boundary = topo.boundary_vertex_mask(pos.len());
+    for (name, offset, predicted) in [
+        // Paths along circles: the circumference shrinks by λ1, the radius grows by λ2, a
+        // cone of total angle 2π·λ1/λ2 (defect 2π(1 − λ1/λ2) > 0).
+        (
+            "dome",
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::TAU * (1.0 - l1 / l2),
+        ),
+        // Radial paths: excess angle 2π(λ2/λ1 − 1), negative curvature.
+        ("saddle", 0.0, std::f64::consts::TAU * (1.0 - l2 / l1)),
+    ] {
+        let theta1: Vec<f64> = faces
+            .iter()
+            .map(|f| {
+                let c = centroid2(&pos, f);
+                c.y.atan2(c.x) + offset
+            })
+            .collect();
+        let (_, eq) = simulate(&pos, &faces, &theta1, &vec![0.0; pos.len()], &mat);
+        let defect = angle_defect(&pos, &faces, &eq.positions, &boundary, 0.8 * disc_radius);
+        eprintln!(
+            "{name}: integrated Gaussian curvature {defect:.3} (metric predicts {predicted:.3})"
+        );
+        assert!(defect * predicted > 0.0, "{name}: wrong sign {defect}");
+        if name == "dome" {
+            assert!(
+                (defect / predicted - 1.0).abs() < 0.2,
+                "{name}: {defect} vs {predicted}"
+            );
+        } else {
+            // The excess angle would need a strongly wavy shell; bending stiffness lets the
+            // plate realize only part of it (measured −2.1 of −5.4), the rest is in-plane strain.
+            assert!(defect / predicted > 0.25, "{name}: {defect} vs {predicted}");
         }
     }
 }
 
 #[test]
-fn scratch_cylinder_start() {
-    let mat = material();
-    let h = mat.simulation_thickness_mm();
-    let (l1, l2) = (mat.shrinkage.lambda1, mat.shrinkage.lambda2);
-    let kappa = mat.shrinkage.delta_lambda / (l1 * h);
-    let phi = std::f64::consts::FRAC_PI_2;
-    let (pos, faces) = if std::env::var("EQ").is_ok() {
-        equilateral_grid(80.0, 20.0, 1.0)
-    } else {
-        prestretched_ribbon(80.0, 20.0, 0.8, phi, (l1, l2))
+fn uniform_theta2_twists_a_square_plate_at_45_degrees_to_the_paths() {
+    let mut mat = material();
+    mat.shrinkage.delta_lambda = 0.0;
+    // Small deflections (κ·w²/h ≲ 1): a larger or more twisted plate snaps to a cylinder along
+    // one of the two directions instead, as bistable pre-stressed plates do.
+    // An equilateral mesh: on a right-triangle grid aligned with the paths the twist bends only
+    // the diagonals, which this triangle shape operator cannot combine into a pure twist.
+    let (pos, faces) = lattice_mesh(0.5, 5.0, |p| p.x.abs() <= 5.0 && p.y.abs() <= 5.0);
+    for theta1 in [0.0f64, 0.3, -1.0] {
+        let theta2 = 0.02;
+        let (model, eq) = simulate(
+            &pos,
+            &faces,
+            &vec![theta1; faces.len()],
+            &vec![theta2; pos.len()],
+            &mat,
+        );
+        let mut curv = Matrix2::zeros();
+        let mut n = 0;
+        for (f, face) in faces.iter().enumerate() {
+            let c = centroid2(&pos, face);
+            if c.norm() < 3.0 {
+                curv += model.path_frame_curvature(f, &eq.positions);
+                n += 1;
+            }
+        }
+        curv /= n as f64;
+        let eig = nalgebra::SymmetricEigen::new(curv);
+        let twist_sign = curv[(0, 1)].signum();
+        eprintln!("θ1 {theta1}: curvature {curv}");
+        for i in 0..2 {
+            let v = eig.eigenvectors.column(i);
+            let angle = v[1].atan2(v[0]).to_degrees().rem_euclid(180.0);
+            let off45 = (angle - 45.0).abs().min((angle - 135.0).abs());
+            eprintln!(
+                "θ1 {theta1}: principal direction {angle:.1}° (κ = {:.4})",
+                eig.eigenvalues[i]
+            );
+            // Measured: exactly 45° at θ1 = 0, 51° at θ1 = 0.3 (the lattice is not symmetric
+            // about the paths); a frame error would put them θ1 away (28° or 62°, 102°).
+            assert!(
+                off45 < 8.0,
+                "principal direction at {angle}° from the paths"
+            );
+        }
+        // Opposite principal curvatures: a twist, not a dome or a cylinder.
+        assert!(eig.eigenvalues[0] * eig.eigenvalues[1] < 0.0, "{curv}");
+        assert!(curv[(0, 1)].abs() > 0.3 * curv[(0, 0)].abs().max(curv[(1, 1)].abs()));
+        // The rest form asks for B̄01 of the sign of θ2 (λ2 > λ1): the twist follows it.
+        let rest = model.rest_second_form(theta2);
+        assert_eq!(twist_sign, rest[(0, 1)].signum());
+    }
+}
+
+/// A small irregular plate with interior and boundary faces, bent and perturbed.
+fn random_problem(seed: u64) -> (ShellModel, Vec<Vector3<f64>>, Vec<f64>) {
+    let mut state = seed;
+    let mut rnd = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
     };
+    let (mut pos, faces) = grid(4.0, 3.0, 1.0);
+    for p in pos.iter_mut() {
+        *p += Vector2::new(0.15 * rnd(), 0.15 * rnd());
+    }
+    let theta1: Vec<f64> = (0..faces.len()).map(|_| 1.5 * rnd()).collect();
     let topo = Topology::build(pos.len(), &faces).unwrap();
-    let model = ShellModel::new(&pos, &faces, &topo, &vec![phi; faces.len()], &mat).unwrap();
-    let theta2 = vec![0.0; pos.len()];
-    let r = 1.0 / kappa;
-    let cyl: Vec<Vector3<f64>> = pos
+    let model = ShellModel::new(&pos, &faces, &topo, &theta1, &material()).unwrap();
+    let x: Vec<Vector3<f64>> = pos
         .iter()
         .map(|p| {
-            let a = l1 * (p.y - 10.0) / r;
-            Vector3::new(l2 * p.x, r * a.sin(), r * (1.0 - a.cos()))
+            Vector3::new(0.7 * p.x, 0.9 * p.y, 0.1 * (p.x - 2.0).powi(2))
+                + Vector3::new(rnd(), rnd(), rnd()) * 0.05
         })
         .collect();
-    eprintln!("cylinder energy {}", model.energy(&cyl, &theta2).unwrap());
-    let eq = solve_equilibrium(&model, &theta2, &cyl, &NewtonOptions::default()).unwrap();
-    eprintln!(
-        "from cylinder: energy {} iters {}",
-        eq.energy, eq.iterations
-    );
-    let fit = fitted_curvature(
-        &model,
-        &eq.positions,
-        &pos,
-        |c| c.x > 15.0 && c.x < 65.0 && c.y > 6.0 && c.y < 14.0,
-        3.0,
-    );
-    eprintln!("   fitted {fit:?}");
-    let eq2 = solve_equilibrium(
-        &model,
-        &theta2,
-        &perturbed_flat_start(&model),
-        &NewtonOptions::default(),
-    )
-    .unwrap();
-    eprintln!("from flat: energy {} iters {}", eq2.energy, eq2.iterations);
-    for (name, e) in [("cyl", &eq), ("flat", &eq2)] {
-        let mut worst = Vec::new();
-        for f in 0..faces.len() {
-            let c = model.path_frame_curvature(f, &e.positions);
-            let fg = model.deformation_gradient(f, &e.positions);
-            let cen = faces[f].iter().map(|&v| pos[v]).sum::<Vector2<f64>>() / 3.0;
-            worst.push((
-                (c[(0, 0)] + kappa).abs() + (fg.column(0).norm() - l1).abs(),
-                f,
-                cen,
-                c,
-                fg.column(0).norm(),
-                fg.column(1).norm(),
-            ));
-        }
-        worst.sort_by(|a, b| b.0.total_cmp(&a.0));
-        for w in worst.iter().take(5) {
-            eprintln!("{name}: {w:?}");
+    let theta2: Vec<f64> = (0..pos.len()).map(|_| 0.5 * rnd()).collect();
+    (model, x, theta2)
+}
+
+fn dense(m: &faer::sparse::SparseColMat<usize, f64>) -> Vec<Vec<f64>> {
+    let mut out = vec![vec![0.0; m.ncols()]; m.nrows()];
+    for (j, col) in (0..m.ncols()).map(|j| (j, m.val_of_col(j))) {
+        for (i, v) in m.symbolic().row_idx_of_col_raw(j).iter().zip(col) {
+            out[*i][j] += v;
         }
     }
+    out
+}
+
+#[test]
+fn global_gradient_and_hessians_match_finite_differences() {
+    for seed in [1u64, 2] {
+        let (model, x, theta2) = random_problem(seed);
+        let n = x.len();
+        let g = model.gradient(&x, &theta2).unwrap();
+        let h = dense(&model.hessian_xx(&x, &theta2).unwrap());
+        let hxt = dense(&model.hessian_x_theta2(&x, &theta2).unwrap());
+        assert_eq!(hxt.len(), 3 * n);
+        assert_eq!(hxt[0].len(), n);
+        let step = 1e-6;
+        let scale_g = g.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let scale_h = h.iter().flatten().fold(1.0f64, |m, v| m.max(v.abs()));
+        let moved = |i: usize, d: f64| {
+            let mut y = x.clone();
+            y[i / 3][i % 3] += d;
+            y
+        };
+        for i in 0..3 * n {
+            let (xp, xm) = (moved(i, step), moved(i, -step));
+            let fd = (model.energy(&xp, &theta2).unwrap() - model.energy(&xm, &theta2).unwrap())
+                / (2.0 * step);
+            assert!(
+                (fd - g[i]).abs() < 1e-6 * scale_g,
+                "grad {i}: {fd} vs {}",
+                g[i]
+            );
+            let gp = model.gradient(&xp, &theta2).unwrap();
+            let gm = model.gradient(&xm, &theta2).unwrap();
+            for j in 0..3 * n {
+                let fd = (gp[j] - gm[j]) / (2.0 * step);
+                assert!(
+                    (fd - h[j][i]).abs() < 1e-6 * scale_h,
+                    "hessian ({j},{i}): {fd} vs {}",
+                    h[j][i]
+                );
+                assert!((h[i][j] - h[j][i]).abs() < 1e-9 * scale_h);
+            }
+        }
+        let mut any = 0.0f64;
+        for v in 0..n {
+            let mut tp = theta2.clone();
+            let mut tm = theta2.clone();
+            tp[v] += step;
+            tm[v] -= step;
+            let gp = model.gradient(&x, &tp).unwrap();
+            let gm = model.gradient(&x, &tm).unwrap();
+            for i in 0..3 * n {
+                let fd = (gp[i] - gm[i]) / (2.0 * step);
+                assert!(
+                    (fd - hxt[i][v]).abs() < 1e-6 * scale_h,
+                    "mixed ({i},{v}): {fd} vs {}",
+                    hxt[i][v]
+                );
+                any = any.max(hxt[i][v].abs());
+            }
+        }
+        assert!(any > 1e-3, "the mixed Hessian must not vanish");
+    }
+}
+
+#[test]
+fn bad_model_inputs_are_errors() {
+    let (pos, faces) = grid(2.0, 2.0, 1.0);
+    let topo = Topology::build(pos.len(), &faces).unwrap();
+    let mat = material();
+    let theta1 = vec![0.0; faces.len()];
+    assert!(ShellModel::new(&pos, &faces, &topo, &theta1[1..], &mat).is_err());
+    let mut flat = pos.clone();
+    flat[4] = (flat[0] + flat[8]) * 0.5;
+    flat[1] = flat[0];
+    assert!(ShellModel::new(&flat, &faces, &topo, &theta1, &mat).is_err());
+    let mut nan = pos.clone();
+    nan[3].x = f64::NAN;
+    assert!(ShellModel::new(&nan, &faces, &topo, &theta1, &mat).is_err());
+    let model = ShellModel::new(&pos, &faces, &topo, &theta1, &mat).unwrap();
+    let x = perturbed_flat_start(&model);
+    assert!(model.energy(&x[1..], &vec![0.0; pos.len()]).is_err());
+    assert!(solve_equilibrium(&model, &[0.0], &x, &NewtonOptions::default()).is_err());
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("sm-simulate-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn count_obj_vertices(path: &std::path::Path) -> usize {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("v "))
+        .count()
+}
+
+#[test]
+fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
+    let dir = temp_dir("cmd");
+    let (pos, faces) = grid(20.0, 6.0, 1.0);
+    let plate = PlateFile::new(
+        pos.iter().map(|p| [p.x, p.y]).collect(),
+        faces.clone(),
+        vec![0.2; faces.len()],
+        vec![0.0; pos.len()],
+        None,
+    );
+    let plate_path = dir.join("plate.json");
+    plate.write(&plate_path).unwrap();
+    let out = dir.join("shape.obj");
+    let args = SimulateArgs {
+        plate: plate_path.clone(),
+        material: None,
+        init: None,
+        output: out.clone(),
+    };
+    let eq = run(&args).unwrap();
+    assert!(eq.converged);
+    assert_eq!(count_obj_vertices(&out), pos.len());
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("f ")).count(),
+        faces.len()
+    );
+    assert!(text.contains(&format!(
+        "f {} {} {}",
+        faces[0][0] + 1,
+        faces[0][1] + 1,
+        faces[0][2] + 1
+    )));
+
+    // Restarting from the equilibrium converges at once to the same shape.
+    let again = dir.join("again.obj");
+    let eq2 = run(&SimulateArgs {
+        init: Some(out.clone()),
+        output: again.clone(),
+        material: Some(DEFAULT_MATERIAL.to_string()),
+        ..args.clone()
+    })
+    .unwrap();
+    assert!(eq2.iterations <= 1, "{} iterations", eq2.iterations);
+
+    // Bad inputs: exit code 2, no output written.
+    type Corruption = Box<dyn Fn(&mut PlateFile)>;
+    let cases: Vec<(&str, Corruption)> = vec![
+        (
+            "sizes",
+            Box::new(|p: &mut PlateFile| {
+                p.theta1.pop();
+            }),
+        ),
+        (
+            "index",
+            Box::new(|p: &mut PlateFile| p.faces[3][1] = 10_000),
+        ),
+        (
+            "degenerate",
+            Box::new(|p: &mut PlateFile| {
+                let f = p.faces[5];
+                p.vertices[f[1]] = p.vertices[f[0]];
+            }),
+        ),
+    ];
+    for (name, corrupt) in cases {
+        let mut bad = plate.clone();
+        corrupt(&mut bad);
+        let path = dir.join(format!("bad-{name}.json"));
+        bad.write(&path).unwrap();
+        let out_bad = dir.join(format!("bad-{name}.obj"));
+        let err = run(&SimulateArgs {
+            plate: path.clone(),
+            material: None,
+            init: None,
+            output: out_bad.clone(),
+        })
+        .unwrap_err();
+        assert_eq!(err.exit_code(), 2, "{name}: {err}");
+        assert!(err.to_string().contains("bad-"), "{name}: {err}");
+        assert!(!out_bad.exists());
+    }
+    // NaN cannot be written as JSON; a literal NaN token is a JSON error (exit 2).
+    let nan_path = dir.join("nan.json");
+    let text = std::fs::read_to_string(&plate_path).unwrap();
+    std::fs::write(&nan_path, text.replacen("0.2", "NaN", 1)).unwrap();
+    let err = run(&SimulateArgs {
+        plate: nan_path,
+        ..args.clone()
+    })
+    .unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    // An initial shape with the wrong vertex count is an input error on that file.
+    let short = dir.join("short.obj");
+    std::fs::write(&short, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let err = run(&SimulateArgs {
+        init: Some(short),
+        output: dir.join("never.obj"),
+        ..args.clone()
+    })
+    .unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    assert!(err.to_string().contains("short.obj"));
+    assert!(!dir.join("never.obj").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -89,7 +89,7 @@ impl FaceRest {
         let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1]];
         let e2 = [p[2][0] - p[0][0], p[2][1] - p[0][1]];
         let det = e1[0] * e2[1] - e1[1] * e2[0];
-        if !(det.abs() > 0.0) || !det.is_finite() {
+        if det == 0.0 || !det.is_finite() {
             return None;
         }
         let edges = Matrix2::new(e1[0], e2[0], e1[1], e2[1]);
@@ -112,8 +112,8 @@ impl FaceRest {
     pub fn deformation_gradient(&self, x: &[Vector3<f64>; 3]) -> nalgebra::Matrix3x2<f64> {
         let mut f = nalgebra::Matrix3x2::zeros();
         for (xi, di) in x.iter().zip(self.d.iter()) {
-            for a in 0..2 {
-                f.column_mut(a).axpy(di[a], xi, 1.0);
+            for (a, &da) in di.iter().enumerate() {
+                f.column_mut(a).axpy(da, xi, 1.0);
             }
         }
         f
@@ -236,12 +236,12 @@ pub fn hinge_derivatives(x: &[Vector3<f64>; 4]) -> (f64, SVector<f64, 12>, SMatr
     let (s, grad) = hinge_value_and_gradient(&xd);
     let mut g = SVector::<f64, 12>::zeros();
     let mut h = SMatrix::<f64, 12, 12>::zeros();
-    for a in 0..4 {
-        for c in 0..3 {
+    for (a, ga) in grad.iter().enumerate() {
+        for (c, gac) in ga.iter().enumerate() {
             let row = 3 * a + c;
-            g[row] = grad[a][c].re;
-            for col in 0..12 {
-                h[(row, col)] = grad[a][c].eps[col];
+            g[row] = gac.re;
+            for (col, v) in gac.eps.iter().enumerate() {
+                h[(row, col)] = *v;
             }
         }
     }

@@ -129,7 +129,7 @@ impl ShellModel {
             let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
             let doubled_area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
                 - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
-            if !(doubled_area > 0.0) {
+            if doubled_area.is_nan() || doubled_area <= 0.0 {
                 return Err(format!(
                     "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
                 ));
@@ -347,26 +347,53 @@ impl ShellModel {
         theta2: &[f64],
         transform: impl Fn(StencilMatrix) -> StencilMatrix + Sync,
     ) -> Vec<f64> {
+        self.assemble(pattern, x, theta2, transform, false).1
+    }
+
+    /// Assembles the full gradient (3n) and `Σ_f transform(H_f)` into `pattern`'s values in
+    /// one parallel pass over the faces (the element Hessian pass yields the gradient too).
+    pub(crate) fn assemble(
+        &self,
+        pattern: &Pattern,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        transform: impl Fn(StencilMatrix) -> StencilMatrix + Sync,
+        with_gradient: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let nnz = pattern.nnz();
+        let n3 = if with_gradient {
+            3 * self.vertex_count()
+        } else {
+            0
+        };
+        let zero = || (vec![0.0; n3], vec![0.0; nnz]);
         (0..self.faces.len())
             .into_par_iter()
             .with_min_len(FACES_PER_TASK)
-            .fold(
-                || vec![0.0; nnz],
-                |mut acc, f| {
-                    let d = face_derivatives(
-                        &self.rest[f],
-                        &self.material,
-                        &self.stencil_positions(f, x),
-                        self.face_theta2(f, theta2),
-                        true,
-                    );
-                    let h = transform(d.hessian);
-                    pattern.scatter_add(f, |a, b| h[(a, b)], &mut acc);
-                    acc
-                },
-            )
-            .reduce(|| vec![0.0; nnz], add_into)
+            .fold(zero, |(mut grad, mut acc), f| {
+                let d = face_derivatives(
+                    &self.rest[f],
+                    &self.material,
+                    &self.stencil_positions(f, x),
+                    self.face_theta2(f, theta2),
+                    true,
+                );
+                if with_gradient {
+                    for (slot, v) in self.stencil_vertices(f).iter().enumerate() {
+                        if let Some(v) = v {
+                            for c in 0..3 {
+                                grad[3 * v + c] += d.gradient[3 * slot + c];
+                            }
+                        }
+                    }
+                }
+                let h = transform(d.hessian);
+                pattern.scatter_add(f, |a, b| h[(a, b)], &mut acc);
+                (grad, acc)
+            })
+            .reduce(zero, |(g1, h1), (g2, h2)| {
+                (add_into(g1, g2), add_into(h1, h2))
+            })
     }
 
     /// Hessian ∂²W/∂x² over all 3n unknowns (fixed vertices included), both triangles
@@ -481,8 +508,13 @@ fn central_face(positions: &[Vector2<f64>], faces: &[[usize; 3]]) -> usize {
         let c = (positions[f[0]] + positions[f[1]] + positions[f[2]]) / 3.0;
         (c - centre).norm_squared()
     };
-    (0..faces.len())
-        .min_by(|&a, &b| dist(&faces[a]).total_cmp(&dist(&faces[b])))
+    let nearest = faces.iter().map(dist).fold(f64::INFINITY, f64::min);
+    // Ties (a centre on a vertex or an edge of a regular mesh) go to the lowest face index, with
+    // a tolerance so that moving the plate rigidly does not change the choice.
+    let tolerance = 1e-9 * (hi - lo).norm_squared();
+    faces
+        .iter()
+        .position(|f| dist(f) <= nearest + tolerance)
         .unwrap_or(0)
 }
 

@@ -150,14 +150,13 @@ impl EquilibriumSolver {
         let mut history = Vec::new();
         while iterations < options.max_iterations {
             let clock = Instant::now();
-            let full_gradient = model.gradient_unchecked(&x, theta2);
+            let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
             let mut g = vec![0.0; dim];
             for (i, r) in self.free_index.iter().enumerate() {
                 if let Some(r) = r {
                     g[*r] = full_gradient[i];
                 }
             }
-            let exact = model.assemble_hessian(&self.pattern, &x, theta2, |h| h);
             let shift = options.regularization;
             t_deriv += clock.elapsed().as_secs_f64();
             let clock = Instant::now();
