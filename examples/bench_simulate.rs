@@ -322,9 +322,6 @@ fn peak_memory_kib() -> Option<u64> {
 }
 
 fn main() {
-    if std::env::var_os("BENCH_FAER_SEQ").is_some() {
-        faer::set_global_parallelism(faer::Par::Seq);
-    }
     let dir = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "/work/shared/meshes".to_string());
@@ -394,8 +391,12 @@ fn main() {
         let mut solver = EquilibriumSolver::new(&model).expect("solver");
         let setup_s = setup.elapsed().as_secs_f64();
         let theta2 = vec![0.0; plate.len()];
+        let options = NewtonOptions {
+            parallel_factorization: std::env::var_os("BENCH_PARALLEL_FACTORIZATION").is_some(),
+            ..NewtonOptions::default()
+        };
         let eq = solver
-            .solve(&model, &theta2, &target, &NewtonOptions::default())
+            .solve(&model, &theta2, &target, &options)
             .expect("solve");
         println!("  final energy {:.4}", eq.energy);
         let flipped = faces
@@ -432,8 +433,8 @@ fn main() {
             println!("  WARNING: {name} did not converge");
         }
         println!(
-            "  setup {:.3} s (model, pattern, symbolic factorization); derivatives {:.3} s, factorization {:.3} s, line search {:.3} s; CPU time {:.2} s (all threads)",
-            setup_s, eq.seconds_derivatives, eq.seconds_factorization, eq.seconds_line_search, cpu
+            "  factor nonzeros {}; setup {:.3} s (model, pattern, symbolic factorization); derivatives {:.3} s, factorization {:.3} s, line search {:.3} s; CPU time {:.2} s (all threads)",
+            solver.factor_nonzeros(), setup_s, eq.seconds_derivatives, eq.seconds_factorization, eq.seconds_line_search, cpu
         );
     }
     match peak_memory_kib() {

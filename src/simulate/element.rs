@@ -459,6 +459,14 @@ pub fn face_gradient_per_theta2(
 /// Projects a symmetric matrix onto the cone of positive semi-definite matrices (negative
 /// eigenvalues clamped to zero).
 pub fn project_psd(h: &StencilMatrix) -> StencilMatrix {
+    // Most elements are already positive (semi-)definite: a Cholesky attempt (≈ n³/6 flops)
+    // is much cheaper than the eigen decomposition, and rows of absent stencil vertices are
+    // zero, so a tiny relative shift lets semi-definite elements pass unchanged.
+    let scale = h.diagonal().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let shifted = h + StencilMatrix::identity() * (1e-12 * scale + f64::MIN_POSITIVE);
+    if nalgebra::Cholesky::new(shifted).is_some() {
+        return *h;
+    }
     let eig = nalgebra::SymmetricEigen::new(*h);
     if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
         return *h;

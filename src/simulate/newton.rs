@@ -10,10 +10,10 @@ use super::element::project_psd;
 use super::model::ShellModel;
 use super::pattern::Pattern;
 use crate::{Error, Result};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky};
 use faer::sparse::SparseColMatRef;
-use faer::Side;
+use faer::{Conj, Par, Side};
 use nalgebra::Vector3;
 use std::time::Instant;
 
@@ -26,6 +26,10 @@ pub struct NewtonOptions {
     pub max_iterations: usize,
     /// Shift added to the Hessian's diagonal before factorizing (reference: 1e-10).
     pub regularization: f64,
+    /// Run the numeric Cholesky factorization on several threads. Off by default: for these
+    /// sizes (a few thousand vertices) on 2 cores the sequential factorization measured less
+    /// CPU time and no slower wall time; element assembly is parallel either way.
+    pub parallel_factorization: bool,
 }
 
 impl Default for NewtonOptions {
@@ -34,6 +38,7 @@ impl Default for NewtonOptions {
             tolerance: 1e-6,
             max_iterations: 1000,
             regularization: 1e-10,
+            parallel_factorization: false,
         }
     }
 }
@@ -72,7 +77,13 @@ pub struct EquilibriumSolver {
     /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
     free_index: Vec<Option<usize>>,
     pattern: Pattern,
-    symbolic: SymbolicLlt<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    /// Numeric factor values, reused across factorizations.
+    factor_values: Vec<f64>,
+    /// Scratch memory for factorization and solves, reused.
+    scratch: MemBuffer,
+    /// Shifted copy of the Hessian values handed to the factorization, reused.
+    shifted: Vec<f64>,
     vertex_count: usize,
 }
 
@@ -91,15 +102,39 @@ impl EquilibriumSolver {
         }
         let dofs = model.stencil_dofs(|i| free_index[i]);
         let pattern = Pattern::build(next, &dofs, true);
-        let symbolic = SymbolicLlt::try_new(pattern.symbolic(), Side::Lower).map_err(|e| {
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.symbolic(),
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(|e| {
             Error::computation("simulate", format!("symbolic factorization failed: {e:?}"))
         })?;
+        let factor_values = vec![0.0; symbolic.len_val()];
+        let shifted = vec![0.0; pattern.nnz()];
+        // Scratch for the largest parallelism the solver may use.
+        let par = Par::rayon(0);
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, par),
+        ]);
+        let scratch = MemBuffer::try_new(req)
+            .map_err(|_| Error::computation("simulate", "out of memory for the factorization"))?;
         Ok(EquilibriumSolver {
             free_index,
             pattern,
             symbolic,
+            factor_values,
+            scratch,
+            shifted,
             vertex_count: n,
         })
+    }
+
+    /// Number of stored entries of the Cholesky factor.
+    pub fn factor_nonzeros(&self) -> usize {
+        self.symbolic.len_val()
     }
 
     /// Number of free unknowns of the reduced system.
@@ -107,14 +142,36 @@ impl EquilibriumSolver {
         self.pattern.dim
     }
 
-    /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal.
-    fn factorize(&self, values: &[f64], shift: f64) -> Option<Llt<usize, f64>> {
-        let mut shifted = values.to_vec();
+    /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal into
+    /// the solver's factor buffer; false when it is not positive definite.
+    fn factorize(&mut self, values: &[f64], shift: f64, par: Par) -> bool {
+        self.shifted.copy_from_slice(values);
         for &d in &self.pattern.diagonal {
-            shifted[d] += shift;
+            self.shifted[d] += shift;
         }
-        let mat = SparseColMatRef::new(self.pattern.symbolic(), &shifted);
-        Llt::try_new_with_symbolic(self.symbolic.clone(), mat, Side::Lower).ok()
+        let mat = SparseColMatRef::new(self.pattern.symbolic(), &self.shifted);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.factor_values,
+                mat,
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut self.scratch),
+                Default::default(),
+            )
+            .is_ok()
+    }
+
+    /// Solves `H d = rhs` in place with the last successful factorization.
+    fn solve_factored(&mut self, rhs: &mut faer::Mat<f64>, par: Par) {
+        faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.factor_values)
+            .solve_in_place_with_conj(
+                Conj::No,
+                rhs.as_mut(),
+                par,
+                MemStack::new(&mut self.scratch),
+            );
     }
 
     /// Finds the equilibrium of `model` for `theta2` (per vertex, radians), starting at `x0`.
@@ -146,6 +203,11 @@ impl EquilibriumSolver {
         let mut iterations = 0;
         let mut projected_iterations = 0;
         let dim = self.pattern.dim;
+        let par = if options.parallel_factorization {
+            Par::rayon(0)
+        } else {
+            Par::Seq
+        };
         let (mut t_deriv, mut t_fact, mut t_line) = (0.0, 0.0, 0.0);
         let mut history = Vec::new();
         while iterations < options.max_iterations {
@@ -159,28 +221,28 @@ impl EquilibriumSolver {
             }
             let shift = options.regularization;
             t_deriv += clock.elapsed().as_secs_f64();
-            let clock = Instant::now();
+            let mut clock = Instant::now();
             let mut used_exact = true;
-            let llt = match self.factorize(&exact, shift) {
-                Some(llt) => llt,
-                None => {
-                    used_exact = false;
-                    projected_iterations += 1;
-                    let psd =
-                        model.assemble_hessian(&self.pattern, &x, theta2, |h| project_psd(&h));
-                    let blended: Vec<f64> = exact
-                        .iter()
-                        .zip(&psd)
-                        .map(|(h, p)| 0.9 * h + 0.1 * p)
-                        .collect();
-                    match self.factorize(&blended, shift) {
-                        Some(llt) => llt,
-                        None => self.factorize_projected(&psd, shift)?,
-                    }
+            if !self.factorize(&exact, shift, par) {
+                used_exact = false;
+                projected_iterations += 1;
+                // The projection pass is derivative work; keep the timings honest.
+                t_fact += clock.elapsed().as_secs_f64();
+                let clock_psd = Instant::now();
+                let psd = model.assemble_hessian(&self.pattern, &x, theta2, |h| project_psd(&h));
+                t_deriv += clock_psd.elapsed().as_secs_f64();
+                clock = Instant::now();
+                let blended: Vec<f64> = exact
+                    .iter()
+                    .zip(&psd)
+                    .map(|(h, p)| 0.9 * h + 0.1 * p)
+                    .collect();
+                if !self.factorize(&blended, shift, par) {
+                    self.factorize_projected(&psd, shift, par)?;
                 }
-            };
+            }
             let mut rhs = faer::Mat::<f64>::from_fn(dim, 1, |i, _| -g[i]);
-            llt.solve_in_place(&mut rhs);
+            self.solve_factored(&mut rhs, par);
             let step: Vec<f64> = (0..dim).map(|i| rhs[(i, 0)]).collect();
             let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
             t_fact += clock.elapsed().as_secs_f64();
@@ -238,7 +300,7 @@ impl EquilibriumSolver {
     }
 
     /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
-    fn factorize_projected(&self, psd: &[f64], shift: f64) -> Result<Llt<usize, f64>> {
+    fn factorize_projected(&mut self, psd: &[f64], shift: f64, par: Par) -> Result<()> {
         let scale = self
             .pattern
             .diagonal
@@ -248,8 +310,8 @@ impl EquilibriumSolver {
             .max(f64::MIN_POSITIVE);
         let mut s = shift;
         for _ in 0..12 {
-            if let Some(llt) = self.factorize(psd, s) {
-                return Ok(llt);
+            if self.factorize(psd, s, par) {
+                return Ok(());
             }
             s = (s * 10.0).max(1e-12 * scale);
         }
