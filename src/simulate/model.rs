@@ -17,9 +17,15 @@ use rayon::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
 
-/// Faces per rayon task: small enough to balance two cores, large enough that per-task
-/// accumulators stay few.
+/// Faces per rayon task for per-face maps and sums.
 const FACES_PER_TASK: usize = 256;
+
+/// Faces per rayon task when each task owns a full-size accumulator (gradient or Hessian
+/// values): a few tasks per thread, so that zeroing and summing accumulators stays cheap.
+fn faces_per_accumulating_task(face_count: usize) -> usize {
+    let tasks = 2 * rayon::current_num_threads().max(1);
+    face_count.div_ceil(tasks).max(FACES_PER_TASK)
+}
 
 /// The plate model: everything about the energy that does not depend on the 3D positions or
 /// on θ2.
@@ -315,7 +321,7 @@ impl ShellModel {
         let n3 = 3 * self.vertex_count();
         (0..self.faces.len())
             .into_par_iter()
-            .with_min_len(FACES_PER_TASK)
+            .with_min_len(faces_per_accumulating_task(self.faces.len()))
             .fold(
                 || vec![0.0; n3],
                 |mut acc, f| {
@@ -369,7 +375,7 @@ impl ShellModel {
         let zero = || (vec![0.0; n3], vec![0.0; nnz]);
         (0..self.faces.len())
             .into_par_iter()
-            .with_min_len(FACES_PER_TASK)
+            .with_min_len(faces_per_accumulating_task(self.faces.len()))
             .fold(zero, |(mut grad, mut acc), f| {
                 let d = face_derivatives(
                     &self.rest[f],
