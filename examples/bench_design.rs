@@ -13,15 +13,27 @@ use std::path::PathBuf;
 fn peak_memory_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM")).map(|l| l.to_string()))
-        .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM"))
+                .map(|l| l.to_string())
+        })
+        .and_then(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<f64>().ok())
+        })
         .map(|kib| kib / 1024.0)
         .unwrap_or(f64::NAN)
 }
 
 fn main() {
     let models: Vec<String> = std::env::args().skip(1).collect();
-    let models = if models.is_empty() { vec!["saddle".to_string()] } else { models };
+    let models = if models.is_empty() {
+        vec!["saddle".to_string()]
+    } else {
+        models
+    };
     let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
     for name in models {
         // (file, width, wD, min faces) as in the reference runs.
@@ -50,7 +62,9 @@ fn main() {
             min_faces.to_string(),
         ];
         let cli = <Cli as clap::Parser>::parse_from(argv);
-        let Command::Design(args) = cli.command else { unreachable!() };
+        let Command::Design(args) = cli.command else {
+            unreachable!()
+        };
         let material = material_with_layers(&args.options.profiles.material, None).unwrap();
         match compute(&path, &args, &material, Progress::new(false)) {
             Ok(d) => {

@@ -289,11 +289,18 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     let registry = crate::plugin_host::PluginRegistry::discover(&args.options.paths.plugin_dirs)?;
     registry.trajectory(&args.options.paths.trajectory)?;
     registry.ordering(&args.options.paths.ordering)?;
-    let dir = args.out_dir.clone().unwrap_or_else(|| default_out_dir(&args.target));
+    let dir = args
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| default_out_dir(&args.target));
     let progress = Progress::new(quiet);
     let started = Instant::now();
     let mut design = compute(&args.target, args, &material, progress)?;
-    let model = args.target.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let model = args
+        .target
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     // The G-code stage checks the bed, temperatures and heights before it writes anything,
     // and it runs before the other files are written: a refusal leaves no output.
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
@@ -305,8 +312,20 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     };
     let gcode_path = dir.join("plate.gcode");
     let paths_path = dir.join("paths.json");
-    let outputs = super::toolpaths::Outputs { gcode: &gcode_path, paths_json: Some(&paths_path), pictures_dir: Some(&dir) };
-    super::toolpaths::run_stages(&design.plate, &profiles, &args.options.paths, &model, &outputs, &mut design.report, progress)?;
+    let outputs = super::toolpaths::Outputs {
+        gcode: &gcode_path,
+        paths_json: Some(&paths_path),
+        pictures_dir: Some(&dir),
+    };
+    super::toolpaths::run_stages(
+        &design.plate,
+        &profiles,
+        &args.options.paths,
+        &model,
+        &outputs,
+        &mut design.report,
+        progress,
+    )?;
     design.report.timings_s.total = started.elapsed().as_secs_f64();
     write_outputs(&dir, &design)?;
     if !quiet {

@@ -5,6 +5,7 @@ pub mod args;
 pub mod calibrate;
 pub mod design;
 pub mod plugins;
+pub mod simulate;
 pub mod toolpaths;
 
 use crate::{Error, Result};
@@ -24,7 +25,7 @@ pub fn run(cli: &Cli) -> Result<()> {
     }
     match &cli.command {
         Command::Design(a) => design::run(a, cli.quiet),
-        Command::Simulate(_) => Err(Error::NotBuilt("simulate".into())),
+        Command::Simulate(a) => simulate::run(a, cli.quiet).map(|_| ()),
         Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),
         Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),
         Command::Calibrate(CalibrateCommand::Print(_)) => {

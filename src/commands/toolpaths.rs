@@ -47,7 +47,9 @@ pub fn run_stages(
     let trajectory = registry.trajectory(&path_args.trajectory)?;
     let ordering = registry.ordering(&path_args.ordering)?;
     let bar = progress.bar("toolpaths", u64::from(profiles.material.print.layers));
-    let result = toolpaths::generate(plate, profiles.material, &trajectory, &ordering, |_| bar.inc(1))?;
+    let result = toolpaths::generate(plate, profiles.material, &trajectory, &ordering, |_| {
+        bar.inc(1)
+    })?;
     bar.finish_and_clear();
     report.timings_s.trajectories = result.trajectory_s;
     report.timings_s.ordering = result.ordering_s;
@@ -59,7 +61,15 @@ pub fn run_stages(
         ..GcodeOptions::default()
     };
     // G-code first: its checks (bed, temperatures, heights) refuse before other files change.
-    gcode::run_stage(outputs.gcode, &result.paths, plate, profiles.printer, profiles.material, &options, report)?;
+    gcode::run_stage(
+        outputs.gcode,
+        &result.paths,
+        plate,
+        profiles.printer,
+        profiles.material,
+        &options,
+        report,
+    )?;
     if let Some(path) = outputs.paths_json {
         crate::formats::write_json(path, &result.paths)?;
     }
@@ -75,15 +85,31 @@ pub fn run(args: &ToolpathsArgs, quiet: bool) -> Result<()> {
     let material = load_material(&args.profiles.material)?;
     let plate = PlateFile::read(&args.plate)?;
     let mut report = Report::default();
-    let model = args.plate.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let model = args
+        .plate
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let profiles = Profiles {
         printer: &printer,
         material: &material,
         printer_name: &args.profiles.printer,
         material_name: &args.profiles.material,
     };
-    let outputs = Outputs { gcode: &args.output, paths_json: args.paths_out.as_deref(), pictures_dir: None };
-    run_stages(&plate, &profiles, &args.paths, &model, &outputs, &mut report, Progress::new(quiet))?;
+    let outputs = Outputs {
+        gcode: &args.output,
+        paths_json: args.paths_out.as_deref(),
+        pictures_dir: None,
+    };
+    run_stages(
+        &plate,
+        &profiles,
+        &args.paths,
+        &model,
+        &outputs,
+        &mut report,
+        Progress::new(quiet),
+    )?;
     if !quiet {
         eprintln!(
             "{} layers, {:.0} mm of filament ({:.1} g), about {:.0} min → {}",

@@ -29,7 +29,11 @@ pub fn plate_outlines(plate: &PlateFile) -> Result<Vec<Vec<[f64; 2]>>> {
         .map_err(|e| Error::computation("toolpaths", format!("plate mesh: {e}")))?;
     let v = &plate.vertices;
     topology.sort_loops_by_length(|a, b| (v[a][0] - v[b][0]).hypot(v[a][1] - v[b][1]));
-    Ok(topology.boundary_loops.iter().map(|l| l.iter().map(|&i| v[i]).collect()).collect())
+    Ok(topology
+        .boundary_loops
+        .iter()
+        .map(|l| l.iter().map(|&i| v[i]).collect())
+        .collect())
 }
 
 /// Runs the trajectory and ordering plugins on every layer of `plate`.
@@ -50,12 +54,12 @@ pub fn generate(
             0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
         })
         .collect();
-    let theta1_vertex = field::vertex_angles_from_faces(plate.vertices.len(), &plate.faces, &plate.theta1, &areas);
+    let theta1_vertex =
+        field::vertex_angles_from_faces(plate.vertices.len(), &plate.faces, &plate.theta1, &areas);
     // The first layer starts from the plate's corner nearest the bed origin.
-    let mut start = plate
-        .vertices
-        .iter()
-        .fold([f64::INFINITY; 2], |lo, p| [lo[0].min(p[0]), lo[1].min(p[1])]);
+    let mut start = plate.vertices.iter().fold([f64::INFINITY; 2], |lo, p| {
+        [lo[0].min(p[0]), lo[1].min(p[1])]
+    });
     let (mut trajectory_s, mut ordering_s) = (0.0, 0.0);
     let mut out = Vec::with_capacity(layers as usize);
     for k in 1..=layers {
@@ -82,19 +86,35 @@ pub fn generate(
         if let Some(last) = ordered.last().and_then(|c| c.last()) {
             start = *last;
         }
-        out.push(PathLayer { index: k, z, paths: ordered });
+        out.push(PathLayer {
+            index: k,
+            z,
+            paths: ordered,
+        });
         on_layer(k);
     }
-    Ok(Toolpaths { paths: PathsFile { layers: out }, trajectory_s, ordering_s })
+    Ok(Toolpaths {
+        paths: PathsFile { layers: out },
+        trajectory_s,
+        ordering_s,
+    })
 }
 
 /// Writes `layers/layer-NN.svg` pictures into `dir`.
-pub fn write_layer_pictures(dir: &std::path::Path, plate: &PlateFile, paths: &PathsFile) -> Result<()> {
+pub fn write_layer_pictures(
+    dir: &std::path::Path,
+    plate: &PlateFile,
+    paths: &PathsFile,
+) -> Result<()> {
     let outlines = plate_outlines(plate)?;
     let layers_dir = dir.join("layers");
     std::fs::create_dir_all(&layers_dir).map_err(|e| Error::io(&layers_dir, &e))?;
     for layer in &paths.layers {
-        let svg = svg::layer_svg(&format!("layer {} (z = {:.2} mm)", layer.index, layer.z), &outlines, &layer.paths);
+        let svg = svg::layer_svg(
+            &format!("layer {} (z = {:.2} mm)", layer.index, layer.z),
+            &outlines,
+            &layer.paths,
+        );
         let path = layers_dir.join(format!("layer-{:02}.svg", layer.index));
         crate::formats::write_atomic(&path, |w| w.write_all(svg.as_bytes()))?;
     }
