@@ -1,0 +1,411 @@
+//! The stripe eigenproblem of Knöppel et al. 2015 on a flat plate (METHOD.md §6): the
+//! line-field 1-form, the connection-Laplacian energy and its smallest eigenvector against
+//! the lumped mass matrix by inverse power iteration.
+//!
+//! Unknown ψ_i ∈ ℂ per vertex, stored as two reals. For edge (lo, hi) the field directions at
+//! the two ends are aligned (a line field has no orientation); if that needs the hi vector
+//! reversed (`sign = −1`), ψ_hi is conjugated in the energy:
+//! `E = Σ_e w_e |ψ̂_hi − e^{iω_e} ψ_lo|²`, ψ̂ = ψ or ψ̄. `ω_e` integrates the phase gradient
+//! ν·X (X the field direction turned by 90°, ν = 2π/spacing) along the edge, with the
+//! field angle linear along the edge. The plate is flat, so the transport is trivial.
+
+use faer::prelude::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{MatMut, Side};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use crate::field::line_angle_difference;
+use crate::mesh::PlateMesh;
+
+/// The 1-form per edge: the phase increment `omega_rad` from lo to hi in lo's frame, and
+/// whether hi's frame is reversed (`sign = −1`).
+#[derive(Debug, Clone)]
+pub(crate) struct OneForm {
+    pub omega_rad: Vec<f64>,
+    pub sign: Vec<i8>,
+}
+
+/// Builds the 1-form of the line field `angles` (per vertex) for stripes of `spacing_mm`.
+pub(crate) fn one_form(mesh: &PlateMesh, angles: &[f64], spacing_mm: f64) -> OneForm {
+    let nu = 2.0 * PI / spacing_mm;
+    let mut omega_rad = Vec::with_capacity(mesh.edges.len());
+    let mut sign = Vec::with_capacity(mesh.edges.len());
+    for &[lo, hi] in &mesh.edges {
+        let (p, q) = (mesh.positions[lo], mesh.positions[hi]);
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        let length = dx.hypot(dy);
+        let edge_dir = dy.atan2(dx);
+        let turn = line_angle_difference(angles[hi], angles[lo]);
+        // hi's line, seen from lo, sits at angles[lo] + turn; that is angles[hi] + jπ and j
+        // odd means the hi vector is reversed.
+        let j = ((angles[lo] + turn - angles[hi]) / PI).round() as i64;
+        sign.push(if j.rem_euclid(2) == 0 { 1 } else { -1 });
+        // ∫₀¹ ν⟨e, X(t)⟩ dt with X(t) at angle angles[lo] + π/2 + t·turn.
+        let start = angles[lo] + FRAC_PI_2 - edge_dir;
+        let integral = if turn.abs() < 1e-9 {
+            (start + 0.5 * turn).cos()
+        } else {
+            ((start + turn).sin() - start.sin()) / turn
+        };
+        omega_rad.push(nu * length * integral);
+    }
+    OneForm { omega_rad, sign }
+}
+
+/// Sparse layout of the real 2n×2n energy matrix (lower triangle, column major), fixed by
+/// the mesh; values are refilled per layer and the symbolic Cholesky is reused.
+pub(crate) struct StripeSystem {
+    vertex_count: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Value slots of the two diagonal entries of each vertex.
+    diag_slot: Vec<[usize; 2]>,
+    /// Value slots of the (hi,lo) block per edge: entry (2hi+a, 2lo+b) at `[2a+b]`.
+    edge_slot: Vec<[usize; 4]>,
+    symbolic: SymbolicLlt<usize>,
+    weights: Vec<f64>,
+    /// Lumped vertex areas (the mass matrix, per complex unknown).
+    pub mass: Vec<f64>,
+}
+
+/// Outcome of one eigen-solve.
+pub(crate) struct EigenSolution {
+    /// ψ as (re, im) pairs per vertex, M-normalized.
+    pub psi: Vec<f64>,
+    /// Rayleigh quotient ψᵀAψ / ψᵀMψ in mm⁻².
+    pub eigenvalue: f64,
+    /// Inverse iterations done.
+    pub iterations: usize,
+}
+
+impl StripeSystem {
+    /// Sets up the sparsity pattern and symbolic factorization for `mesh`.
+    pub fn new(mesh: &PlateMesh) -> Result<Self, String> {
+        let n = mesh.positions.len();
+        let mut upper_neighbors: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+            upper_neighbors[lo].push((hi, e));
+        }
+        let mut col_ptr = Vec::with_capacity(2 * n + 1);
+        let mut row_idx = Vec::with_capacity(2 * n + 8 * mesh.edges.len());
+        let mut diag_slot = vec![[0usize; 2]; n];
+        let mut edge_slot = vec![[0usize; 4]; mesh.edges.len()];
+        col_ptr.push(0);
+        for (i, neighbors) in upper_neighbors.iter_mut().enumerate() {
+            neighbors.sort_unstable();
+            for b in 0..2 {
+                diag_slot[i][b] = row_idx.len();
+                row_idx.push(2 * i + b);
+                for &(j, e) in neighbors.iter() {
+                    for a in 0..2 {
+                        edge_slot[e][2 * a + b] = row_idx.len();
+                        row_idx.push(2 * j + a);
+                    }
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let pattern =
+            SymbolicSparseColMat::new_checked(2 * n, 2 * n, col_ptr.clone(), None, row_idx.clone());
+        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower)
+            .map_err(|e| format!("symbolic Cholesky of the stripe system failed: {e:?}"))?;
+        Ok(StripeSystem {
+            vertex_count: n,
+            col_ptr,
+            row_idx,
+            diag_slot,
+            edge_slot,
+            symbolic,
+            weights: mesh.cotangent_weights(),
+            mass: mesh.vertex_areas(),
+        })
+    }
+
+    /// Values of the energy matrix A for `form` (lower triangle, in pattern order).
+    fn energy_values(&self, form: &OneForm) -> Vec<f64> {
+        let mut values = vec![0.0; self.row_idx.len()];
+        for (e, slots) in self.edge_slot.iter().enumerate() {
+            let w = self.weights[e];
+            let (sin, cos) = form.omega_rad[e].sin_cos();
+            let s = f64::from(form.sign[e]);
+            // Block (hi, lo) = −w·S·R(ω), S = diag(1, s).
+            let block = [[cos, -sin], [s * sin, s * cos]];
+            for a in 0..2 {
+                for b in 0..2 {
+                    values[slots[2 * a + b]] = -w * block[a][b];
+                }
+            }
+        }
+        values
+    }
+
+    /// Adds the per-vertex diagonal Σ_e w_e (+ `shift`·mass) to `values`.
+    fn add_diagonal(&self, mesh: &PlateMesh, values: &mut [f64], shift: f64) {
+        let mut degree = vec![0.0; self.vertex_count];
+        for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+            degree[lo] += self.weights[e];
+            degree[hi] += self.weights[e];
+        }
+        for i in 0..self.vertex_count {
+            for b in 0..2 {
+                values[self.diag_slot[i][b]] = degree[i] + shift * self.mass[i];
+            }
+        }
+    }
+
+    /// y = A x for the symmetric matrix stored as its lower triangle.
+    fn multiply(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for col in 0..2 * self.vertex_count {
+            for slot in self.col_ptr[col]..self.col_ptr[col + 1] {
+                let row = self.row_idx[slot];
+                let v = values[slot];
+                y[row] += v * x[col];
+                if row != col {
+                    y[col] += v * x[row];
+                }
+            }
+        }
+    }
+
+    fn mass_norm(&self, x: &[f64]) -> f64 {
+        x.chunks_exact(2)
+            .zip(&self.mass)
+            .map(|(p, m)| m * (p[0] * p[0] + p[1] * p[1]))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Smallest eigenvector of A ψ = λ M ψ by inverse power iteration from `initial`, with one
+    /// numeric Cholesky (on the shared symbolic one) reused by every iteration. Stops when
+    /// the Rayleigh quotient changes by less than `tolerance` (relative) or after
+    /// `max_iterations`.
+    pub fn smallest_eigenvector(
+        &self,
+        mesh: &PlateMesh,
+        form: &OneForm,
+        initial: &[f64],
+        max_iterations: usize,
+        tolerance: f64,
+    ) -> Result<EigenSolution, String> {
+        let n2 = 2 * self.vertex_count;
+        let mut energy = self.energy_values(form);
+        self.add_diagonal(mesh, &mut energy, 0.0);
+        let mean_weight = self.weights.iter().sum::<f64>() / self.weights.len().max(1) as f64;
+        let mean_mass = self.mass.iter().sum::<f64>() / self.mass.len().max(1) as f64;
+        // A is only semi-definite (zero energy for a curl-free field); a tiny shift by the
+        // mass matrix makes it definite without moving its eigenvectors.
+        let shift = 1e-9 * mean_weight / mean_mass;
+        let mut shifted = energy.clone();
+        for i in 0..self.vertex_count {
+            for b in 0..2 {
+                shifted[self.diag_slot[i][b]] += shift * self.mass[i];
+            }
+        }
+        let pattern = SymbolicSparseColMat::new_checked(
+            n2,
+            n2,
+            self.col_ptr.clone(),
+            None,
+            self.row_idx.clone(),
+        );
+        let matrix = SparseColMatRef::new(pattern.as_ref(), &shifted);
+        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Lower)
+            .map_err(|e| format!("Cholesky of the stripe energy failed: {e:?}"))?;
+
+        let mut psi = initial.to_vec();
+        let norm = self.mass_norm(&psi);
+        if !(norm.is_finite() && norm > 0.0) {
+            return Err("the initial stripe solution is zero or not finite".into());
+        }
+        psi.iter_mut().for_each(|v| *v /= norm);
+        let mut product = vec![0.0; n2];
+        self.multiply(&energy, &psi, &mut product);
+        let mut eigenvalue = dot(&psi, &product);
+        let mut iterations = 0;
+        while iterations < max_iterations {
+            iterations += 1;
+            let mut rhs: Vec<f64> = psi
+                .chunks_exact(2)
+                .zip(&self.mass)
+                .flat_map(|(p, m)| [m * p[0], m * p[1]])
+                .collect();
+            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut rhs, n2, 1));
+            let norm = self.mass_norm(&rhs);
+            if !(norm.is_finite() && norm > 0.0) {
+                return Err("inverse iteration of the stripe energy broke down".into());
+            }
+            rhs.iter_mut().for_each(|v| *v /= norm);
+            psi = rhs;
+            self.multiply(&energy, &psi, &mut product);
+            let updated = dot(&psi, &product);
+            let change = (eigenvalue - updated).abs();
+            eigenvalue = updated;
+            if change <= tolerance * updated.abs().max(1e-300) {
+                break;
+            }
+        }
+        Ok(EigenSolution {
+            psi,
+            eigenvalue,
+            iterations,
+        })
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// An initial ψ that satisfies the 1-form exactly along a breadth-first spanning tree of the
+/// edges (so the curl of the field is left on the other edges), one tree per component.
+pub(crate) fn tree_integrated_guess(mesh: &PlateMesh, form: &OneForm) -> Vec<f64> {
+    let n = mesh.positions.len();
+    let mut incident: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+        incident[lo].push(e);
+        incident[hi].push(e);
+    }
+    let mut psi = vec![0.0; 2 * n];
+    let mut visited = vec![false; n];
+    let mut queue = std::collections::VecDeque::new();
+    for root in 0..n {
+        if visited[root] {
+            continue;
+        }
+        visited[root] = true;
+        psi[2 * root] = 1.0;
+        queue.push_back(root);
+        while let Some(v) = queue.pop_front() {
+            for &e in &incident[v] {
+                let [lo, hi] = mesh.edges[e];
+                let other = if lo == v { hi } else { lo };
+                if visited[other] {
+                    continue;
+                }
+                visited[other] = true;
+                let (sin, cos) = form.omega_rad[e].sin_cos();
+                let s = f64::from(form.sign[e]);
+                let (a, b) = (psi[2 * v], psi[2 * v + 1]);
+                let (x, y) = if v == lo {
+                    // ψ̂_hi = e^{iω} ψ_lo, then undo the conjugation.
+                    (cos * a - sin * b, s * (sin * a + cos * b))
+                } else {
+                    // ψ_lo = e^{−iω} ψ̂_hi.
+                    let (ha, hb) = (a, s * b);
+                    (cos * ha + sin * hb, -sin * ha + cos * hb)
+                };
+                psi[2 * other] = x;
+                psi[2 * other + 1] = y;
+                queue.push_back(other);
+            }
+        }
+    }
+    psi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(nx: usize, ny: usize, h: f64) -> PlateMesh {
+        let mut positions = Vec::new();
+        for j in 0..=ny {
+            for i in 0..=nx {
+                positions.push([i as f64 * h, j as f64 * h]);
+            }
+        }
+        let id = |i: usize, j: usize| j * (nx + 1) + i;
+        let mut faces = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        PlateMesh::new(positions, faces).unwrap()
+    }
+
+    fn energy(system: &StripeSystem, mesh: &PlateMesh, form: &OneForm, psi: &[f64]) -> f64 {
+        let mut values = system.energy_values(form);
+        system.add_diagonal(mesh, &mut values, 0.0);
+        let mut y = vec![0.0; psi.len()];
+        system.multiply(&values, psi, &mut y);
+        dot(psi, &y)
+    }
+
+    #[test]
+    fn one_form_of_uniform_field_is_exact_phase_difference() {
+        let mesh = grid(4, 3, 0.7);
+        let theta = 0.4f64;
+        let spacing = 0.4;
+        let form = one_form(&mesh, &vec![theta; mesh.positions.len()], spacing);
+        let normal = [-(theta.sin()), theta.cos()];
+        for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+            let (p, q) = (mesh.positions[lo], mesh.positions[hi]);
+            let expected =
+                2.0 * PI / spacing * ((q[0] - p[0]) * normal[0] + (q[1] - p[1]) * normal[1]);
+            assert!((form.omega_rad[e] - expected).abs() < 1e-12);
+            assert_eq!(form.sign[e], 1);
+        }
+    }
+
+    #[test]
+    fn sign_flip_when_representatives_differ_by_pi() {
+        let mesh = grid(1, 1, 1.0);
+        // Same line at every vertex, stored as 0.3 and 0.3 − π alternately.
+        let angles: Vec<f64> = (0..4)
+            .map(|v| if v % 2 == 0 { 0.3 } else { 0.3 - PI })
+            .collect();
+        let form = one_form(&mesh, &angles, 0.5);
+        let reference = one_form(&mesh, &[0.3; 4], 0.5);
+        for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+            let flipped = (lo % 2) != (hi % 2);
+            assert_eq!(form.sign[e], if flipped { -1 } else { 1 });
+            // ω is measured in lo's frame: negated when lo's own vector is reversed.
+            let expected = if lo % 2 == 1 {
+                -reference.omega_rad[e]
+            } else {
+                reference.omega_rad[e]
+            };
+            assert!((form.omega_rad[e] - expected).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn plane_wave_has_zero_energy_and_inverse_iteration_finds_it() {
+        let mesh = grid(12, 9, 0.9);
+        let theta = -0.7f64;
+        let spacing = 0.4;
+        // Alternate the stored representative to exercise the conjugation.
+        let angles: Vec<f64> = (0..mesh.positions.len())
+            .map(|v| if v % 3 == 0 { theta + PI } else { theta })
+            .collect();
+        let form = one_form(&mesh, &angles, spacing);
+        let system = StripeSystem::new(&mesh).unwrap();
+        let nu = 2.0 * PI / spacing;
+        let normal = [-(theta.sin()), theta.cos()];
+        // Exact plane wave, conjugated at vertices whose vector is reversed.
+        let wave: Vec<f64> = (0..mesh.positions.len())
+            .flat_map(|v| {
+                let p = mesh.positions[v];
+                let phase = nu * (p[0] * normal[0] + p[1] * normal[1]);
+                let s = if v % 3 == 0 { -1.0 } else { 1.0 };
+                [phase.cos(), s * phase.sin()]
+            })
+            .collect();
+        assert!(energy(&system, &mesh, &form, &wave) < 1e-9);
+        // A random-ish start converges to a zero-energy eigenvector.
+        let start: Vec<f64> = (0..2 * mesh.positions.len())
+            .map(|i| ((i * 7919) % 113) as f64 / 113.0 - 0.4)
+            .collect();
+        let sol = system
+            .smallest_eigenvector(&mesh, &form, &start, 200, 1e-12)
+            .unwrap();
+        assert!(sol.eigenvalue < 1e-3, "eigenvalue {}", sol.eigenvalue);
+        // The tree guess is exact for a curl-free field.
+        let guess = tree_integrated_guess(&mesh, &form);
+        assert!(energy(&system, &mesh, &form, &guess) < 1e-9);
+    }
+}
