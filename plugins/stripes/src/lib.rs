@@ -54,6 +54,10 @@ pub struct StripeOptions {
     /// Stop iterating when the Rayleigh quotient changes by less than this, relative
     /// (default 1e-4).
     pub tolerance: f64,
+    /// How much more a phase drift along the stripes (misalignment) costs than one across
+    /// them (uneven spacing), as a ratio of derivative weights; 1 is the isotropic energy of
+    /// the paper (default 2).
+    pub alignment_weight: f64,
     /// Ramer–Douglas–Peucker tolerance in mm (default 0.01).
     pub simplify_tolerance_mm: f64,
     /// Curves shorter than this many spacings are dropped (default 1).
@@ -68,6 +72,7 @@ impl Default for StripeOptions {
             min_edge_spacings: 1.0,
             max_iterations: 30,
             tolerance: 1e-4,
+            alignment_weight: 2.0,
             simplify_tolerance_mm: 0.01,
             min_curve_spacings: 1.0,
         }
@@ -217,12 +222,21 @@ impl StripeSolver {
             Some(previous) => previous,
             None => tree_integrated_guess(&self.mesh, &form),
         };
+        let weights = if self.options.alignment_weight == 1.0 {
+            self.mesh.cotangent_weights(None)
+        } else {
+            self.mesh
+                .cotangent_weights(Some((&angles, self.options.alignment_weight)))
+        };
         let solution = self.system.smallest_eigenvector(
             &self.mesh,
             &form,
+            &weights,
             &initial,
             self.options.max_iterations,
             self.options.tolerance,
+            // Energy of a phase gradient off by 1e-3 (relative): far below anything visible.
+            1e-6 * (std::f64::consts::TAU / self.spacing_mm).powi(2),
         )?;
         let solve_seconds = solve_start.elapsed().as_secs_f64();
 
@@ -276,6 +290,7 @@ fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String>
         ("max_edge_spacings", options.max_edge_spacings),
         ("min_edge_spacings", options.min_edge_spacings),
         ("max_turn_deg", options.max_turn_deg),
+        ("alignment_weight", options.alignment_weight),
     ];
     for (name, value) in positive {
         if !(value.is_finite() && value > 0.0) {

@@ -118,13 +118,35 @@ impl PlateMesh {
 
     /// Cotangent weight per edge, `(cot α + cot β)/2`, clamped at zero so the connection
     /// Laplacian stays positive semi-definite on meshes with obtuse triangles.
-    pub fn cotangent_weights(&self) -> Vec<f64> {
+    ///
+    /// With `anisotropy = Some((vertex_angles, a))`, each face is first compressed by `1/a`
+    /// along its field direction (the doubled-angle mean of its corners): the weights are
+    /// then those of the Dirichlet energy `a·(∂u/∂t)² + (1/a)·(∂u/∂n)²` (t along the field),
+    /// which makes a phase that drifts along the stripes (misalignment) `a²` times as costly
+    /// as a phase that drifts across them (uneven spacing).
+    pub fn cotangent_weights(&self, anisotropy: Option<(&[f64], f64)>) -> Vec<f64> {
         let mut weights = vec![0.0; self.edges.len()];
         for (face, fe) in self.faces.iter().zip(&self.face_edges) {
+            let mut corners = face.map(|v| self.positions[v]);
+            if let Some((angles, along_weight)) = anisotropy {
+                let (mut c, mut s) = (0.0, 0.0);
+                for &v in face {
+                    let (sv, cv) = (2.0 * angles[v]).sin_cos();
+                    c += cv;
+                    s += sv;
+                }
+                let theta = 0.5 * s.atan2(c);
+                let (sin, cos) = theta.sin_cos();
+                for p in &mut corners {
+                    let along = cos * p[0] + sin * p[1];
+                    let across = -sin * p[0] + cos * p[1];
+                    *p = [along / along_weight, across];
+                }
+            }
             for k in 0..3 {
-                let p = self.positions[face[k]];
-                let a = self.positions[face[(k + 1) % 3]];
-                let b = self.positions[face[(k + 2) % 3]];
+                let p = corners[k];
+                let a = corners[(k + 1) % 3];
+                let b = corners[(k + 2) % 3];
                 let (u, v) = ([a[0] - p[0], a[1] - p[1]], [b[0] - p[0], b[1] - p[1]]);
                 let dot = u[0] * v[0] + u[1] * v[1];
                 let cross = (u[0] * v[1] - u[1] * v[0]).abs();
@@ -344,7 +366,7 @@ mod tests {
             vec![[0, 1, 2], [0, 2, 3]],
         )
         .unwrap();
-        let w = mesh.cotangent_weights();
+        let w = mesh.cotangent_weights(None);
         for (e, &[a, b]) in mesh.edges.iter().enumerate() {
             let expected = if (a, b) == (0, 2) { 0.0 } else { 0.5 };
             assert!((w[e] - expected).abs() < 1e-12, "edge {a}-{b}: {}", w[e]);

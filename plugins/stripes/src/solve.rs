@@ -64,7 +64,6 @@ pub(crate) struct StripeSystem {
     /// Value slots of the (hi,lo) block per edge: entry (2hi+a, 2lo+b) at `[2a+b]`.
     edge_slot: Vec<[usize; 4]>,
     symbolic: SymbolicLlt<usize>,
-    weights: Vec<f64>,
     /// Lumped vertex areas (the mass matrix, per complex unknown).
     pub mass: Vec<f64>,
 }
@@ -117,16 +116,15 @@ impl StripeSystem {
             diag_slot,
             edge_slot,
             symbolic,
-            weights: mesh.cotangent_weights(),
             mass: mesh.vertex_areas(),
         })
     }
 
     /// Values of the energy matrix A for `form` (lower triangle, in pattern order).
-    fn energy_values(&self, form: &OneForm) -> Vec<f64> {
+    fn energy_values(&self, form: &OneForm, weights: &[f64]) -> Vec<f64> {
         let mut values = vec![0.0; self.row_idx.len()];
         for (e, slots) in self.edge_slot.iter().enumerate() {
-            let w = self.weights[e];
+            let w = weights[e];
             let (sin, cos) = form.omega_rad[e].sin_cos();
             let s = f64::from(form.sign[e]);
             // Block (hi, lo) = −w·S·R(ω), S = diag(1, s).
@@ -141,11 +139,11 @@ impl StripeSystem {
     }
 
     /// Adds the per-vertex diagonal Σ_e w_e (+ `shift`·mass) to `values`.
-    fn add_diagonal(&self, mesh: &PlateMesh, values: &mut [f64], shift: f64) {
+    fn add_diagonal(&self, mesh: &PlateMesh, weights: &[f64], values: &mut [f64], shift: f64) {
         let mut degree = vec![0.0; self.vertex_count];
         for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
-            degree[lo] += self.weights[e];
-            degree[hi] += self.weights[e];
+            degree[lo] += weights[e];
+            degree[hi] += weights[e];
         }
         for i in 0..self.vertex_count {
             for b in 0..2 {
@@ -177,22 +175,24 @@ impl StripeSystem {
             .sqrt()
     }
 
-    /// Smallest eigenvector of A ψ = λ M ψ by inverse power iteration from `initial`, with one
+    /// Smallest eigenvector of A ψ = λ M ψ (A from `form` and the edge `weights`) by inverse power iteration from `initial`, with one
     /// numeric Cholesky (on the shared symbolic one) reused by every iteration. Stops when
-    /// the Rayleigh quotient changes by less than `tolerance` (relative) or after
-    /// `max_iterations`.
+    /// the Rayleigh quotient changes by less than `tolerance` (relative) plus
+    /// `absolute_tolerance` (mm⁻²), or after `max_iterations`.
     pub fn smallest_eigenvector(
         &self,
         mesh: &PlateMesh,
         form: &OneForm,
+        weights: &[f64],
         initial: &[f64],
         max_iterations: usize,
         tolerance: f64,
+        absolute_tolerance: f64,
     ) -> Result<EigenSolution, String> {
         let n2 = 2 * self.vertex_count;
-        let mut energy = self.energy_values(form);
-        self.add_diagonal(mesh, &mut energy, 0.0);
-        let mean_weight = self.weights.iter().sum::<f64>() / self.weights.len().max(1) as f64;
+        let mut energy = self.energy_values(form, weights);
+        self.add_diagonal(mesh, weights, &mut energy, 0.0);
+        let mean_weight = weights.iter().sum::<f64>() / weights.len().max(1) as f64;
         let mean_mass = self.mass.iter().sum::<f64>() / self.mass.len().max(1) as f64;
         // A is only semi-definite (zero energy for a curl-free field); a tiny shift by the
         // mass matrix makes it definite without moving its eigenvectors.
@@ -242,7 +242,7 @@ impl StripeSystem {
             let updated = dot(&psi, &product);
             let change = (eigenvalue - updated).abs();
             eigenvalue = updated;
-            if change <= tolerance * updated.abs().max(1e-300) {
+            if change <= tolerance * updated.abs() + absolute_tolerance {
                 break;
             }
         }
@@ -328,8 +328,9 @@ mod tests {
     }
 
     fn energy(system: &StripeSystem, mesh: &PlateMesh, form: &OneForm, psi: &[f64]) -> f64 {
-        let mut values = system.energy_values(form);
-        system.add_diagonal(mesh, &mut values, 0.0);
+        let weights = mesh.cotangent_weights(None);
+        let mut values = system.energy_values(form, &weights);
+        system.add_diagonal(mesh, &weights, &mut values, 0.0);
         let mut y = vec![0.0; psi.len()];
         system.multiply(&values, psi, &mut y);
         dot(psi, &y)
@@ -401,7 +402,7 @@ mod tests {
             .map(|i| ((i * 7919) % 113) as f64 / 113.0 - 0.4)
             .collect();
         let sol = system
-            .smallest_eigenvector(&mesh, &form, &start, 200, 1e-12)
+            .smallest_eigenvector(&mesh, &form, &mesh.cotangent_weights(None), &start, 200, 1e-12, 0.0)
             .unwrap();
         assert!(sol.eigenvalue < 1e-3, "eigenvalue {}", sol.eigenvalue);
         // The tree guess is exact for a curl-free field.
