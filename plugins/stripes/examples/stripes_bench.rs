@@ -7,6 +7,7 @@
 //!   --min-edge X  smallest refined edge in spacings
 //!   --iters N     most inverse iterations per layer
 //!   --align A     alignment weight (1 = isotropic energy)
+//!   --trim X      shorten stripes ending at forks by X spacings
 //!   --mesh MM     edge length of the synthetic input plates (default 2)
 //!   --layers N    layers per case (default 10)
 //!   --only NAME   run only cases whose name contains NAME
@@ -78,6 +79,9 @@ fn main() {
     if let Some(v) = value("--align") {
         options.alignment_weight = v.parse().expect("--align takes a number");
     }
+    if let Some(v) = value("--trim") {
+        options.fork_trim_spacings = v.parse().expect("--trim takes a number");
+    }
     if let Some(v) = value("--iters") {
         options.max_iterations = v.parse().expect("--iters takes a number");
     }
@@ -142,7 +146,10 @@ fn main() {
         "options: {options:?}, input mesh {mesh_mm} mm, spacing {spacing} mm, {layers} layers"
     );
     for case in cases {
-        if only.as_ref().is_some_and(|o| !case.name.contains(o.as_str())) {
+        if only
+            .as_ref()
+            .is_some_and(|o| !case.name.contains(o.as_str()))
+        {
             continue;
         }
         let plate = &case.plate;
@@ -180,7 +187,11 @@ fn main() {
         let setup = start.elapsed().as_secs_f64();
         let mut results = Vec::new();
         for field in &fields {
-            results.push(solver.solve_layer(AngleField::PerVertex(field)).expect("layer"));
+            results.push(
+                solver
+                    .solve_layer(AngleField::PerVertex(field))
+                    .expect("layer"),
+            );
         }
         let total = start.elapsed().as_secs_f64();
         let (rv, rf) = solver.refined_plate();

@@ -126,7 +126,11 @@ mod tests {
         let v = vertex_angles_from_face_angles(&vertices, &faces, &faces_deg).unwrap();
         // Vertices 0 and 2 see both faces equally: exactly vertical.
         for &i in &[0, 2] {
-            assert!(line_angle_difference(v[i], FRAC_PI_2).abs() < 1e-12, "{}", v[i]);
+            assert!(
+                line_angle_difference(v[i], FRAC_PI_2).abs() < 1e-12,
+                "{}",
+                v[i]
+            );
         }
         assert!(line_angle_difference(v[1], faces_deg[0]).abs() < 1e-12);
         assert!(line_angle_difference(v[3], faces_deg[1]).abs() < 1e-12);

@@ -15,6 +15,9 @@ use crate::solve::OneForm;
 pub(crate) struct Extraction {
     /// Polylines (before simplification), open or closed (first point repeated).
     pub polylines: Vec<Vec<[f64; 2]>>,
+    /// Per polyline: whether its start / end lies inside a singular face (a stripe that
+    /// ends inside the plate, at a fork) rather than on the plate outline.
+    pub ends_inside: Vec<[bool; 2]>,
     /// Faces whose texture coordinates wind around a zero of ψ (stripe forks/ends).
     pub zero_faces: usize,
     /// Faces where the line field itself is singular (its orientation cannot be chosen).
@@ -86,6 +89,8 @@ pub(crate) fn extract_isolines(mesh: &PlateMesh, form: &OneForm, psi: &[f64]) ->
         });
     }
 
+    // Nodes past this index are the interior ends placed in singular faces.
+    let crossing_nodes = node_positions.len();
     let mut segments: Vec<[usize; 2]> = Vec::new();
     let mut zero_faces = 0;
     let mut field_singular_faces = 0;
@@ -151,18 +156,30 @@ pub(crate) fn extract_isolines(mesh: &PlateMesh, form: &OneForm, psi: &[f64]) ->
             }
             i = j;
         }
-        debug_assert!(singular || face_crossings.len() % 2 == 0);
+        debug_assert!(singular || face_crossings.len().is_multiple_of(2));
     }
+    let chains = chain_segments(&node_positions, &segments);
+    let ends_inside = chains
+        .iter()
+        .map(|c| c.end_nodes.map(|n| n >= crossing_nodes))
+        .collect();
     Extraction {
-        polylines: chain_segments(&node_positions, &segments),
+        polylines: chains.into_iter().map(|c| c.points).collect(),
+        ends_inside,
         zero_faces,
         field_singular_faces,
     }
 }
 
+/// A chained polyline and the nodes at its two ends.
+struct Chain {
+    points: Vec<[f64; 2]>,
+    end_nodes: [usize; 2],
+}
+
 /// Chains segments sharing nodes into polylines; every node has at most two segments.
 /// Open chains start at a node with one segment; the rest are closed loops.
-fn chain_segments(positions: &[[f64; 2]], segments: &[[usize; 2]]) -> Vec<Vec<[f64; 2]>> {
+fn chain_segments(positions: &[[f64; 2]], segments: &[[usize; 2]]) -> Vec<Chain> {
     const NONE: usize = usize::MAX;
     let mut neighbors = vec![[NONE; 2]; positions.len()];
     for &[a, b] in segments {
@@ -196,12 +213,16 @@ fn chain_segments(positions: &[[f64; 2]], segments: &[[usize; 2]]) -> Vec<Vec<[f
                 None => {
                     if line.len() > 2 && neighbors[current].contains(&start) {
                         line.push(positions[start]);
+                        current = start;
                     }
                     break;
                 }
             }
         }
-        line
+        Chain {
+            points: line,
+            end_nodes: [start, current],
+        }
     };
     for start in 0..positions.len() {
         if !visited[start] && degree(start) == 1 {
@@ -261,6 +282,40 @@ pub(crate) fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f
         0.0
     };
     (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
+/// `points` with `start_mm` of arc length cut from its start and `end_mm` from its end
+/// (empty when nothing is left).
+pub(crate) fn trim_polyline(points: &[[f64; 2]], start_mm: f64, end_mm: f64) -> Vec<[f64; 2]> {
+    let length = polyline_length(points);
+    if start_mm + end_mm >= length {
+        return Vec::new();
+    }
+    let (from, to) = (start_mm, length - end_mm);
+    let mut out = Vec::with_capacity(points.len());
+    let mut arc = 0.0;
+    for w in points.windows(2) {
+        let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        let at = |s: f64| {
+            let t = if l > 0.0 { (s - arc) / l } else { 0.0 };
+            [
+                w[0][0] + t * (w[1][0] - w[0][0]),
+                w[0][1] + t * (w[1][1] - w[0][1]),
+            ]
+        };
+        if out.is_empty() && arc + l >= from {
+            out.push(at(from));
+        }
+        if !out.is_empty() {
+            if arc + l >= to {
+                out.push(at(to));
+                break;
+            }
+            out.push(w[1]);
+        }
+        arc += l;
+    }
+    out
 }
 
 /// Length of a polyline in mm.
@@ -363,7 +418,13 @@ mod tests {
         let out = extract_isolines(&mesh, &form, &psi);
         assert_eq!(out.zero_faces, 1);
         assert_eq!(out.field_singular_faces, 0);
-        // Exactly one curve ends inside the plate (at a face centroid).
+        // Exactly one curve ends inside the plate (at a face centroid), and is flagged.
+        let flagged: usize = out
+            .ends_inside
+            .iter()
+            .map(|e| usize::from(e[0]) + usize::from(e[1]))
+            .sum();
+        assert_eq!(flagged, 1);
         let inside = |p: [f64; 2]| p[0] > -3.85 && p[0] < 4.05 && p[1] > -4.0 && p[1] < 3.9;
         let interior_ends: usize = out
             .polylines
@@ -374,8 +435,26 @@ mod tests {
     }
 
     #[test]
+    fn trimming_cuts_arc_length_from_either_end() {
+        let line = [[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]];
+        let t = trim_polyline(&line, 0.25, 0.5);
+        assert_eq!(t, vec![[0.25, 0.0], [1.0, 0.0], [1.0, 1.5]]);
+        assert!((polyline_length(&t) - 2.25).abs() < 1e-12);
+        assert_eq!(trim_polyline(&line, 0.0, 0.0), line.to_vec());
+        let t = trim_polyline(&line, 1.5, 0.0);
+        assert_eq!(t, vec![[1.0, 0.5], [1.0, 2.0]]);
+        assert!(trim_polyline(&line, 2.0, 1.0).is_empty());
+    }
+
+    #[test]
     fn rdp_drops_only_points_within_tolerance() {
-        let line = [[0.0, 0.0], [1.0, 0.005], [2.0, -0.004], [3.0, 0.5], [4.0, 0.0]];
+        let line = [
+            [0.0, 0.0],
+            [1.0, 0.005],
+            [2.0, -0.004],
+            [3.0, 0.5],
+            [4.0, 0.0],
+        ];
         let s = simplify_polyline(&line, 0.01);
         assert_eq!(s, vec![[0.0, 0.0], [2.0, -0.004], [3.0, 0.5], [4.0, 0.0]]);
         for p in &line {

@@ -30,20 +30,18 @@ pub mod synthetic;
 
 use std::time::Instant;
 
-pub use field::{
-    layer_angle, line_angle_difference, vertex_angles_from_face_angles, AngleField,
-};
+pub use field::{layer_angle, line_angle_difference, vertex_angles_from_face_angles, AngleField};
 pub use isolines::{polyline_length, simplify_polyline};
 pub use quality::{layer_quality, Quality};
 pub use svg::layer_svg;
 
 use mesh::{refine, validate_plate, PlateMesh, RefineCriteria};
-use solve::{one_form, tree_integrated_guess, StripeSystem};
+use solve::{one_form, tree_integrated_guess, IterationLimits, StripeSystem};
 
 /// Tuning of the stripe solver. `Default` gives the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StripeOptions {
-    /// Longest edge after refinement, as a multiple of the spacing (default 2.5).
+    /// Longest edge after refinement, as a multiple of the spacing (default 3).
     pub max_edge_spacings: f64,
     /// Refine edges across which the field turns by more than this (degrees, default 4)...
     pub max_turn_deg: f64,
@@ -60,6 +58,9 @@ pub struct StripeOptions {
     pub alignment_weight: f64,
     /// Ramer–Douglas–Peucker tolerance in mm (default 0.01).
     pub simplify_tolerance_mm: f64,
+    /// A stripe ending inside the plate (at a fork, beside its two neighbours) is shortened
+    /// by this many spacings so the nozzle does not deposit twice there (default 1).
+    pub fork_trim_spacings: f64,
     /// Curves shorter than this many spacings are dropped (default 1).
     pub min_curve_spacings: f64,
 }
@@ -67,13 +68,14 @@ pub struct StripeOptions {
 impl Default for StripeOptions {
     fn default() -> Self {
         StripeOptions {
-            max_edge_spacings: 2.5,
+            max_edge_spacings: 3.0,
             max_turn_deg: 4.0,
             min_edge_spacings: 1.0,
             max_iterations: 30,
             tolerance: 1e-4,
             alignment_weight: 2.0,
             simplify_tolerance_mm: 0.01,
+            fork_trim_spacings: 1.0,
             min_curve_spacings: 1.0,
         }
     }
@@ -233,21 +235,37 @@ impl StripeSolver {
             &form,
             &weights,
             &initial,
-            self.options.max_iterations,
-            self.options.tolerance,
-            // Energy of a phase gradient off by 1e-3 (relative): far below anything visible.
-            1e-6 * (std::f64::consts::TAU / self.spacing_mm).powi(2),
+            IterationLimits {
+                max_iterations: self.options.max_iterations,
+                tolerance: self.options.tolerance,
+                // Energy of a phase gradient off by 1e-3 (relative): far below anything
+                // visible in the stripes.
+                absolute_tolerance: 1e-6 * (std::f64::consts::TAU / self.spacing_mm).powi(2),
+            },
         )?;
         let solve_seconds = solve_start.elapsed().as_secs_f64();
 
         let extract_start = Instant::now();
         let extraction = isolines::extract_isolines(&self.mesh, &form, &solution.psi);
         let min_length = self.options.min_curve_spacings * self.spacing_mm;
+        let trim = self.options.fork_trim_spacings * self.spacing_mm;
         let curves: Vec<Vec<[f64; 2]>> = extraction
             .polylines
             .iter()
-            .filter(|c| polyline_length(c) >= min_length)
-            .map(|c| simplify_polyline(c, self.options.simplify_tolerance_mm))
+            .zip(&extraction.ends_inside)
+            .map(|(c, inside)| {
+                if inside[0] || inside[1] {
+                    isolines::trim_polyline(
+                        c,
+                        if inside[0] { trim } else { 0.0 },
+                        if inside[1] { trim } else { 0.0 },
+                    )
+                } else {
+                    c.clone()
+                }
+            })
+            .filter(|c| c.len() >= 2 && polyline_length(c) >= min_length)
+            .map(|c| simplify_polyline(&c, self.options.simplify_tolerance_mm))
             .collect();
         let stats = StripeStats {
             refined_vertices: self.mesh.positions.len(),
@@ -284,7 +302,9 @@ impl StripeSolver {
 
 fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String> {
     if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
-        return Err(format!("stripe spacing must be positive, got {spacing_mm} mm"));
+        return Err(format!(
+            "stripe spacing must be positive, got {spacing_mm} mm"
+        ));
     }
     let positive = [
         ("max_edge_spacings", options.max_edge_spacings),
@@ -294,13 +314,19 @@ fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String>
     ];
     for (name, value) in positive {
         if !(value.is_finite() && value > 0.0) {
-            return Err(format!("stripe option {name} must be positive, got {value}"));
+            return Err(format!(
+                "stripe option {name} must be positive, got {value}"
+            ));
         }
     }
     if options.min_edge_spacings > options.max_edge_spacings {
         return Err("stripe option min_edge_spacings exceeds max_edge_spacings".into());
     }
-    if !(options.tolerance >= 0.0 && options.simplify_tolerance_mm >= 0.0) {
+    if !(options.tolerance >= 0.0
+        && options.simplify_tolerance_mm >= 0.0
+        && options.fork_trim_spacings >= 0.0
+        && options.min_curve_spacings >= 0.0)
+    {
         return Err("stripe tolerances must be non-negative".into());
     }
     Ok(())

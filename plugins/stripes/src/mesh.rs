@@ -306,7 +306,9 @@ mod tests {
         assert_eq!(parents.len() + 4, fine.positions.len());
         for (k, &[a, b]) in parents.iter().enumerate() {
             let (p, q, m) = (fine.positions[a], fine.positions[b], fine.positions[4 + k]);
-            assert!((m[0] - 0.5 * (p[0] + q[0])).abs() + (m[1] - 0.5 * (p[1] + q[1])).abs() < 1e-12);
+            assert!(
+                (m[0] - 0.5 * (p[0] + q[0])).abs() + (m[1] - 0.5 * (p[1] + q[1])).abs() < 1e-12
+            );
         }
         let area_after: f64 = fine
             .faces
@@ -325,7 +327,10 @@ mod tests {
             .map(|e| fine.edge_length(e))
             .sum();
         let expected = 10.0 + 6.0 + (100.0f64 + 1.0).sqrt() + 7.0;
-        assert!((boundary - expected).abs() < 1e-9, "{boundary} vs {expected}");
+        assert!(
+            (boundary - expected).abs() < 1e-9,
+            "{boundary} vs {expected}"
+        );
     }
 
     #[test]

@@ -470,8 +470,8 @@ mod tests {
         assert!((q.alignment_p95_deg - 5.0).abs() < 1e-9);
         // Per-face field gives the same.
         let tilted_faces = vec![5f64.to_radians(); f.len()];
-        let qf = layer_quality(&v, &f, AngleField::PerFace(&tilted_faces), &curves, spacing)
-            .unwrap();
+        let qf =
+            layer_quality(&v, &f, AngleField::PerFace(&tilted_faces), &curves, spacing).unwrap();
         assert!((qf.alignment_mean_deg - 5.0).abs() < 1e-9);
 
         // Too sparse: lines 0.8 apart leave gaps (coverage) and fail spacing.

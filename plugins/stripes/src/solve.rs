@@ -68,6 +68,17 @@ pub(crate) struct StripeSystem {
     pub mass: Vec<f64>,
 }
 
+/// When inverse iteration stops.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct IterationLimits {
+    /// Most iterations.
+    pub max_iterations: usize,
+    /// Relative change of the Rayleigh quotient that counts as converged...
+    pub tolerance: f64,
+    /// ...plus this absolute change, mm⁻².
+    pub absolute_tolerance: f64,
+}
+
 /// Outcome of one eigen-solve.
 pub(crate) struct EigenSolution {
     /// ψ as (re, im) pairs per vertex, M-normalized.
@@ -156,9 +167,8 @@ impl StripeSystem {
     fn multiply(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
         for col in 0..2 * self.vertex_count {
-            for slot in self.col_ptr[col]..self.col_ptr[col + 1] {
-                let row = self.row_idx[slot];
-                let v = values[slot];
+            let range = self.col_ptr[col]..self.col_ptr[col + 1];
+            for (&row, &v) in self.row_idx[range.clone()].iter().zip(&values[range]) {
                 y[row] += v * x[col];
                 if row != col {
                     y[col] += v * x[row];
@@ -176,18 +186,15 @@ impl StripeSystem {
     }
 
     /// Smallest eigenvector of A ψ = λ M ψ (A from `form` and the edge `weights`) by inverse power iteration from `initial`, with one
-    /// numeric Cholesky (on the shared symbolic one) reused by every iteration. Stops when
-    /// the Rayleigh quotient changes by less than `tolerance` (relative) plus
-    /// `absolute_tolerance` (mm⁻²), or after `max_iterations`.
+    /// numeric Cholesky (on the shared symbolic one) reused by every iteration, until the
+    /// `limits`.
     pub fn smallest_eigenvector(
         &self,
         mesh: &PlateMesh,
         form: &OneForm,
         weights: &[f64],
         initial: &[f64],
-        max_iterations: usize,
-        tolerance: f64,
-        absolute_tolerance: f64,
+        limits: IterationLimits,
     ) -> Result<EigenSolution, String> {
         let n2 = 2 * self.vertex_count;
         let mut energy = self.energy_values(form, weights);
@@ -224,7 +231,7 @@ impl StripeSystem {
         self.multiply(&energy, &psi, &mut product);
         let mut eigenvalue = dot(&psi, &product);
         let mut iterations = 0;
-        while iterations < max_iterations {
+        while iterations < limits.max_iterations {
             iterations += 1;
             let mut rhs: Vec<f64> = psi
                 .chunks_exact(2)
@@ -242,7 +249,7 @@ impl StripeSystem {
             let updated = dot(&psi, &product);
             let change = (eigenvalue - updated).abs();
             eigenvalue = updated;
-            if change <= tolerance * updated.abs() + absolute_tolerance {
+            if change <= limits.tolerance * updated.abs() + limits.absolute_tolerance {
                 break;
             }
         }
@@ -402,7 +409,17 @@ mod tests {
             .map(|i| ((i * 7919) % 113) as f64 / 113.0 - 0.4)
             .collect();
         let sol = system
-            .smallest_eigenvector(&mesh, &form, &mesh.cotangent_weights(None), &start, 200, 1e-12, 0.0)
+            .smallest_eigenvector(
+                &mesh,
+                &form,
+                &mesh.cotangent_weights(None),
+                &start,
+                IterationLimits {
+                    max_iterations: 200,
+                    tolerance: 1e-12,
+                    absolute_tolerance: 0.0,
+                },
+            )
             .unwrap();
         assert!(sol.eigenvalue < 1e-3, "eigenvalue {}", sol.eigenvalue);
         // The tree guess is exact for a curl-free field.

@@ -106,7 +106,12 @@ impl BucketGrid {
 
 /// Bounding box of a segment.
 pub(crate) fn segment_box(a: [f64; 2], b: [f64; 2]) -> [f64; 4] {
-    [a[0].min(b[0]), a[1].min(b[1]), a[0].max(b[0]), a[1].max(b[1])]
+    [
+        a[0].min(b[0]),
+        a[1].min(b[1]),
+        a[0].max(b[0]),
+        a[1].max(b[1]),
+    ]
 }
 
 #[cfg(test)]

@@ -96,7 +96,12 @@ pub fn rectangle(width_mm: f64, height_mm: f64, edge_mm: f64) -> Plate {
         } else {
             vertices.len() - upper
         };
-        stitch_rows((lower, lower_len), (upper, upper_len), &vertices, &mut faces);
+        stitch_rows(
+            (lower, lower_len),
+            (upper, upper_len),
+            &vertices,
+            &mut faces,
+        );
     }
     Plate { vertices, faces }
 }

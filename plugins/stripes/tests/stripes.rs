@@ -55,7 +55,10 @@ fn uniform_field_gives_straight_lines_at_the_spacing() {
     let base = offsets[0];
     for o in &offsets {
         let k = (o - base) / SPACING;
-        assert!((k - k.round()).abs() < 1e-6, "offset {o} not on the lattice");
+        assert!(
+            (k - k.round()).abs() < 1e-6,
+            "offset {o} not on the lattice"
+        );
     }
     let q = layer_quality(
         &plate.vertices,
@@ -99,7 +102,11 @@ fn concentric_field_with_central_singularity_meets_targets() {
         .iter()
         .filter(|c| c.len() > 2 && c.first() == c.last())
         .count();
-    assert!(closed * 10 >= result.curves.len() * 8, "{closed} of {}", result.curves.len());
+    assert!(
+        closed * 10 >= result.curves.len() * 8,
+        "{closed} of {}",
+        result.curves.len()
+    );
 }
 
 #[test]
@@ -110,7 +117,10 @@ fn plate_with_a_hole_and_per_face_field() {
         .iter()
         .map(|f| {
             let c = f.iter().fold([0.0, 0.0], |acc, &v| {
-                [acc[0] + plate.vertices[v][0] / 3.0, acc[1] + plate.vertices[v][1] / 3.0]
+                [
+                    acc[0] + plate.vertices[v][0] / 3.0,
+                    acc[1] + plate.vertices[v][1] / 3.0,
+                ]
             });
             0.3 * (c[0] / 8.0).sin() + 0.1 * c[1] / 16.0
         })
@@ -172,8 +182,14 @@ fn layered_field_meets_targets_on_every_layer_and_warm_starts() {
     assert!(!results[0].stats.warm_started);
     for (k, (result, field)) in results.iter().zip(&views).enumerate() {
         assert_eq!(result.stats.warm_started, k > 0);
-        let q = layer_quality(&plate.vertices, &plate.faces, *field, &result.curves, SPACING)
-            .unwrap();
+        let q = layer_quality(
+            &plate.vertices,
+            &plate.faces,
+            *field,
+            &result.curves,
+            SPACING,
+        )
+        .unwrap();
         assert!(q.meets_targets(), "layer {}: {}", k + 1, q.summary());
     }
     // Consecutive layers differ (the field turns through the thickness).
@@ -196,8 +212,8 @@ fn layered_field_meets_targets_on_every_layer_and_warm_starts() {
 
 #[test]
 fn coarse_triangles_hold_several_stripes() {
-    // With the default resolution, the refined plate has edges up to 2.5 spacings, so a
-    // triangle holds about two stripes: far fewer triangles than the reference's
+    // With the default resolution, the refined plate has edges up to 3 spacings, so a
+    // triangle holds two or three stripes: far fewer triangles than the reference's
     // edge-below-spacing rule would need.
     let plate = disc(10.0, 2.0);
     let field = vec![0.2; plate.vertices.len()];
@@ -213,7 +229,7 @@ fn coarse_triangles_hold_several_stripes() {
     let area = std::f64::consts::PI * 100.0;
     let reference_faces = area / (SPACING * SPACING * 3f64.sqrt() / 4.0);
     assert!(
-        (f.len() as f64) < 0.3 * reference_faces,
+        (f.len() as f64) < 0.25 * reference_faces,
         "{} faces",
         f.len()
     );
@@ -222,7 +238,7 @@ fn coarse_triangles_hold_several_stripes() {
         .flat_map(|t| (0..3).map(move |k| [t[k], t[(k + 1) % 3]]))
         .map(|[a, b]| (v[a][0] - v[b][0]).hypot(v[a][1] - v[b][1]))
         .fold(0.0, f64::max);
-    assert!(longest <= 2.5 * SPACING + 1e-9);
+    assert!(longest <= StripeOptions::default().max_edge_spacings * SPACING + 1e-9);
 }
 
 #[test]
