@@ -12,6 +12,8 @@
 //!   --layers N    layers per case (default 10)
 //!   --only NAME   run only cases whose name contains NAME
 //!   --svg DIR     write one SVG per layer into DIR
+//!   --obj FILE    also run an OBJ mesh projected onto its xy-plane, scaled to 100 mm, with
+//!                 the saddle-like field and bending (a stand-in until flattened plates exist)
 
 use std::f64::consts::FRAC_PI_2;
 use std::time::Instant;
@@ -58,6 +60,56 @@ fn quarter_turn(_: [f64; 2]) -> f64 {
     FRAC_PI_2
 }
 
+/// Reads `v` and `f` lines of an OBJ file, drops z, centres and scales the largest extent to
+/// `width_mm`, and orients every face counter-clockwise.
+fn projected_obj(path: &str, width_mm: f64) -> Plate {
+    let text = std::fs::read_to_string(path).expect("read OBJ");
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                let xy: Vec<f64> = words.take(2).map(|w| w.parse().expect("number")).collect();
+                vertices.push([xy[0], xy[1]]);
+            }
+            Some("f") => {
+                let ids: Vec<usize> = words
+                    .map(|w| {
+                        w.split('/')
+                            .next()
+                            .unwrap()
+                            .parse::<usize>()
+                            .expect("index")
+                            - 1
+                    })
+                    .collect();
+                for k in 1..ids.len() - 1 {
+                    faces.push([ids[0], ids[k], ids[k + 1]]);
+                }
+            }
+            _ => {}
+        }
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in &vertices {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    let scale = width_mm / (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let centre = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+    for p in &mut vertices {
+        *p = [(p[0] - centre[0]) * scale, (p[1] - centre[1]) * scale];
+    }
+    for f in &mut faces {
+        let [a, b, c] = f.map(|v| vertices[v]);
+        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0.0 {
+            f.swap(1, 2);
+        }
+    }
+    Plate { vertices, faces }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let value = |flag: &str| {
@@ -91,7 +143,7 @@ fn main() {
     let svg_dir = value("--svg");
     let spacing = 0.4;
 
-    let cases = vec![
+    let cases: Vec<Case> = vec![
         Case {
             name: "disc100-uniform",
             plate: disc(50.0, mesh_mm),
@@ -142,6 +194,15 @@ fn main() {
         },
     ];
 
+    let mut cases = cases;
+    if let Some(path) = value("--obj") {
+        cases.push(Case {
+            name: "obj-projected-saddle-like+bending",
+            plate: projected_obj(&path, 100.0),
+            theta1: saddle_like,
+            theta2: bending,
+        });
+    }
     println!(
         "options: {options:?}, input mesh {mesh_mm} mm, spacing {spacing} mm, {layers} layers"
     );

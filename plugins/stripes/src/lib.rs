@@ -10,11 +10,18 @@
 //! them by Ramer–Douglas–Peucker.
 //!
 //! Resolution: stripes are linear inside a triangle, so a triangle holds several of them as
-//! long as the phase is integrated along the edges (the 1-form) rather than interpolated.
-//! The default refines to edges of at most 2.5 × spacing (1 mm for the 0.4 mm nozzle), and
-//! further, down to one spacing, where the field turns by more than 4° across an edge
-//! (near singularities and in strongly curved fields). See `examples/stripes_bench.rs` for
-//! the measurements behind these numbers.
+//! long as the phase is integrated along the edges (the 1-form, with the field angle linear
+//! along each edge) rather than interpolated. The reference refines until every edge is
+//! below the spacing (≈113 000 triangles for a 100 mm disc at 0.4 mm); we refine to edges of
+//! at most 4 × spacing (1.6 mm, up to four stripes per triangle) and, locally, down to one
+//! spacing wherever the field turns by more than 3° across an edge (near singularities and
+//! where the field bends). On 100 mm plates that is 14 000–27 000 triangles, and every
+//! synthetic case of `examples/stripes_bench.rs` (uniform, concentric, radial, smooth,
+//! layered θ1 ± θ2/2) meets the quality targets; coarser (5 × spacing) starts to exceed 1 %
+//! overlap, finer (2–3 × spacing) costs 2–4× the time for a few tenths of a degree.
+//! Two further choices keep quality up at that resolution: an alignment-weighted
+//! (anisotropic) energy, see [`StripeOptions::alignment_weight`], and shortening the
+//! stripes that end at forks, see [`StripeOptions::fork_trim_spacings`].
 //!
 //! This crate is plain Rust: the plugin ABI wrapper calls [`StripeSolver`] or
 //! [`stripe_curves`]; [`layer_quality`] measures a layer's curves, [`layer_svg`] draws one.
@@ -41,9 +48,9 @@ use solve::{one_form, tree_integrated_guess, IterationLimits, StripeSystem};
 /// Tuning of the stripe solver. `Default` gives the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StripeOptions {
-    /// Longest edge after refinement, as a multiple of the spacing (default 3).
+    /// Longest edge after refinement, as a multiple of the spacing (default 4).
     pub max_edge_spacings: f64,
-    /// Refine edges across which the field turns by more than this (degrees, default 4)...
+    /// Refine edges across which the field turns by more than this (degrees, default 3)...
     pub max_turn_deg: f64,
     /// ...down to this edge length, as a multiple of the spacing (default 1).
     pub min_edge_spacings: f64,
@@ -68,8 +75,8 @@ pub struct StripeOptions {
 impl Default for StripeOptions {
     fn default() -> Self {
         StripeOptions {
-            max_edge_spacings: 3.0,
-            max_turn_deg: 4.0,
+            max_edge_spacings: 4.0,
+            max_turn_deg: 3.0,
             min_edge_spacings: 1.0,
             max_iterations: 30,
             tolerance: 1e-4,

@@ -212,8 +212,8 @@ fn layered_field_meets_targets_on_every_layer_and_warm_starts() {
 
 #[test]
 fn coarse_triangles_hold_several_stripes() {
-    // With the default resolution, the refined plate has edges up to 3 spacings, so a
-    // triangle holds two or three stripes: far fewer triangles than the reference's
+    // With the default resolution, the refined plate has edges up to 4 spacings, so a
+    // triangle holds several stripes: far fewer triangles than the reference's
     // edge-below-spacing rule would need.
     let plate = disc(10.0, 2.0);
     let field = vec![0.2; plate.vertices.len()];
