@@ -339,21 +339,8 @@ mod tests {
     use std::f64::consts::PI;
 
     fn square_grid(n: usize, h: f64) -> PlateMesh {
-        let mut positions = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                positions.push([i as f64 * h, j as f64 * h]);
-            }
-        }
-        let id = |i: usize, j: usize| j * (n + 1) + i;
-        let mut faces = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        PlateMesh::new(positions, faces).unwrap()
+        let plate = crate::synthetic::grid(n, n, h, h);
+        PlateMesh::new(plate.vertices, plate.faces).unwrap()
     }
 
     #[test]

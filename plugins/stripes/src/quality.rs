@@ -413,21 +413,8 @@ mod tests {
     use super::*;
 
     fn rectangle(width: f64, height: f64, n: usize) -> (Vec<[f64; 2]>, Vec<[usize; 3]>) {
-        let mut v = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                v.push([width * i as f64 / n as f64, height * j as f64 / n as f64]);
-            }
-        }
-        let id = |i: usize, j: usize| j * (n + 1) + i;
-        let mut f = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        (v, f)
+        let plate = crate::synthetic::grid(n, n, width / n as f64, height / n as f64);
+        (plate.vertices, plate.faces)
     }
 
     fn horizontal_lines(width: f64, height: f64, spacing: f64, tilt: f64) -> Vec<Vec<[f64; 2]>> {

@@ -317,21 +317,8 @@ mod tests {
     use super::*;
 
     fn grid(nx: usize, ny: usize, h: f64) -> PlateMesh {
-        let mut positions = Vec::new();
-        for j in 0..=ny {
-            for i in 0..=nx {
-                positions.push([i as f64 * h, j as f64 * h]);
-            }
-        }
-        let id = |i: usize, j: usize| j * (nx + 1) + i;
-        let mut faces = Vec::new();
-        for j in 0..ny {
-            for i in 0..nx {
-                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        PlateMesh::new(positions, faces).unwrap()
+        let plate = crate::synthetic::grid(nx, ny, h, h);
+        PlateMesh::new(plate.vertices, plate.faces).unwrap()
     }
 
     fn energy(system: &StripeSystem, mesh: &PlateMesh, form: &OneForm, psi: &[f64]) -> f64 {

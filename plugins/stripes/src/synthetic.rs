@@ -106,6 +106,26 @@ pub fn rectangle(width_mm: f64, height_mm: f64, edge_mm: f64) -> Plate {
     Plate { vertices, faces }
 }
 
+/// A `columns` × `rows` grid of `cell_x_mm` × `cell_y_mm` cells from the origin, each cell
+/// split along its rising diagonal (right triangles: a deliberately plain mesh for tests).
+pub fn grid(columns: usize, rows: usize, cell_x_mm: f64, cell_y_mm: f64) -> Plate {
+    let mut vertices = Vec::with_capacity((columns + 1) * (rows + 1));
+    for j in 0..=rows {
+        for i in 0..=columns {
+            vertices.push([i as f64 * cell_x_mm, j as f64 * cell_y_mm]);
+        }
+    }
+    let id = |i: usize, j: usize| j * (columns + 1) + i;
+    let mut faces = Vec::with_capacity(2 * columns * rows);
+    for j in 0..rows {
+        for i in 0..columns {
+            faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Plate { vertices, faces }
+}
+
 fn push_ring(vertices: &mut Vec<[f64; 2]>, r: f64, n: usize, phase_cells: f64) {
     for j in 0..n {
         let a = TAU * (j as f64 + phase_cells) / n as f64;
@@ -187,5 +207,6 @@ mod tests {
         check(&disc(50.0, 2.0), PI * 2500.0, 0.005);
         check(&annulus(10.0, 50.0, 2.0), PI * (2500.0 - 100.0), 0.005);
         check(&rectangle(100.0, 60.0, 2.0), 6000.0, 1e-12);
+        check(&grid(5, 3, 2.0, 1.5), 45.0, 1e-12);
     }
 }

@@ -4,10 +4,10 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use shrink_morph_stripes::synthetic::{annulus, disc, rectangle};
+use shrink_morph_stripes::synthetic::{annulus, disc, rectangle, Plate};
 use shrink_morph_stripes::{
-    layer_angle, layer_quality, polyline_length, stripe_curves, stripe_layers, AngleField,
-    StripeOptions, StripeRequest, StripeSolver,
+    layer_angle, layer_quality, polyline_length, stripe_curves, stripe_layers, AngleField, Quality,
+    StripeOptions, StripeRequest, StripeResult, StripeSolver,
 };
 
 const SPACING: f64 = 0.4;
@@ -27,17 +27,26 @@ fn request<'a>(
     }
 }
 
+/// Stripes for one field on `plate` with default options, and their quality.
+fn solve_and_measure(plate: &Plate, field: AngleField<'_>) -> (StripeResult, Quality) {
+    let result = stripe_curves(&request(&plate.vertices, &plate.faces, field)).unwrap();
+    let quality = layer_quality(
+        &plate.vertices,
+        &plate.faces,
+        field,
+        &result.curves,
+        SPACING,
+    )
+    .unwrap();
+    (result, quality)
+}
+
 #[test]
 fn uniform_field_gives_straight_lines_at_the_spacing() {
     let plate = rectangle(30.0, 20.0, 2.0);
     let theta = 0.5f64;
     let field = vec![theta; plate.vertices.len()];
-    let result = stripe_curves(&request(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerVertex(&field),
-    ))
-    .unwrap();
+    let (result, q) = solve_and_measure(&plate, AngleField::PerVertex(&field));
     assert_eq!(result.stats.zero_faces, 0);
     // Every curve is a straight chord along θ: RDP leaves only its two ends.
     for c in &result.curves {
@@ -60,14 +69,6 @@ fn uniform_field_gives_straight_lines_at_the_spacing() {
             "offset {o} not on the lattice"
         );
     }
-    let q = layer_quality(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerVertex(&field),
-        &result.curves,
-        SPACING,
-    )
-    .unwrap();
     assert!(q.meets_targets(), "{}", q.summary());
     // The plate is covered: total length ≈ area / spacing.
     assert!((q.total_length_mm - 600.0 / SPACING).abs() < 0.02 * 600.0 / SPACING);
@@ -81,20 +82,7 @@ fn concentric_field_with_central_singularity_meets_targets() {
         .iter()
         .map(|p| p[1].atan2(p[0]) + FRAC_PI_2)
         .collect();
-    let result = stripe_curves(&request(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerVertex(&field),
-    ))
-    .unwrap();
-    let q = layer_quality(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerVertex(&field),
-        &result.curves,
-        SPACING,
-    )
-    .unwrap();
+    let (result, q) = solve_and_measure(&plate, AngleField::PerVertex(&field));
     assert!(q.meets_targets(), "{}", q.summary());
     // Most curves are closed circles around the centre.
     let closed = result
@@ -125,20 +113,7 @@ fn plate_with_a_hole_and_per_face_field() {
             0.3 * (c[0] / 8.0).sin() + 0.1 * c[1] / 16.0
         })
         .collect();
-    let result = stripe_curves(&request(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerFace(&face_field),
-    ))
-    .unwrap();
-    let q = layer_quality(
-        &plate.vertices,
-        &plate.faces,
-        AngleField::PerFace(&face_field),
-        &result.curves,
-        SPACING,
-    )
-    .unwrap();
+    let (result, q) = solve_and_measure(&plate, AngleField::PerFace(&face_field));
     assert!(q.meets_targets(), "{}", q.summary());
     // Nothing crosses the hole (a 19-gon inscribed in the 6 mm circle).
     let inner_polygon_radius = 6.0 * (std::f64::consts::PI / 19.0).cos();
