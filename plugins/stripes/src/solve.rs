@@ -207,7 +207,14 @@ impl StripeSystem {
         let mut shifted = energy.clone();
         for i in 0..self.vertex_count {
             for b in 0..2 {
-                shifted[self.diag_slot[i][b]] += shift * self.mass[i];
+                let slot = self.diag_slot[i][b];
+                // A vertex that no face uses has an empty row: pin it so the factorization
+                // stays definite (its value never reaches a curve).
+                shifted[slot] += if shifted[slot] == 0.0 && self.mass[i] == 0.0 {
+                    1.0
+                } else {
+                    shift * self.mass[i]
+                };
             }
         }
         let pattern = SymbolicSparseColMat::new_checked(

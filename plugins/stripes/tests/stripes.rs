@@ -247,6 +247,13 @@ fn bad_input_is_an_error() {
     bad.options.max_edge_spacings = 0.0;
     assert!(stripe_curves(&bad).is_err());
 
+    // A vertex that no face uses is harmless.
+    let mut vertices = plate.vertices.clone();
+    vertices.push([100.0, 100.0]);
+    let field = vec![0.0; vertices.len()];
+    let extra = request(&vertices, &plate.faces, AngleField::PerVertex(&field));
+    assert!(!stripe_curves(&extra).unwrap().curves.is_empty());
+
     // Three faces on one edge.
     let vertices = vec![[0.0, 0.0], [1.0, 0.0], [0.5, 1.0], [0.5, -1.0], [1.5, 1.0]];
     let faces = vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]];
