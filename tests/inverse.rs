@@ -64,7 +64,12 @@ fn adjoint_gradient_matches_finite_differences_of_the_full_objective() {
     let g = adjoint_gradient(&forward, &objective, &x, &theta).unwrap();
     let h = 1e-5;
     let n = theta.len();
-    for k in [0, n / 3, n / 2, n - 1] {
+    // Not the fixed (central) vertices: their θ2 hardly moves the free ones (the mixed
+    // Hessian's column is ~1000× weaker), so a finite difference of the re-solved equilibrium
+    // falls below the Newton tolerance and sees only the regularization.
+    let fixed = model.fixed_vertices();
+    for k in [1 + n / 3, n / 2, n - 1, 7] {
+        assert!(!fixed.contains(&k));
         let mut tp = theta.clone();
         tp[k] += h;
         let mut tm = theta.clone();

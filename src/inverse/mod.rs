@@ -189,15 +189,35 @@ impl FreeMap {
     }
 }
 
-/// Factorizes the free block of ∂²W/∂x², falling back as METHOD.md §3 says: exact (+1e-10 on
-/// the diagonal), then 0.9·H + 0.1·H_psd, then H_psd.
+/// Solver of the free block of ∂²W/∂x² for the adjoint equation.
+#[derive(Default)]
+struct HessianSolver {
+    cholesky: CholeskySolver,
+    lu: LuSolver,
+    use_lu: bool,
+}
+
+impl HessianSolver {
+    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        if self.use_lu {
+            self.lu.solve(rhs)
+        } else {
+            self.cholesky.solve(rhs)
+        }
+    }
+}
+
+/// Factorizes the free block of ∂²W/∂x² (+1e-10 on the diagonal). Cholesky first; when the
+/// equilibrium is not a strict minimum, an LU of the same exact matrix, which keeps the
+/// gradient exact (the reference switches to a blended or PSD-projected Hessian there, which
+/// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(
     model: &M,
     free: &FreeMap,
     hxx: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
-    solver: &mut CholeskySolver,
+    solver: &mut HessianSolver,
 ) -> Result<()> {
     let shifted = |m: &SparseMatrix| {
         let mut e: Vec<(usize, usize, f64)> = linalg::entries(m).collect();
@@ -205,18 +225,17 @@ fn factorize_hessian<M: EquilibriumModel>(
         linalg::from_triplets(m.nrows(), m.ncols(), &e)
     };
     let exact = shifted(&free.restrict(hxx, true));
-    if solver.factorize(&exact) {
+    solver.use_lu = false;
+    if solver.cholesky.factorize(&exact) {
+        return Ok(());
+    }
+    solver.use_lu = true;
+    if solver.lu.factorize(&exact) {
         return Ok(());
     }
     let projected = shifted(&free.restrict(&model.projected_hessian(x, theta)?, true));
-    let mut blend: Vec<(usize, usize, f64)> = linalg::entries(&exact)
-        .map(|(r, c, v)| (r, c, 0.9 * v))
-        .collect();
-    blend.extend(linalg::entries(&projected).map(|(r, c, v)| (r, c, 0.1 * v)));
-    if solver.factorize(&linalg::from_triplets(exact.nrows(), exact.ncols(), &blend)) {
-        return Ok(());
-    }
-    if solver.factorize(&projected) {
+    solver.use_lu = false;
+    if solver.cholesky.factorize(&projected) {
         return Ok(());
     }
     Err(Error::computation(
@@ -235,7 +254,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
 ) -> Result<Vec<f64>> {
     let free = FreeMap::new(model.position_count(), &model.fixed_coordinates());
     let (hxx, hxt) = model.second_derivatives(x, theta)?;
-    let mut solver = CholeskySolver::default();
+    let mut solver = HessianSolver::default();
     factorize_hessian(model, &free, &hxx, x, theta, &mut solver)?;
     Ok(gradient_with(
         objective,
@@ -250,7 +269,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
 fn gradient_with(
     objective: &Objective,
     free: &FreeMap,
-    hessian: &CholeskySolver,
+    hessian: &HessianSolver,
     hxt_free: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
@@ -319,7 +338,7 @@ pub fn optimize<M: EquilibriumModel>(
     let mut x = model.equilibrium(&theta, x_start)?;
     let mut f = objective.value(&x, &theta);
     let mut history = vec![f];
-    let mut hessian_solver = CholeskySolver::default();
+    let mut hessian_solver = HessianSolver::default();
     let mut kkt_solver = LuSolver::default();
     let mut decrement = f64::INFINITY;
     let mut converged = false;

@@ -4,7 +4,7 @@
 //!
 //! Search order: every `--plugin-dir` (in the order given), the directories of
 //! `SHRINK_MORPH_PLUGIN_PATH`, then `plugins/` next to the executable. The built-in plugins
-//! (`raster`, `greedy`, `2opt`) are the same crates linked into the binary; a file declaring
+//! (`stripes`, `raster`, `greedy`, `2opt`) are the same crates linked into the binary; a file declaring
 //! the same name overrides its built-in. A file is refused when it is not a loadable library,
 //! lacks the entry symbol, has another ABI version or an unknown kind, a malformed descriptor,
 //! or a name an earlier file already declared. Refusals are warnings in the `plugins` listing
@@ -347,6 +347,7 @@ fn article(kind: PluginKind) -> &'static str {
 /// Descriptors of the plugins linked into the binary.
 fn builtin_descriptors() -> Vec<&'static PluginDescriptor> {
     vec![
+        shrink_morph_stripes::plugin::descriptor(),
         shrink_morph_raster::descriptor(),
         shrink_morph_greedy::descriptor(),
         shrink_morph_two_opt::descriptor(),
@@ -416,8 +417,9 @@ mod tests {
             "{listing}"
         );
         assert!(rows[1].starts_with("raster ") && rows[1].contains("trajectory"));
-        assert!(rows[2].starts_with("2opt ") && rows[2].contains("ordering"));
-        assert!(rows[3].starts_with("greedy ") && rows[3].ends_with("built-in"));
+        assert!(rows[2].starts_with("stripes ") && rows[2].contains("trajectory"));
+        assert!(rows[3].starts_with("2opt ") && rows[3].contains("ordering"));
+        assert!(rows[4].starts_with("greedy ") && rows[4].ends_with("built-in"));
         assert!(registry.refusals().is_empty() && registry.check_refusals().is_ok());
     }
 }
