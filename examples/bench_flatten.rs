@@ -9,68 +9,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nalgebra::Vector3;
 use shrink_morph::flatten::{flatten, scale_to_width, FlattenOptions, Flattening};
-use shrink_morph::mesh::{Topology, TriMesh};
-
-/// Reads `v`/`f` lines of an OBJ file (polygons fan-triangulated).
-// TODO(merge): replace with crate::mesh::obj::read_obj.
-fn read_obj_minimal(path: &Path) -> Result<TriMesh, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut mesh = TriMesh::default();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f64> = it.take(3).filter_map(|s| s.parse().ok()).collect();
-                if c.len() != 3 {
-                    return Err(format!("bad vertex line: {line}"));
-                }
-                mesh.positions.push(Vector3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let n = mesh.positions.len() as i64;
-                let idx: Vec<usize> = it
-                    .filter_map(|s| s.split('/').next()?.parse::<i64>().ok())
-                    .map(|i| {
-                        if i < 0 {
-                            (n + i) as usize
-                        } else {
-                            (i - 1) as usize
-                        }
-                    })
-                    .collect();
-                for k in 1..idx.len().saturating_sub(1) {
-                    mesh.faces.push([idx[0], idx[k], idx[k + 1]]);
-                }
-            }
-            _ => {}
-        }
-    }
-    Ok(mesh)
-}
-
-/// One midpoint 1→4 split of every face (stand-in for Loop subdivision until it is merged:
-/// same face count, no smoothing of positions).
-// TODO(merge): replace with crate::mesh::subdivide (Loop).
-fn midpoint_split(mesh: &TriMesh) -> TriMesh {
-    let mut positions = mesh.positions.clone();
-    let mut midpoint = std::collections::HashMap::new();
-    let mut mid = |a: usize, b: usize, positions: &mut Vec<Vector3<f64>>| -> usize {
-        *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
-            positions.push(0.5 * (positions[a] + positions[b]));
-            positions.len() - 1
-        })
-    };
-    let mut faces = Vec::with_capacity(mesh.faces.len() * 4);
-    for &[a, b, c] in &mesh.faces {
-        let ab = mid(a, b, &mut positions);
-        let bc = mid(b, c, &mut positions);
-        let ca = mid(c, a, &mut positions);
-        faces.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-    }
-    TriMesh::new(positions, faces)
-}
+use shrink_morph::mesh::Topology;
 
 fn run(
     dir: &Path,
@@ -80,11 +20,11 @@ fn run(
     min_faces: usize,
     handoff: Option<f64>,
 ) -> Result<Flattening, String> {
-    let mut mesh = read_obj_minimal(&dir.join(format!("{name}.obj")))?;
-    mesh = scale_to_width(&mesh, width_mm).map_err(|e| e.to_string())?;
-    while mesh.faces.len() < min_faces {
-        mesh = midpoint_split(&mesh);
-    }
+    let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj")))
+        .map_err(|e| e.to_string())?;
+    let mesh = scale_to_width(&mesh, width_mm).map_err(|e| e.to_string())?;
+    let (mesh, _) =
+        shrink_morph::mesh::subdivide_to_min_faces(&mesh, min_faces).map_err(|e| e.to_string())?;
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).map_err(|e| e.to_string())?;
     let options = FlattenOptions {
         width_mm,
@@ -185,7 +125,7 @@ fn main() {
             }
         }
     }
-    println!("all six meshes (paper widths and wD, min-faces 1000, midpoint splits):");
+    println!("all six meshes (paper widths and wD, min-faces 1000, Loop subdivision):");
     for (name, width, wd) in [
         ("hemisphere", 150.0, 0.1),
         ("hemisphere-big", 150.0, 0.1),

@@ -22,35 +22,8 @@ fn meshes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes")
 }
 
-/// Reads `v`/`f` lines of an OBJ file (polygons fan-triangulated).
-// TODO(merge): replace with crate::mesh::obj::read_obj.
-fn read_obj_minimal(path: &Path) -> TriMesh {
-    let text = std::fs::read_to_string(path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    let mut mesh = TriMesh::default();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f64> = it.take(3).map(|s| s.parse().unwrap()).collect();
-                mesh.positions.push(Vector3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let idx: Vec<usize> = it
-                    .map(|s| s.split('/').next().unwrap().parse::<usize>().unwrap() - 1)
-                    .collect();
-                for k in 1..idx.len() - 1 {
-                    mesh.faces.push([idx[0], idx[k], idx[k + 1]]);
-                }
-            }
-            _ => {}
-        }
-    }
-    mesh
-}
-
 fn load(name: &str, width_mm: f64) -> TriMesh {
-    let mesh = read_obj_minimal(&meshes_dir().join(format!("{name}.obj")));
+    let mesh = shrink_morph::mesh::read_obj(&meshes_dir().join(format!("{name}.obj"))).unwrap();
     scale_to_width(&mesh, width_mm).unwrap()
 }
 

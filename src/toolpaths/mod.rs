@@ -3,7 +3,6 @@
 //! layer. The plate's θ1 and θ2 are used exactly as optimized.
 
 pub mod field;
-pub mod svg;
 
 use crate::formats::{PathLayer, PathsFile, PlateFile};
 use crate::mesh::Topology;
@@ -110,11 +109,8 @@ pub fn write_layer_pictures(
     let layers_dir = dir.join("layers");
     std::fs::create_dir_all(&layers_dir).map_err(|e| Error::io(&layers_dir, &e))?;
     for layer in &paths.layers {
-        let svg = svg::layer_svg(
-            &format!("layer {} (z = {:.2} mm)", layer.index, layer.z),
-            &outlines,
-            &layer.paths,
-        );
+        // Drawn by the stripes crate, which the host links as a built-in plugin anyway.
+        let svg = shrink_morph_stripes::layer_svg(&outlines, &layer.paths);
         let path = layers_dir.join(format!("layer-{:02}.svg", layer.index));
         crate::formats::write_atomic(&path, |w| w.write_all(svg.as_bytes()))?;
     }
