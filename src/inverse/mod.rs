@@ -100,6 +100,11 @@ pub struct InverseOptions {
     pub max_iterations: usize,
     /// Halvings of the step before the line search gives up.
     pub max_line_search_steps: usize,
+    /// Stop as stalled when the last `stall_window` steps together lowered the objective by
+    /// less than this fraction of it (steps that cut it by 0.1 % are not worth minutes).
+    pub stall_fraction: f64,
+    /// Steps over which progress is measured for `stall_fraction`.
+    pub stall_window: usize,
 }
 
 impl Default for InverseOptions {
@@ -108,6 +113,8 @@ impl Default for InverseOptions {
             decrement_tolerance: 1e-6,
             max_iterations: 200,
             max_line_search_steps: 30,
+            stall_fraction: 1e-3,
+            stall_window: 5,
         }
     }
 }
@@ -401,6 +408,12 @@ pub fn optimize<M: EquilibriumModel>(
         history.push(f);
         iterations += 1;
         on_step(iterations, f, decrement, s);
+        if history.len() > options.stall_window {
+            let before = history[history.len() - 1 - options.stall_window];
+            if before - f < options.stall_fraction * f.abs() {
+                break;
+            }
+        }
     }
 
     Ok(InverseResult {
