@@ -56,11 +56,45 @@ fn to_vec(m: &Mat<f64>) -> Vec<f64> {
     (0..m.nrows()).map(|i| m[(i, 0)]).collect()
 }
 
+/// A symbolic analysis kept with the sparsity pattern it was computed for, so that it is
+/// reused exactly when a new matrix has the same pattern (not merely the same size).
+struct SymbolicCache<S> {
+    entry: Option<(S, Vec<usize>, Vec<usize>)>,
+}
+
+impl<S> Default for SymbolicCache<S> {
+    fn default() -> Self {
+        SymbolicCache { entry: None }
+    }
+}
+
+impl<S: Clone> SymbolicCache<S> {
+    /// The analysis of `a`'s pattern, computed by `analyze` only when the pattern changed.
+    fn get_or_analyze(
+        &mut self,
+        a: &SparseMatrix,
+        analyze: impl FnOnce() -> Option<S>,
+    ) -> Option<S> {
+        let (col_ptr, row_idx) = (a.symbolic().col_ptr(), a.symbolic().row_idx());
+        let same = matches!(&self.entry, Some((_, c, r)) if c == col_ptr && r == row_idx);
+        if !same {
+            self.entry = Some((analyze()?, col_ptr.to_vec(), row_idx.to_vec()));
+        }
+        self.entry.as_ref().map(|(s, _, _)| s.clone())
+    }
+}
+
+/// Solves with a factorization that `factorize` must have produced.
+fn solve_with<F: Solve<f64>>(factor: Option<&F>, rhs: &[f64]) -> Vec<f64> {
+    let factor = factor.expect("factorize succeeded before solve");
+    to_vec(&factor.solve(column(rhs)))
+}
+
 /// Cholesky (LLᵀ) solver of symmetric positive definite systems that computes the symbolic
 /// analysis once and refactorizes numerically for every new matrix of the same pattern.
 #[derive(Default)]
 pub struct CholeskySolver {
-    symbolic: Option<(SymbolicLlt<usize>, usize)>,
+    symbolic: SymbolicCache<SymbolicLlt<usize>>,
     factor: Option<Llt<usize, f64>>,
 }
 
@@ -68,59 +102,40 @@ impl CholeskySolver {
     /// Factorizes `a` (full symmetric storage; the lower triangle is read). Returns false if
     /// the matrix is not numerically positive definite.
     pub fn factorize(&mut self, a: &SparseMatrix) -> bool {
-        let nnz = a.compute_nnz();
-        let reuse = matches!(&self.symbolic, Some((_, n)) if *n == nnz);
-        if !reuse {
-            match SymbolicLlt::try_new(a.symbolic(), Side::Lower) {
-                Ok(s) => self.symbolic = Some((s, nnz)),
-                Err(_) => return false,
-            }
-        }
-        let symbolic = self.symbolic.as_ref().expect("symbolic set").0.clone();
-        self.factor = Llt::try_new_with_symbolic(symbolic, a.as_ref(), Side::Lower).ok();
+        let symbolic = self
+            .symbolic
+            .get_or_analyze(a, || SymbolicLlt::try_new(a.symbolic(), Side::Lower).ok());
+        self.factor =
+            symbolic.and_then(|s| Llt::try_new_with_symbolic(s, a.as_ref(), Side::Lower).ok());
         self.factor.is_some()
     }
 
     /// Solves with the last successful factorization.
     pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let factor = self
-            .factor
-            .as_ref()
-            .expect("factorize succeeded before solve");
-        to_vec(&factor.solve(column(rhs)))
+        solve_with(self.factor.as_ref(), rhs)
     }
 }
 
 /// LU solver of general (e.g. symmetric indefinite KKT) systems with symbolic reuse.
 #[derive(Default)]
 pub struct LuSolver {
-    symbolic: Option<(SymbolicLu<usize>, usize)>,
+    symbolic: SymbolicCache<SymbolicLu<usize>>,
     factor: Option<Lu<usize, f64>>,
 }
 
 impl LuSolver {
     /// Factorizes `a`; false if it is singular.
     pub fn factorize(&mut self, a: &SparseMatrix) -> bool {
-        let nnz = a.compute_nnz();
-        let reuse = matches!(&self.symbolic, Some((_, n)) if *n == nnz);
-        if !reuse {
-            match SymbolicLu::try_new(a.symbolic()) {
-                Ok(s) => self.symbolic = Some((s, nnz)),
-                Err(_) => return false,
-            }
-        }
-        let symbolic = self.symbolic.as_ref().expect("symbolic set").0.clone();
-        self.factor = Lu::try_new_with_symbolic(symbolic, a.as_ref()).ok();
+        let symbolic = self
+            .symbolic
+            .get_or_analyze(a, || SymbolicLu::try_new(a.symbolic()).ok());
+        self.factor = symbolic.and_then(|s| Lu::try_new_with_symbolic(s, a.as_ref()).ok());
         self.factor.is_some()
     }
 
     /// Solves with the last successful factorization.
     pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let factor = self
-            .factor
-            .as_ref()
-            .expect("factorize succeeded before solve");
-        to_vec(&factor.solve(column(rhs)))
+        solve_with(self.factor.as_ref(), rhs)
     }
 }
 
