@@ -148,6 +148,9 @@ pub struct PostProcessArgs {
     /// Target shell (default: from a `; shrink-morph target = …` line in the start G-code).
     #[arg(long, value_name = "TARGET.obj")]
     pub target: Option<PathBuf>,
+    /// Also write the design's files (plate.json, report.json, simulated.obj, …) here.
+    #[arg(long = "out-dir", value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
     #[command(flatten)]
     /// Pipeline options.
     pub options: DesignOptions,

@@ -56,7 +56,7 @@ pub fn distances(target: &TriMesh, shape: &[Vector3<f64>]) -> (Vec<f64>, report:
     )
 }
 
-fn check_options(args: &DesignArgs) -> Result<()> {
+pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
     let o = &args.options;
     if !(o.width.is_finite() && o.width > 0.0) {
         return Err(Error::usage(format!(

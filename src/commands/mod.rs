@@ -5,6 +5,7 @@ pub mod args;
 pub mod calibrate;
 pub mod design;
 pub mod plugins;
+pub mod post_process;
 pub mod simulate;
 pub mod toolpaths;
 
@@ -27,7 +28,7 @@ pub fn run(cli: &Cli) -> Result<()> {
         Command::Design(a) => design::run(a, cli.quiet),
         Command::Simulate(a) => simulate::run(a, cli.quiet).map(|_| ()),
         Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),
-        Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),
+        Command::PostProcess(a) => post_process::run(a, cli.quiet),
         Command::Calibrate(CalibrateCommand::Print(_)) => {
             Err(Error::NotBuilt("calibrate print".into()))
         }

@@ -33,6 +33,26 @@ pub struct Profiles<'a> {
     pub material_name: &'a str,
 }
 
+/// Runs the trajectory and ordering plugins of `path_args` on `plate`: the ordered layers
+/// in plate coordinates, with their timings in `report`.
+pub fn generate_paths(
+    plate: &PlateFile,
+    material: &Material,
+    path_args: &PathArgs,
+    report: &mut Report,
+    progress: Progress,
+) -> Result<crate::formats::PathsFile> {
+    let registry = PluginRegistry::discover(&path_args.plugin_dirs)?;
+    let trajectory = registry.trajectory(&path_args.trajectory)?;
+    let ordering = registry.ordering(&path_args.ordering)?;
+    let bar = progress.bar("toolpaths", u64::from(material.print.layers));
+    let result = toolpaths::generate(plate, material, &trajectory, &ordering, |_| bar.inc(1))?;
+    bar.finish_and_clear();
+    report.timings_s.trajectories = result.trajectory_s;
+    report.timings_s.ordering = result.ordering_s;
+    Ok(result.paths)
+}
+
 /// Runs trajectories, ordering and G-code on `plate`, filling `report`.
 pub fn run_stages(
     plate: &PlateFile,
@@ -43,16 +63,7 @@ pub fn run_stages(
     report: &mut Report,
     progress: Progress,
 ) -> Result<()> {
-    let registry = PluginRegistry::discover(&path_args.plugin_dirs)?;
-    let trajectory = registry.trajectory(&path_args.trajectory)?;
-    let ordering = registry.ordering(&path_args.ordering)?;
-    let bar = progress.bar("toolpaths", u64::from(profiles.material.print.layers));
-    let result = toolpaths::generate(plate, profiles.material, &trajectory, &ordering, |_| {
-        bar.inc(1)
-    })?;
-    bar.finish_and_clear();
-    report.timings_s.trajectories = result.trajectory_s;
-    report.timings_s.ordering = result.ordering_s;
+    let paths = generate_paths(plate, profiles.material, path_args, report, progress)?;
     let options = GcodeOptions {
         copies: path_args.copies,
         model_name: model_name.to_string(),
@@ -63,7 +74,7 @@ pub fn run_stages(
     // G-code first: its checks (bed, temperatures, heights) refuse before other files change.
     gcode::run_stage(
         outputs.gcode,
-        &result.paths,
+        &paths,
         plate,
         profiles.printer,
         profiles.material,
@@ -71,10 +82,10 @@ pub fn run_stages(
         report,
     )?;
     if let Some(path) = outputs.paths_json {
-        crate::formats::write_json(path, &result.paths)?;
+        crate::formats::write_json(path, &paths)?;
     }
     if let Some(dir) = outputs.pictures_dir {
-        toolpaths::write_layer_pictures(dir, plate, &result.paths)?;
+        toolpaths::write_layer_pictures(dir, plate, &paths)?;
     }
     Ok(())
 }

@@ -45,6 +45,22 @@ pub fn write_atomic(
     })
 }
 
+/// Replaces the existing file `path` with `contents` atomically, keeping its permissions:
+/// what a post-processor does to the slicer's file. On failure the file is unchanged.
+pub fn rewrite_in_place(path: &Path, contents: &[u8]) -> Result<()> {
+    let permissions = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, &e))?
+        .permissions();
+    write_atomic(path, |w| {
+        w.write_all(contents)?;
+        w.flush()
+    })?;
+    // A fresh file gets the umask's permissions: put the original ones back. The new content
+    // is already complete, so failing here must not report the rewrite as failed.
+    let _ = std::fs::set_permissions(path, permissions);
+    Ok(())
+}
+
 /// Serializes `value` as pretty JSON into `path`, atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic(path, |w| {

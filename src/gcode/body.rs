@@ -84,6 +84,12 @@ pub struct BodySettings {
     pub nozzle_temperature_c: f64,
     /// Write progress commands (`M73`, Klipper's print-stats layers).
     pub progress: bool,
+    /// Filament the G-code before the body left retracted (mm), primed back after the
+    /// first travel (Cura retracts at the end of its start G-code).
+    pub start_retracted_mm: f64,
+    /// Write acceleration commands. Slicer post-processing leaves the accelerations the
+    /// slicer's G-code set alone (they still drive the time estimate).
+    pub set_acceleration: bool,
 }
 
 impl BodySettings {
@@ -121,6 +127,8 @@ impl BodySettings {
             first_layer_nozzle_temperature_c: material.print.first_layer_nozzle_temperature_c,
             nozzle_temperature_c: material.print.nozzle_temperature_c,
             progress: true,
+            start_retracted_mm: 0.0,
+            set_acceleration: true,
         }
     }
 
@@ -160,6 +168,7 @@ impl BodySettings {
             ),
             ("pressure advance", self.pressure_advance),
             ("start E", self.start_e_mm.abs()),
+            ("start retraction", self.start_retracted_mm),
         ];
         for (what, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -282,6 +291,8 @@ struct Emitter<'a> {
     /// Where progress commands go once the total time is known: byte offset in `out`, the
     /// estimated time there (s) and the 1-based layer number (none at the end).
     progress_marks: Vec<(usize, f64, Option<usize>)>,
+    /// Filament still to prime after the first travel (mm).
+    pending_prime_mm: f64,
 }
 
 impl<'a> Emitter<'a> {
@@ -299,6 +310,7 @@ impl<'a> Emitter<'a> {
             layer_stats: Vec::with_capacity(plan.layers.len()),
             filament_mm: 0.0,
             progress_marks: Vec::with_capacity(plan.layers.len() + 1),
+            pending_prime_mm: s.start_retracted_mm,
         };
         em.setup(plan.layers.len());
         for (k, layer) in plan.layers.iter().enumerate() {
@@ -354,6 +366,7 @@ impl<'a> Emitter<'a> {
         }
         if let Some(cmd) =
             flavor::acceleration_setup(s.firmware, s.print_accel_mm_s2, s.travel_accel_mm_s2)
+                .filter(|_| s.set_acceleration)
         {
             self.line(&cmd);
         }
@@ -494,7 +507,9 @@ impl<'a> Emitter<'a> {
             MoveKind::Travel => self.s.travel_accel_mm_s2,
             MoveKind::Print => self.s.print_accel_mm_s2,
         };
-        if let Some(cmd) = flavor::acceleration_switch(self.s.firmware, accel) {
+        if let Some(cmd) =
+            flavor::acceleration_switch(self.s.firmware, accel).filter(|_| self.s.set_acceleration)
+        {
             self.line(&cmd);
         }
     }
@@ -581,8 +596,10 @@ impl<'a> Emitter<'a> {
         let long = d.is_none_or(|d| d > r.min_travel_mm);
         // Retraction and Z moves run at the travel acceleration too.
         self.set_move_kind(MoveKind::Travel);
+        // Filament the start G-code left retracted is not retracted again, only primed.
+        let retract = r.length_mm > 0.0 && self.pending_prime_mm <= 0.0;
         if long && (r.length_mm > 0.0 || r.z_hop_mm > 0.0) {
-            if r.length_mm > 0.0 {
+            if retract {
                 self.retract();
             }
             let manual_hop = !self.firmware_retraction() && r.z_hop_mm > 0.0;
@@ -596,7 +613,7 @@ impl<'a> Emitter<'a> {
             if manual_hop {
                 self.z_move(z);
             }
-            if r.length_mm > 0.0 {
+            if retract {
                 self.unretract();
             }
         } else {
@@ -606,6 +623,15 @@ impl<'a> Emitter<'a> {
             if d.is_none_or(|d| d > 1e-9) {
                 self.travel_xy(target);
             }
+        }
+        if self.pending_prime_mm > 0.0 {
+            let prime_mm = std::mem::take(&mut self.pending_prime_mm);
+            self.out.push_str("G1");
+            self.push_e(prime_mm);
+            self.push_feed(r.speed_mm_s);
+            self.line(" ; prime what the start G-code retracted");
+            self.estimator
+                .isolated_move(prime_mm, r.speed_mm_s, self.s.travel_accel_mm_s2);
         }
     }
 
@@ -748,6 +774,47 @@ mod tests {
         assert!((body.filament_mm - 10.0 * expected).abs() < 1e-12);
         // Absolute E: the only extruding line ends at the rounded total.
         assert!(body.text.contains(&format!("E{}", num(10.0 * expected, 5))));
+    }
+
+    #[test]
+    fn filament_left_retracted_is_primed_once_not_retracted_again() {
+        let mut s = settings();
+        s.start_retracted_mm = 6.0;
+        let body = write_body(&line_plan(&[5.0, 5.0], &[3.0]), &s).unwrap();
+        let lines: Vec<&str> = body.text.lines().collect();
+        let first_extrusion = lines
+            .iter()
+            .position(|l| l.starts_with("G1 X") && l.contains(" E"))
+            .unwrap();
+        let before: Vec<&&str> = lines[..first_extrusion]
+            .iter()
+            .filter(|l| l.starts_with("G1") && l.contains(" E"))
+            .collect();
+        // One E move before the first extrusion: the prime of the 6 mm, no retraction.
+        assert_eq!(before.len(), 1, "{before:?}");
+        assert!(before[0].starts_with("G1 E6 "), "{}", before[0]);
+        // Later travels retract and unretract as usual.
+        assert_eq!(body.text.matches("; unretract").count(), 1);
+        assert_eq!(body.text.matches("; prime").count(), 1);
+    }
+
+    #[test]
+    fn acceleration_commands_can_be_left_to_the_slicer() {
+        let mut s = settings();
+        assert!(write_body(&line_plan(&[5.0], &[]), &s)
+            .unwrap()
+            .text
+            .contains("M204"));
+        s.set_acceleration = false;
+        assert!(!write_body(&line_plan(&[5.0], &[]), &s)
+            .unwrap()
+            .text
+            .contains("M204"));
+        s.firmware = Firmware::Klipper;
+        assert!(!write_body(&line_plan(&[5.0], &[]), &s)
+            .unwrap()
+            .text
+            .contains("M204"));
     }
 
     #[test]

@@ -38,6 +38,9 @@ pub struct GcodeOptions {
     pub columns: Option<u32>,
     /// Gap between the bounding boxes of neighbouring copies (mm).
     pub copy_gap_mm: f64,
+    /// Bed position of the centre of the grid of copies (mm); `None` is the bed's centre.
+    /// Slicer post-processing puts the plate where the user placed the placeholder.
+    pub center_mm: Option<[f64; 2]>,
     /// Skirt loops around the plate on the first layer (reference: 3).
     pub skirt_loops: u32,
     /// Distance of the innermost skirt loop from the plate (mm; reference: 3).
@@ -58,6 +61,7 @@ impl Default for GcodeOptions {
             copies: 1,
             columns: None,
             copy_gap_mm: 5.0,
+            center_mm: None,
             skirt_loops: 3,
             skirt_distance_mm: 3.0,
             model_name: "plate".to_string(),

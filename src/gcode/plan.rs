@@ -67,10 +67,10 @@ pub fn plan_print(
     let (columns, rows) = grid;
     let size = plate_bbox.size();
     let pitch = [size[0] + options.copy_gap_mm, size[1] + options.copy_gap_mm];
-    let bed_center = match printer.bed.origin {
+    let bed_center = options.center_mm.unwrap_or(match printer.bed.origin {
         BedOrigin::Corner => [0.5 * printer.bed.size_x_mm, 0.5 * printer.bed.size_y_mm],
         BedOrigin::Center => [0.0, 0.0],
-    };
+    });
     let copy_centers_mm: Vec<[f64; 2]> = (0..options.copies)
         .map(|i| {
             let (r, c) = (i / columns, i % columns);
@@ -170,6 +170,13 @@ fn check_options(options: &GcodeOptions) -> Result<()> {
         if !(value.is_finite() && value >= 0.0) {
             return Err(Error::usage(format!(
                 "the {what} must be zero or positive, got {value} mm"
+            )));
+        }
+    }
+    if let Some(c) = options.center_mm {
+        if !(c[0].is_finite() && c[1].is_finite()) {
+            return Err(Error::usage(format!(
+                "the centre of the print must be a finite bed position, got {c:?}"
             )));
         }
     }

@@ -1,1 +1,232 @@
-//! slicer (stage not built yet).
+//! Slicer post-processing (CONTRACT.md `post-process`; METHOD.md §8): the user slices a flat
+//! placeholder plate with their printer, filament and start/end G-code, and shrink-morph
+//! replaces the placeholder's toolpaths with the morphing plate's, keeping everything else
+//! the slicer wrote.
+//!
+//! [`layout`] finds the parts of the file (PrusaSlicer, SuperSlicer, OrcaSlicer, Cura) and
+//! interprets the G-code the slicer wrote; [`settings`] maps the slicer's configuration onto
+//! printer and material settings; [`rewrite`] assembles the new file. [`Prepared`] is the
+//! whole stage in two steps, so every refusal about the file happens before the design
+//! computation starts.
+
+pub mod layout;
+pub mod rewrite;
+pub mod settings;
+
+pub use layout::{MachineState, SlicedFile, Slicer};
+pub use settings::{SlicerConfig, SlicerSetup};
+
+use crate::formats::PathsFile;
+use crate::gcode::{self, BodySettings, EMode, GcodeOptions};
+use crate::profiles::{Material, Printer};
+use crate::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Key of the start-G-code line naming the target: `; shrink-morph target = shell.obj`.
+pub const TARGET_KEY: &str = "; shrink-morph target";
+
+/// A slicer file read and understood, ready for the morphing plate's layers.
+#[derive(Debug, Clone)]
+pub struct Prepared<'a> {
+    /// The file's parts.
+    pub file: SlicedFile<'a>,
+    /// Settings taken from the slicer.
+    pub setup: SlicerSetup,
+    /// Machine state after the start G-code.
+    pub start: MachineState,
+    /// Machine state where the end G-code starts (after the placeholder's toolpaths).
+    pub end: MachineState,
+    /// The configuration read.
+    pub config: SlicerConfig,
+    path: PathBuf,
+}
+
+/// The new file and what it holds.
+#[derive(Debug, Clone)]
+pub struct Rewritten {
+    /// The whole new file.
+    pub text: String,
+    /// Statistics of the new print.
+    pub stats: rewrite::PrintStats,
+    /// Warnings for the user (also written into the file as comments).
+    pub warnings: Vec<String>,
+}
+
+impl<'a> Prepared<'a> {
+    /// Reads the slicer's file `text` (from `path`) with the post-processor's environment
+    /// `env` (`SLIC3R_*` variables), on top of the printer and material profiles.
+    pub fn new(
+        path: &Path,
+        text: &'a str,
+        env: &[(String, String)],
+        printer: Printer,
+        material: Material,
+    ) -> Result<Self> {
+        let file = SlicedFile::parse(path, text)?;
+        let config = SlicerConfig::read(file.slicer, text, env);
+        let start = layout::scan(file.prefix(), MachineState::default());
+        let end = layout::scan(file.body(), start.continued());
+        let setup = settings::apply(path, &file, &config, &start, &end, printer, material)?;
+        Ok(Prepared {
+            file,
+            setup,
+            start,
+            end,
+            config,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The target named by a `; shrink-morph target = …` line of the start G-code, as
+    /// written (`~/` expanded).
+    pub fn target_from_gcode(&self) -> Option<PathBuf> {
+        self.file.prefix().lines().find_map(|l| {
+            let rest = l.trim().strip_prefix(TARGET_KEY)?.trim_start();
+            let value = rest.strip_prefix('=')?.trim().trim_matches('"');
+            if value.is_empty() {
+                return None;
+            }
+            Some(expand_home(value))
+        })
+    }
+
+    /// Where the plate goes: the centre of the placeholder's toolpaths (skirt excluded),
+    /// so the plate is printed where the user placed the placeholder.
+    pub fn placeholder_center_mm(&self) -> Option<[f64; 2]> {
+        let (lo, hi) = self.end.print_bbox?;
+        Some([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])])
+    }
+
+    /// The new file with `paths` (ordered layers in plate coordinates) in place of the
+    /// placeholder's toolpaths. `plate_outline` bounds the plate (for the skirt);
+    /// `options` carries names for the comments; placement and skirt come from the slicer.
+    pub fn rewrite(
+        &self,
+        paths: &PathsFile,
+        plate_outline: &[[f64; 2]],
+        options: &GcodeOptions,
+        notes: &[String],
+    ) -> Result<Rewritten> {
+        let setup = &self.setup;
+        let mut options = options.clone();
+        options.center_mm = self.placeholder_center_mm();
+        if let Some((loops, distance)) = setup.skirt {
+            options.skirt_loops = loops;
+            options.skirt_distance_mm = distance;
+        }
+        let (plan, placement) = gcode::plan_print(
+            paths,
+            plate_outline,
+            &setup.printer,
+            &setup.material,
+            &options,
+        )
+        .map_err(|e| {
+            Error::input(
+                &self.path,
+                format!("the morphing plate cannot replace the placeholder: {e}"),
+            )
+        })?;
+        let mut body_settings = BodySettings::from_profiles(&setup.printer, &setup.material);
+        body_settings.e_mode = if self.start.relative_e {
+            EMode::Relative
+        } else {
+            EMode::Absolute
+        };
+        body_settings.start_retracted_mm = self.start.retracted_mm;
+        body_settings.set_acceleration = false;
+        if let Some(fw) = setup.firmware_retraction {
+            body_settings.retraction.firmware_retraction = fw;
+        }
+        let body = gcode::write_body(&plan, &body_settings)?;
+
+        let mut warnings = setup.warnings.clone();
+        let layer_z: Vec<f64> = plan.layers.iter().map(|l| l.z_mm).collect();
+        let templates: Vec<String> = [&setup.before_layer_gcode, &setup.layer_gcode]
+            .into_iter()
+            .flatten()
+            .cloned()
+            .collect();
+        let body_text = match rewrite::insert_layer_templates(&body.text, &templates, &layer_z) {
+            Ok(text) => text,
+            Err(first_line) => {
+                warnings.push(format!(
+                    "the slicer's layer-change G-code (`{first_line}` …) uses placeholders shrink-morph cannot fill: left out"
+                ));
+                body.text.clone()
+            }
+        };
+        let top_z = layer_z.last().copied().unwrap_or(0.0);
+        if let Some(slicer_top) = self.end.max_print_z_mm {
+            if top_z > slicer_top + 0.5 * setup.material.print.layer_height_mm {
+                warnings.push(format!(
+                    "the morphing plate is {} mm thick, the placeholder {} mm: the end G-code's moves were computed for the placeholder",
+                    crate::gcode::format::num(top_z, 3),
+                    crate::gcode::format::num(slicer_top, 3)
+                ));
+            }
+        }
+        if let Some((lo, hi)) = self.end.print_bbox {
+            let size = [hi[0] - lo[0], hi[1] - lo[1]];
+            let plate = placement.plate_size_mm;
+            if plate[0] > size[0] + 10.0 || plate[1] > size[1] + 10.0 {
+                warnings.push(format!(
+                    "the morphing plate ({} x {} mm) is larger than the placeholder ({} x {} mm): check its place on the bed",
+                    crate::gcode::format::num(plate[0], 1),
+                    crate::gcode::format::num(plate[1], 1),
+                    crate::gcode::format::num(size[0], 1),
+                    crate::gcode::format::num(size[1], 1)
+                ));
+            }
+        }
+
+        let area = gcode::body::filament_area_mm2(setup.printer.extruder.filament_diameter_mm);
+        let filament_cm3 = body.filament_mm * area / 1000.0;
+        let area_box = placement.print_area;
+        let stats = rewrite::PrintStats {
+            layers: plan.layers.len(),
+            print_time_s: body.print_time_s,
+            filament_mm: body.filament_mm,
+            filament_cm3,
+            filament_g: filament_cm3 * setup.material.print.density_g_cm3,
+            extent_mm: (
+                [area_box.min[0], area_box.min[1], plan.layers[0].z_mm],
+                [area_box.max[0], area_box.max[1], top_z],
+            ),
+        };
+
+        let mut all_notes: Vec<String> = notes.to_vec();
+        all_notes.push(format!(
+            "from {}: {}",
+            self.file.slicer.name(),
+            setup.applied.join(", ")
+        ));
+        all_notes.extend(warnings.iter().map(|w| format!("warning: {w}")));
+        let restore_e = (!self.start.relative_e).then_some(self.end.e_mm);
+        let block = rewrite::our_block(&all_notes, &body_text, restore_e);
+        let newline = self.file.newline;
+        let mut text = rewrite::rewrite_prefix(&self.file, &stats);
+        if !text.is_empty() && !text.ends_with('\n') {
+            text.push_str(newline);
+        }
+        text.push_str(&rewrite::with_newlines(&block, newline));
+        text.push_str(&rewrite::rewrite_suffix(
+            &self.file,
+            &stats,
+            self.config.number("filament_cost"),
+        ));
+        Ok(Rewritten {
+            text,
+            stats,
+            warnings,
+        })
+    }
+}
+
+/// `~/x` → `$HOME/x`; anything else unchanged.
+fn expand_home(path: &str) -> PathBuf {
+    match (path.strip_prefix("~/"), std::env::var_os("HOME")) {
+        (Some(rest), Some(home)) => PathBuf::from(home).join(rest),
+        _ => PathBuf::from(path),
+    }
+}

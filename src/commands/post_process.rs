@@ -1,0 +1,135 @@
+//! `shrink-morph post-process`: what a slicer runs as a post-processing script (CONTRACT.md;
+//! the stage is [`crate::slicer`]). Reads the slicer's file and settings, designs the plate
+//! for the target, and rewrites the file in place with the plate's layers — atomically, and
+//! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
+
+use super::args::{DesignArgs, PostProcessArgs};
+use super::design;
+use crate::formats::Report;
+use crate::gcode::GcodeOptions;
+use crate::profiles::load_printer;
+use crate::progress::Progress;
+use crate::slicer::Prepared;
+use crate::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Runs `post-process`.
+pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
+    let started = Instant::now();
+    let gcode_path = &args.gcode;
+    let bytes = std::fs::read(gcode_path).map_err(|e| Error::io(gcode_path, &e))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| Error::input(gcode_path, "not a G-code text file (not UTF-8)"))?;
+    let printer = load_printer(&args.options.profiles.printer)?;
+    let material =
+        design::material_with_layers(&args.options.profiles.material, args.options.layers)?;
+    let env: Vec<(String, String)> = std::env::vars()
+        .filter(|(k, _)| k.starts_with("SLIC3R_"))
+        .collect();
+    let prepared = Prepared::new(gcode_path, &text, &env, printer, material)?;
+    let target = resolve_target(args, &prepared)?;
+    let design_args = DesignArgs {
+        target: target.clone(),
+        out_dir: args.out_dir.clone(),
+        options: args.options.clone(),
+    };
+    design::check_options(&design_args)?;
+    // Unknown plugins fail before minutes of computation.
+    let registry = crate::plugin_host::PluginRegistry::discover(&args.options.paths.plugin_dirs)?;
+    registry.trajectory(&args.options.paths.trajectory)?;
+    registry.ordering(&args.options.paths.ordering)?;
+
+    let progress = Progress::new(quiet);
+    let material = &prepared.setup.material;
+    let mut design = design::compute(&target, &design_args, material, progress)?;
+    let paths = super::toolpaths::generate_paths(
+        &design.plate,
+        material,
+        &args.options.paths,
+        &mut design.report,
+        progress,
+    )?;
+    let model = target
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let options = GcodeOptions {
+        model_name: model.clone(),
+        printer_profile: args.options.profiles.printer.clone(),
+        material_profile: args.options.profiles.material.clone(),
+        ..GcodeOptions::default()
+    };
+    let r = &design.report;
+    let notes = vec![
+        format!(
+            "target {} at width {} mm",
+            target.display(),
+            args.options.width
+        ),
+        format!(
+            "material `{}` ({}), printer profile `{}` under the slicer's settings",
+            args.options.profiles.material, material.name, args.options.profiles.printer
+        ),
+        format!(
+            "predicted distance to the target: {:.2} % avg, {:.2} % max of the bbox diagonal",
+            r.distance_optimized.avg_pct, r.distance_optimized.max_pct
+        ),
+    ];
+    let t = Instant::now();
+    let rewritten = prepared.rewrite(&paths, &design.plate.vertices, &options, &notes)?;
+    design.report.timings_s.gcode = t.elapsed().as_secs_f64();
+    apply_stats(&mut design.report, &rewritten);
+    design.report.timings_s.total = started.elapsed().as_secs_f64();
+    // The design files first: if they cannot be written, the slicer's file stays as it was.
+    if let Some(dir) = &args.out_dir {
+        design::write_outputs(dir, &design)?;
+        crate::formats::write_json(&dir.join("paths.json"), &paths)?;
+    }
+    crate::formats::rewrite_in_place(gcode_path, rewritten.text.as_bytes())?;
+    for w in &rewritten.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !quiet {
+        eprintln!(
+            "{}: {} layers of the morphing plate from {} ({:.2} % avg / {:.2} % max predicted distance), {:.0} mm of filament, about {:.0} min, in {:.1} s",
+            gcode_path.display(),
+            rewritten.stats.layers,
+            model,
+            design.report.distance_optimized.avg_pct,
+            design.report.distance_optimized.max_pct,
+            rewritten.stats.filament_mm,
+            rewritten.stats.print_time_s / 60.0,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+fn apply_stats(report: &mut Report, rewritten: &crate::slicer::Rewritten) {
+    report.filament_mm = rewritten.stats.filament_mm;
+    report.filament_g = rewritten.stats.filament_g;
+    report.print_time_s = rewritten.stats.print_time_s;
+}
+
+/// `--target`, else the `; shrink-morph target = …` line of the start G-code; a relative
+/// path from that line is looked up from the working directory, then next to the G-code.
+fn resolve_target(args: &PostProcessArgs, prepared: &Prepared) -> Result<PathBuf> {
+    if let Some(t) = &args.target {
+        return Ok(t.clone());
+    }
+    let named = prepared.target_from_gcode().ok_or_else(|| {
+        Error::input(
+            &args.gcode,
+            "no target: give --target TARGET.obj or put `; shrink-morph target = /path/to/shell.obj` in the slicer's start G-code",
+        )
+    })?;
+    if named.is_absolute() || named.exists() {
+        return Ok(named);
+    }
+    let beside = args.gcode.parent().unwrap_or(Path::new(".")).join(&named);
+    if beside.exists() {
+        return Ok(beside);
+    }
+    Ok(named)
+}
