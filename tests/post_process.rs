@@ -1,0 +1,429 @@
+//! `post-process` on G-code as real slicers write it (`../shared/fixtures`): PrusaSlicer with
+//! absolute and relative E, Cura with both; what is kept byte for byte, what is replaced,
+//! every refusal leaving the file untouched, and a run of the real PrusaSlicer when it is
+//! installed (`.ci/run` installs it and sets `SHRINK_MORPH_REQUIRE_PRUSA_SLICER=1`).
+
+use shrink_morph::mesh::{self, shapes};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures");
+const PLACEHOLDER_LAYERS: usize = 10;
+
+fn fixture(name: &str) -> String {
+    let path = Path::new(FIXTURES).join(name);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sm-pp-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small cap the design handles in seconds.
+fn small_target(dir: &Path) -> PathBuf {
+    let target = dir.join("cap.obj");
+    mesh::write_obj(
+        &target,
+        &shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap(),
+    )
+    .unwrap();
+    target
+}
+
+const FAST: [&str; 5] = ["--width", "40", "--min-faces", "100", "--quiet"];
+
+fn post_process(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_shrink-morph"));
+    cmd.arg("post-process").args(args);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Copies a fixture into `dir` and post-processes it with the small target.
+fn processed(tag: &str, name: &str, env: &[(&str, &str)]) -> (String, String) {
+    let dir = temp_dir(tag);
+    let target = small_target(&dir);
+    let gcode = dir.join("plate.gcode");
+    let original = fixture(name);
+    std::fs::write(&gcode, &original).unwrap();
+    let mut args = vec!["--target", target.to_str().unwrap()];
+    args.extend(FAST);
+    args.push(gcode.to_str().unwrap());
+    let (code, err) = post_process(&args, env);
+    assert_eq!(code, 0, "{err}");
+    (original, std::fs::read_to_string(&gcode).unwrap())
+}
+
+/// Extruding and travel moves between our marker and the end G-code, interpreted.
+struct Body {
+    relative_e: bool,
+    /// (from, to, ΔE) of extruding XY moves.
+    extrusions: Vec<([f64; 2], [f64; 2], f64)>,
+    e_mode_commands: Vec<String>,
+    layer_changes: usize,
+}
+
+fn interpret(text: &str, body_start: &str, body_end: &str) -> Body {
+    let start = text.find(body_start).expect("our marker");
+    let end = start + text[start..].rfind(body_end).expect("end of body");
+    let mut relative_e = false;
+    let mut e = 0.0;
+    let mut pos = [f64::NAN; 2];
+    let mut out = Body {
+        relative_e: false,
+        extrusions: Vec::new(),
+        e_mode_commands: Vec::new(),
+        layer_changes: 0,
+    };
+    for line in text[start..end].lines() {
+        if line == ";LAYER_CHANGE" {
+            out.layer_changes += 1;
+        }
+        let code = line.split(';').next().unwrap().trim();
+        let mut words = code.split_whitespace();
+        let Some(cmd) = words.next() else { continue };
+        let args: Vec<(char, f64)> = words
+            .map(|w| (w.chars().next().unwrap(), w[1..].parse::<f64>().unwrap()))
+            .collect();
+        let arg = |l: char| args.iter().find(|a| a.0 == l).map(|a| a.1);
+        match cmd {
+            "M82" | "M83" => {
+                relative_e = cmd == "M83";
+                out.e_mode_commands.push(cmd.to_string());
+            }
+            "G92" => e = arg('E').unwrap(),
+            "G1" | "G0" => {
+                let from = pos;
+                if let Some(x) = arg('X') {
+                    pos[0] = x;
+                }
+                if let Some(y) = arg('Y') {
+                    pos[1] = y;
+                }
+                let de = match arg('E') {
+                    Some(v) if relative_e => v,
+                    Some(v) => v - e,
+                    None => 0.0,
+                };
+                e += de;
+                if de > 0.0 && (arg('X').is_some() || arg('Y').is_some()) {
+                    out.extrusions.push((from, pos, de));
+                }
+            }
+            _ => {}
+        }
+    }
+    out.relative_e = relative_e;
+    out
+}
+
+fn check_body(body: &Body, relative_e: bool) {
+    assert_eq!(body.relative_e, relative_e);
+    assert_eq!(
+        body.e_mode_commands,
+        vec![if relative_e { "M83" } else { "M82" }]
+    );
+    assert_eq!(body.layer_changes, PLACEHOLDER_LAYERS);
+    // E per mm: width 0.4 × height 0.08 / filament area (1.75 mm), flow 1.
+    let expected = 0.4 * 0.08 / (std::f64::consts::PI * 1.75 * 1.75 / 4.0);
+    let (mut length, mut filament) = (0.0, 0.0);
+    for (a, b, de) in &body.extrusions {
+        let l = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        assert!(l.is_finite(), "extrusion from an unknown position");
+        length += l;
+        filament += de;
+    }
+    assert!(length > 1000.0, "only {length} mm printed");
+    let ratio = filament / length / expected;
+    assert!((ratio - 1.0).abs() < 0.02, "E per mm off by {ratio}");
+    // The plate is printed where the placeholder was: its centre (150, 150) on the bed.
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for (a, b, _) in &body.extrusions {
+        for p in [a, b] {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+    }
+    for k in 0..2 {
+        let centre = 0.5 * (lo[k] + hi[k]);
+        assert!((centre - 150.0).abs() < 8.0, "centre {centre} (skirt included)");
+    }
+}
+
+fn between<'a>(text: &'a str, from: &str, to: &str) -> &'a str {
+    let s = text.find(from).unwrap();
+    let e = s + text[s..].find(to).unwrap() + to.len();
+    &text[s..e]
+}
+
+fn check_prusaslicer(original: &str, result: &str, relative_e: bool) {
+    // Everything before the first layer is kept byte for byte.
+    let first_layer = original.find(";LAYER_CHANGE").unwrap();
+    assert_eq!(&result[..first_layer], &original[..first_layer]);
+    // End G-code and configuration block too.
+    let end_gcode = between(original, "; --- custom end gcode begin", "gcode end ---");
+    assert!(result.contains(end_gcode));
+    let config = &original[original.find("; prusaslicer_config = begin").unwrap()..];
+    assert!(result.ends_with(config));
+    // None of the placeholder's toolpaths.
+    for feature in [";TYPE:Perimeter", ";TYPE:External perimeter", ";TYPE:Solid infill\n;WIDTH:0.45"] {
+        assert!(!result.contains(feature), "{feature} left");
+    }
+    assert!(!result.contains("; printing object plate_100x60x0.8.stl"));
+    // The statistics keep their keys with the new print's values.
+    let stat = |text: &str, key: &str| -> String {
+        text.lines()
+            .find_map(|l| l.strip_prefix(key))
+            .unwrap()
+            .to_string()
+    };
+    assert_ne!(
+        stat(result, "; filament used [mm] = "),
+        stat(original, "; filament used [mm] = ")
+    );
+    let filament: f64 = stat(result, "; filament used [mm] = ").parse().unwrap();
+    let body = interpret(result, "; shrink-morph post-process", ";TYPE:Custom\n; Filament-specific end");
+    let printed: f64 = body.extrusions.iter().map(|x| x.2).sum();
+    assert!((filament - printed).abs() / printed < 0.01, "{filament} vs {printed}");
+    check_body(&body, relative_e);
+    // The slicer's layer-change templates are filled for our layers.
+    assert_eq!(result.matches(";BEFORE_LAYER_CHANGE").count(), PLACEHOLDER_LAYERS + 1);
+    assert!(result.contains(";AFTER_LAYER_CHANGE\n;0.8\n"));
+}
+
+#[test]
+fn prusaslicer_absolute_e() {
+    let (original, result) = processed("prusa-abs", "prusaslicer_plate_marlin.gcode", &[]);
+    check_prusaslicer(&original, &result, false);
+    // The end G-code continues from the E position the slicer left (0 after its G92).
+    assert!(result.contains("G92 E0 ; E position the slicer's end G-code continues from"));
+}
+
+#[test]
+fn prusaslicer_relative_e_with_klipper_macros() {
+    let (original, result) = processed("prusa-rel", "prusaslicer_plate_klipper.gcode", &[]);
+    check_prusaslicer(&original, &result, true);
+    assert!(result.contains("PRINT_START BED=60 EXTRUDER=190"));
+    assert!(result.contains("PRINT_END"));
+    assert!(!result.contains("E position the slicer's end G-code"));
+}
+
+#[test]
+fn slicer_environment_overrides_the_file() {
+    // The GUI passes the live settings in SLIC3R_*: a later-layer temperature of 200 °C.
+    let (_, result) = processed(
+        "prusa-env",
+        "prusaslicer_plate_marlin.gcode",
+        &[("SLIC3R_TEMPERATURE", "200"), ("SLIC3R_RETRACT_LENGTH", "1.5")],
+    );
+    assert!(result.contains("M104 S200 ; nozzle temperature after the first layer"));
+    assert!(result.contains("retraction 1.5 mm"));
+}
+
+fn check_cura(original: &str, result: &str, relative_e: bool) {
+    // The start G-code up to `;LAYER_COUNT:` is kept; header values are the new print's.
+    let layer0 = original.find(";LAYER:0").unwrap();
+    let start_gcode = &original[original.find(";Generated with Cura").unwrap()..layer0];
+    assert!(result.contains(start_gcode));
+    assert!(result.starts_with(";FLAVOR:Marlin\n;TIME:"));
+    assert!(!result.contains(";TIME:6666"));
+    let end_gcode = &original[original.rfind(";TIME_ELAPSED:").unwrap()..];
+    let end_gcode = &end_gcode[end_gcode.find('\n').unwrap() + 1..];
+    assert!(result.ends_with(end_gcode));
+    for feature in [";TYPE:WALL-OUTER", ";TYPE:WALL-INNER", ";TYPE:SKIN", ";MESH:"] {
+        assert!(!result.contains(feature), "{feature} left");
+    }
+    // Cura's layer markers, one per layer, 0-based.
+    let layers: Vec<&str> = result.lines().filter(|l| l.starts_with(";LAYER:")).collect();
+    assert_eq!(layers.len(), PLACEHOLDER_LAYERS);
+    assert_eq!(layers[0], ";LAYER:0");
+    let body = interpret(result, "; shrink-morph post-process", end_gcode);
+    check_body(&body, relative_e);
+}
+
+#[test]
+fn cura_absolute_e() {
+    let (original, result) = processed("cura-abs", "cura_plate_marlin.gcode", &[]);
+    check_cura(&original, &result, false);
+    // Cura retracted at the end of its start G-code: we prime once, and the end G-code's
+    // own retraction continues from the E position Cura had there.
+    assert!(result.contains("; prime what the start G-code retracted"));
+    assert!(result.contains("G92 E1696.94618 ; E position"));
+}
+
+#[test]
+fn cura_relative_e() {
+    let (original, result) = processed("cura-rel", "cura_plate_marlin_relE.gcode", &[]);
+    check_cura(&original, &result, true);
+}
+
+#[test]
+fn the_target_can_come_from_the_start_gcode() {
+    let dir = temp_dir("target-line");
+    let target = small_target(&dir);
+    let original = fixture("prusaslicer_plate_marlin.gcode").replace(
+        "; --- custom start gcode begin ---",
+        &format!("; --- custom start gcode begin ---\n; shrink-morph target = {}", target.display()),
+    );
+    let gcode = dir.join("plate.gcode");
+    std::fs::write(&gcode, &original).unwrap();
+    let mut args: Vec<&str> = FAST.to_vec();
+    args.push(gcode.to_str().unwrap());
+    let (code, err) = post_process(&args, &[]);
+    assert_eq!(code, 0, "{err}");
+    let result = std::fs::read_to_string(&gcode).unwrap();
+    assert!(result.contains(&format!("target {}", target.display())));
+    // Running it again is refused: the placeholder's toolpaths are gone.
+    let (code, err) = post_process(&args, &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("already post-processed"), "{err}");
+    assert_eq!(std::fs::read_to_string(&gcode).unwrap(), result);
+}
+
+/// Every refusal: exit 2, one `error:` line naming the file, the file byte-identical, no
+/// temporary file left beside it.
+#[test]
+fn refusals_leave_the_file_untouched() {
+    let dir = temp_dir("refusals");
+    let target = small_target(&dir);
+    let marlin = fixture("prusaslicer_plate_marlin.gcode");
+    let cases: Vec<(&str, String, Vec<&str>, &str)> = vec![
+        ("no target", marlin.clone(), vec![], "no target"),
+        (
+            "missing target",
+            marlin.clone(),
+            vec!["--target", "/nonexistent/shell.obj"],
+            "/nonexistent/shell.obj",
+        ),
+        (
+            "not slicer output",
+            "G28\nG1 X10 Y10\n".to_string(),
+            vec!["--target", target.to_str().unwrap()],
+            "not G-code from PrusaSlicer",
+        ),
+        (
+            "unsupported flavor",
+            marlin.replace("; gcode_flavor = marlin2", "; gcode_flavor = sailfish"),
+            vec!["--target", target.to_str().unwrap()],
+            "sailfish",
+        ),
+        (
+            "bed too small for the plate",
+            marlin.replace(
+                "; bed_shape = 0x0,300x0,300x300,0x300",
+                "; bed_shape = 0x0,30x0,30x30,0x30",
+            ),
+            vec!["--target", target.to_str().unwrap()],
+            "outside the bed",
+        ),
+    ];
+    for (what, content, extra, needle) in cases {
+        let gcode = dir.join("plate.gcode");
+        std::fs::write(&gcode, &content).unwrap();
+        let mut args = extra.clone();
+        args.extend(FAST);
+        args.push(gcode.to_str().unwrap());
+        let (code, err) = post_process(&args, &[]);
+        assert_eq!(code, 2, "{what}: {err}");
+        let lines: Vec<&str> = err.lines().collect();
+        assert_eq!(lines.len(), 1, "{what}: {err}");
+        assert!(lines[0].starts_with("error: "), "{what}: {err}");
+        assert!(lines[0].contains(needle), "{what}: {err}");
+        assert_eq!(std::fs::read_to_string(&gcode).unwrap(), content, "{what}");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{what}: {leftovers:?}");
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn permissions_and_gui_temporary_names_are_kept() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = temp_dir("perm");
+    let target = small_target(&dir);
+    // PrusaSlicer's GUI post-processes `/tmp/.<pid>.gcode.pp`.
+    let gcode = dir.join(".12345.gcode.pp");
+    std::fs::write(&gcode, fixture("prusaslicer_plate_marlin.gcode")).unwrap();
+    std::fs::set_permissions(&gcode, std::fs::Permissions::from_mode(0o640)).unwrap();
+    let mut args = vec!["--target", target.to_str().unwrap()];
+    args.extend(FAST);
+    args.push(gcode.to_str().unwrap());
+    let (code, err) = post_process(&args, &[("SLIC3R_PP_HOST", "OctoPrint")]);
+    assert_eq!(code, 0, "{err}");
+    let mode = std::fs::metadata(&gcode).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o640);
+    assert!(std::fs::read_to_string(&gcode).unwrap().contains("; shrink-morph post-process"));
+}
+
+/// The real PrusaSlicer 2.5 slicing the placeholder with shrink-morph as its script.
+#[test]
+fn real_prusaslicer_runs_shrink_morph_as_its_post_processing_script() {
+    let required = std::env::var_os("SHRINK_MORPH_REQUIRE_PRUSA_SLICER").is_some();
+    let available = Command::new("prusa-slicer")
+        .arg("--help")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !available {
+        assert!(!required, "prusa-slicer is not installed but the test is required");
+        eprintln!("prusa-slicer not installed: skipped");
+        return;
+    }
+    let dir = temp_dir("real-prusa");
+    let target = small_target(&dir);
+    for (ini, relative_e) in [
+        ("cr10spro_marlin2.ini", false),
+        ("cr10spro_klipperstyle_marlin2_relE.ini", true),
+    ] {
+        let output = dir.join(ini.replace(".ini", ".gcode"));
+        let script = format!(
+            "{} post-process --target {} {}",
+            env!("CARGO_BIN_EXE_shrink-morph"),
+            target.display(),
+            FAST.join(" ")
+        );
+        let out = Command::new("prusa-slicer")
+            .arg("--load")
+            .arg(Path::new(FIXTURES).join(ini))
+            .arg("--post-process")
+            .arg(&script)
+            .arg("--export-gcode")
+            .arg(Path::new(FIXTURES).join("plate_100x60x0.8.stl"))
+            .arg("--output")
+            .arg(&output)
+            .env("HOME", &dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{ini}: {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let result = std::fs::read_to_string(&output).unwrap();
+        assert!(result.starts_with("; generated by PrusaSlicer"));
+        assert!(result.contains("; --- custom start gcode begin ---"));
+        assert!(result.contains("; --- custom end gcode end ---"));
+        assert!(result.contains("; prusaslicer_config = begin"));
+        assert!(result.contains("; prusaslicer_config = end"));
+        for feature in [";TYPE:Perimeter", ";TYPE:External perimeter"] {
+            assert!(!result.contains(feature), "{ini}: {feature} left");
+        }
+        let body = interpret(&result, "; shrink-morph post-process", ";TYPE:Custom\n; Filament-specific end");
+        check_body(&body, relative_e);
+    }
+}
