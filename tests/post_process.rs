@@ -157,7 +157,10 @@ fn check_body(body: &Body, relative_e: bool) {
     }
     for k in 0..2 {
         let centre = 0.5 * (lo[k] + hi[k]);
-        assert!((centre - 150.0).abs() < 8.0, "centre {centre} (skirt included)");
+        assert!(
+            (centre - 150.0).abs() < 8.0,
+            "centre {centre} (skirt included)"
+        );
     }
 }
 
@@ -177,7 +180,11 @@ fn check_prusaslicer(original: &str, result: &str, relative_e: bool) {
     let config = &original[original.find("; prusaslicer_config = begin").unwrap()..];
     assert!(result.ends_with(config));
     // None of the placeholder's toolpaths.
-    for feature in [";TYPE:Perimeter", ";TYPE:External perimeter", ";TYPE:Solid infill\n;WIDTH:0.45"] {
+    for feature in [
+        ";TYPE:Perimeter",
+        ";TYPE:External perimeter",
+        ";TYPE:Solid infill\n;WIDTH:0.45",
+    ] {
         assert!(!result.contains(feature), "{feature} left");
     }
     assert!(!result.contains("; printing object plate_100x60x0.8.stl"));
@@ -193,12 +200,22 @@ fn check_prusaslicer(original: &str, result: &str, relative_e: bool) {
         stat(original, "; filament used [mm] = ")
     );
     let filament: f64 = stat(result, "; filament used [mm] = ").parse().unwrap();
-    let body = interpret(result, "; shrink-morph post-process", ";TYPE:Custom\n; Filament-specific end");
+    let body = interpret(
+        result,
+        "; shrink-morph post-process",
+        ";TYPE:Custom\n; Filament-specific end",
+    );
     let printed: f64 = body.extrusions.iter().map(|x| x.2).sum();
-    assert!((filament - printed).abs() / printed < 0.01, "{filament} vs {printed}");
+    assert!(
+        (filament - printed).abs() / printed < 0.01,
+        "{filament} vs {printed}"
+    );
     check_body(&body, relative_e);
     // The slicer's layer-change templates are filled for our layers.
-    assert_eq!(result.matches(";BEFORE_LAYER_CHANGE").count(), PLACEHOLDER_LAYERS + 1);
+    assert_eq!(
+        result.matches(";BEFORE_LAYER_CHANGE").count(),
+        PLACEHOLDER_LAYERS + 1
+    );
     assert!(result.contains(";AFTER_LAYER_CHANGE\n;0.8\n"));
 }
 
@@ -225,7 +242,10 @@ fn slicer_environment_overrides_the_file() {
     let (_, result) = processed(
         "prusa-env",
         "prusaslicer_plate_marlin.gcode",
-        &[("SLIC3R_TEMPERATURE", "200"), ("SLIC3R_RETRACT_LENGTH", "1.5")],
+        &[
+            ("SLIC3R_TEMPERATURE", "200"),
+            ("SLIC3R_RETRACT_LENGTH", "1.5"),
+        ],
     );
     assert!(result.contains("M104 S200 ; nozzle temperature after the first layer"));
     assert!(result.contains("retraction 1.5 mm"));
@@ -241,11 +261,19 @@ fn check_cura(original: &str, result: &str, relative_e: bool) {
     let end_gcode = &original[original.rfind(";TIME_ELAPSED:").unwrap()..];
     let end_gcode = &end_gcode[end_gcode.find('\n').unwrap() + 1..];
     assert!(result.ends_with(end_gcode));
-    for feature in [";TYPE:WALL-OUTER", ";TYPE:WALL-INNER", ";TYPE:SKIN", ";MESH:"] {
+    for feature in [
+        ";TYPE:WALL-OUTER",
+        ";TYPE:WALL-INNER",
+        ";TYPE:SKIN",
+        ";MESH:",
+    ] {
         assert!(!result.contains(feature), "{feature} left");
     }
     // Cura's layer markers, one per layer, 0-based.
-    let layers: Vec<&str> = result.lines().filter(|l| l.starts_with(";LAYER:")).collect();
+    let layers: Vec<&str> = result
+        .lines()
+        .filter(|l| l.starts_with(";LAYER:"))
+        .collect();
     assert_eq!(layers.len(), PLACEHOLDER_LAYERS);
     assert_eq!(layers[0], ";LAYER:0");
     let body = interpret(result, "; shrink-morph post-process", end_gcode);
@@ -274,7 +302,10 @@ fn the_target_can_come_from_the_start_gcode() {
     let target = small_target(&dir);
     let original = fixture("prusaslicer_plate_marlin.gcode").replace(
         "; --- custom start gcode begin ---",
-        &format!("; --- custom start gcode begin ---\n; shrink-morph target = {}", target.display()),
+        &format!(
+            "; --- custom start gcode begin ---\n; shrink-morph target = {}",
+            target.display()
+        ),
     );
     let gcode = dir.join("plate.gcode");
     std::fs::write(&gcode, &original).unwrap();
@@ -367,7 +398,9 @@ fn permissions_and_gui_temporary_names_are_kept() {
     assert_eq!(code, 0, "{err}");
     let mode = std::fs::metadata(&gcode).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o640);
-    assert!(std::fs::read_to_string(&gcode).unwrap().contains("; shrink-morph post-process"));
+    assert!(std::fs::read_to_string(&gcode)
+        .unwrap()
+        .contains("; shrink-morph post-process"));
 }
 
 /// The real PrusaSlicer 2.5 slicing the placeholder with shrink-morph as its script.
@@ -379,7 +412,10 @@ fn real_prusaslicer_runs_shrink_morph_as_its_post_processing_script() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !available {
-        assert!(!required, "prusa-slicer is not installed but the test is required");
+        assert!(
+            !required,
+            "prusa-slicer is not installed but the test is required"
+        );
         eprintln!("prusa-slicer not installed: skipped");
         return;
     }
@@ -423,7 +459,11 @@ fn real_prusaslicer_runs_shrink_morph_as_its_post_processing_script() {
         for feature in [";TYPE:Perimeter", ";TYPE:External perimeter"] {
             assert!(!result.contains(feature), "{ini}: {feature} left");
         }
-        let body = interpret(&result, "; shrink-morph post-process", ";TYPE:Custom\n; Filament-specific end");
+        let body = interpret(
+            &result,
+            "; shrink-morph post-process",
+            ";TYPE:Custom\n; Filament-specific end",
+        );
         check_body(&body, relative_e);
     }
 }

@@ -55,6 +55,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let options = GcodeOptions {
+        copies: args.options.paths.copies,
         model_name: model.clone(),
         printer_profile: args.options.profiles.printer.clone(),
         material_profile: args.options.profiles.material.clone(),

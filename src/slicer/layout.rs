@@ -378,7 +378,7 @@ pub fn scan(text: &str, mut state: MachineState) -> MachineState {
             _ => {}
         }
     }
-    feeds.sort_by(|a, b| b.1.cmp(&a.1));
+    feeds.sort_by_key(|f| std::cmp::Reverse(f.1));
     state.travel_feeds = feeds;
     state
 }
