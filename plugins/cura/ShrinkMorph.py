@@ -182,8 +182,8 @@ class ShrinkMorph(Script):
         found = shutil.which(name)
         if found is None:
             raise ShrinkMorphFailure(
-                "cannot find the shrink-morph program '{}': set 'shrink-morph program' to the "
-                "full path of the executable".format(name)
+                "cannot find the shrink-morph program '{}' (or it is not executable): set "
+                "'shrink-morph program' to the full path of the executable".format(name)
             )
         return found
 

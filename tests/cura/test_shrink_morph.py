@@ -376,7 +376,7 @@ def extrusion_per_chunk(chunks):
             if not code:
                 continue
             word = code[0].upper()
-            e_words = [float(w[1:]) for w in code[1:] if w[:1] in ("E", "e")]
+            e_words = [float(w[1:]) for w in code[1:] if w[:1] in ("E", "e") and len(w) > 1]
             if word in ("M82", "G90"):
                 absolute_e = True
             elif word in ("M83", "G91"):
