@@ -122,6 +122,8 @@ class ShrinkMorph(Script):
             result = self._run(data)
         except ShrinkMorphFailure as failure:
             return self._report_failure(data, str(failure))
+        except Exception as error:  # e.g. no space for the temporary file: just as visible
+            return self._report_failure(data, "{}: {}".format(type(error).__name__, error))
         if Logger is not None:
             Logger.log("i", "shrink-morph post-process replaced %d layers", len(result) - 3)
         return result

@@ -301,6 +301,14 @@ class ShrinkMorphScriptTest(unittest.TestCase):
         result = self.script("rewrite", width_mm="wide").execute(list(self.data))
         self.assert_failed_unchanged(self.data, result, "plate width 'wide' is not a number")
 
+    def test_unexpected_error_is_reported_too(self):
+        failing = mock.patch.object(
+            ShrinkMorph.tempfile, "mkdtemp", side_effect=OSError(28, "No space left on device")
+        )
+        with failing:
+            result = self.script("rewrite").execute(list(self.data))
+        self.assert_failed_unchanged(self.data, result, "OSError", "No space left on device")
+
     def test_data_not_in_cura_layout_is_reported(self):
         flat = ["".join(self.data)]
         result = self.script("rewrite").execute(flat)
