@@ -417,11 +417,11 @@ class RealProgramTest(unittest.TestCase):
                 script.set_setting("width_mm", 60.0)
                 with mock.patch.object(ShrinkMorph, "Message", None):
                     result = script.execute(list(data))
-                if "is not built yet" in result[0]:
-                    # Until `post-process` exists on this branch; remove once it does.
-                    self.skipTest(result[0].splitlines()[-1])
                 self.assertNotIn(ShrinkMorph.ERROR_COMMENT, result[0])
-                self.assertEqual(result[0], data[0])
+                # The header keeps its keys; time, filament and extent are the new print's.
+                keys = lambda chunk: [line.split(":", 1)[0] for line in chunk.splitlines()]
+                self.assertEqual(keys(result[0]), keys(data[0]))
+                self.assertNotIn(";TIME:6666", result[0])
                 layers = result[2:-1]
                 self.assertGreater(len(layers), 0)
                 for n, chunk in enumerate(layers):
@@ -429,9 +429,11 @@ class RealProgramTest(unittest.TestCase):
                 count = re.search(r"^;LAYER_COUNT:(\d+)$", result[1], re.MULTILINE)
                 self.assertIsNotNone(count)
                 self.assertEqual(int(count.group(1)), len(layers))
-                self.assertEqual(
-                    re.sub(r";LAYER_COUNT:\d+", "", result[1]),
-                    re.sub(r";LAYER_COUNT:\d+", "", data[1]),
+                # Cura's start G-code is kept; our set-up lines follow it, before `;LAYER:0`.
+                self.assertTrue(
+                    re.sub(r";LAYER_COUNT:\d+", "", result[1]).startswith(
+                        re.sub(r";LAYER_COUNT:\d+", "", data[1])
+                    )
                 )
                 self.assertTrue(result[-1].endswith(";End of Gcode\n"), result[-1][-80:])
                 pushed = extrusion_per_chunk(result)
