@@ -13,6 +13,11 @@ fn cura_script_python_tests_pass() {
         .env("SHRINK_MORPH_EXE", env!("CARGO_BIN_EXE_shrink-morph"))
         // No __pycache__ folders in the source tree.
         .env("PYTHONDONTWRITEBYTECODE", "1")
+        // Designs go to a throw-away cache, not the user's.
+        .env(
+            "SHRINK_MORPH_CACHE_DIR",
+            std::env::temp_dir().join(format!("sm-cura-cache-{}", std::process::id())),
+        )
         .output();
     let output = match output {
         Ok(output) => output,

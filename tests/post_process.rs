@@ -33,7 +33,15 @@ fn small_target(dir: &Path) -> PathBuf {
     target
 }
 
-const FAST: [&str; 5] = ["--width", "40", "--min-faces", "100", "--quiet"];
+/// Options of a quick design; the tests that are not about the cache do not use it.
+const FAST: [&str; 6] = [
+    "--width",
+    "40",
+    "--min-faces",
+    "100",
+    "--quiet",
+    "--no-cache",
+];
 
 fn post_process(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_shrink-morph"));
@@ -379,6 +387,49 @@ fn refusals_leave_the_file_untouched() {
             .collect();
         assert!(leftovers.is_empty(), "{what}: {leftovers:?}");
     }
+}
+
+#[test]
+fn a_second_export_reuses_the_cached_design_and_gives_the_same_file() {
+    let dir = temp_dir("cache");
+    let target = small_target(&dir);
+    let cache = dir.join("cache");
+    let env = [("SHRINK_MORPH_CACHE_DIR", cache.to_str().unwrap())];
+    let original = fixture("prusaslicer_plate_marlin.gcode");
+    let mut results = Vec::new();
+    for run in ["first", "second"] {
+        let gcode = dir.join(format!("{run}.gcode"));
+        std::fs::write(&gcode, &original).unwrap();
+        let mut args = vec!["--target", target.to_str().unwrap()];
+        args.extend(&FAST[..5]);
+        args.push(gcode.to_str().unwrap());
+        let (code, err) = post_process(&args, &env);
+        assert_eq!(code, 0, "{run}: {err}");
+        results.push(std::fs::read_to_string(&gcode).unwrap());
+    }
+    assert!(!results[0].contains("(design from the cache)"));
+    assert!(results[1].contains("(design from the cache)"));
+    let without_note = |t: &str| t.replace(" (design from the cache)", "");
+    assert_eq!(without_note(&results[1]), results[0]);
+    // Another width is another design.
+    let gcode = dir.join("third.gcode");
+    std::fs::write(&gcode, &original).unwrap();
+    let args = [
+        "--target",
+        target.to_str().unwrap(),
+        "--width",
+        "45",
+        "--min-faces",
+        "100",
+        "--quiet",
+        gcode.to_str().unwrap(),
+    ];
+    let (code, err) = post_process(&args, &env);
+    assert_eq!(code, 0, "{err}");
+    assert!(!std::fs::read_to_string(&gcode)
+        .unwrap()
+        .contains("(design from the cache)"));
+    assert_eq!(std::fs::read_dir(&cache).unwrap().count(), 2);
 }
 
 #[cfg(unix)]

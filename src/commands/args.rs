@@ -151,6 +151,10 @@ pub struct PostProcessArgs {
     /// Also write the design's files (plate.json, report.json, simulated.obj, …) here.
     #[arg(long = "out-dir", value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    /// Design again even when the cache has this design (`$SHRINK_MORPH_CACHE_DIR`, else
+    /// `$XDG_CACHE_HOME/shrink-morph` or `~/.cache/shrink-morph`).
+    #[arg(long = "no-cache")]
+    pub no_cache: bool,
     #[command(flatten)]
     /// Pipeline options.
     pub options: DesignOptions,

@@ -2,6 +2,7 @@
 //! pipeline stages in order. [`run`] dispatches one parsed command line.
 
 pub mod args;
+pub mod cache;
 pub mod calibrate;
 pub mod design;
 pub mod plugins;

@@ -4,6 +4,7 @@
 //! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
 
 use super::args::{DesignArgs, PostProcessArgs};
+use super::cache::DesignCache;
 use super::design;
 use crate::formats::Report;
 use crate::gcode::GcodeOptions;
@@ -42,7 +43,22 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
 
     let progress = Progress::new(quiet);
     let material = &prepared.setup.material;
-    let mut design = design::compute(&target, &design_args, material, progress)?;
+    // Slicers post-process every export: reuse a design computed before for the same input.
+    let cache = (!args.no_cache).then(DesignCache::locate).flatten();
+    let target_bytes = std::fs::read(&target).map_err(|e| Error::io(&target, &e))?;
+    let key = DesignCache::key(&target_bytes, &args.options, material);
+    let cached = cache.as_ref().and_then(|c| c.load(&key));
+    let from_cache = cached.is_some();
+    let mut design = match cached {
+        Some(d) => d,
+        None => {
+            let d = design::compute(&target, &design_args, material, progress)?;
+            if let Some(c) = &cache {
+                c.store(&key, &d);
+            }
+            d
+        }
+    };
     let paths = super::toolpaths::generate_paths(
         &design.plate,
         material,
@@ -64,9 +80,14 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let r = &design.report;
     let notes = vec![
         format!(
-            "target {} at width {} mm",
+            "target {} at width {} mm{}",
             target.display(),
-            args.options.width
+            args.options.width,
+            if from_cache {
+                " (design from the cache)"
+            } else {
+                ""
+            }
         ),
         format!(
             "material `{}` ({}), printer profile `{}` under the slicer's settings",
