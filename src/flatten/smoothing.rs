@@ -236,7 +236,8 @@ impl<'a> SmoothingEnergy<'a> {
         let mut shift_scale = 1e-10;
         let mut previous_energy = energy;
         let mut stagnant_steps = 0;
-        let mut start_mode = 0u8;
+        let mut beta: f64 = 0.0;
+        let mut beta_floor: f64 = 0.0;
         // Gradient and Hessian values (exact, or per-element PSD parts) at `plate`.
         let assemble = |plate: &[Vector2<f64>], project: bool| -> (Vec<f64>, Vec<f64>) {
             let face_parts: Vec<ElementDerivatives<6>> = (0..frames.face_count())
@@ -272,59 +273,51 @@ impl<'a> SmoothingEnergy<'a> {
             (gradient, values)
         };
         while report.iterations < max_iterations {
-            // Exact Hessian first (fast final convergence); where it is indefinite, the sum
-            // of projected element Hessians with a gauge shift raised until it factorizes.
-            // Modes: 0 exact Hessian, 1 blend 0.9·exact + 0.1·projected, 2 projected. Each
-            // iteration starts at the mode that last worked (retrying exact every 2
-            // iterations): far from the optimum the exact Hessian keeps failing, and each
-            // failed attempt costs an assembly and a factorization.
-            if report.iterations.is_multiple_of(2) {
-                start_mode = 0;
-            }
-            let (gradient, first) = assemble(plate, start_mode == 2);
-            let scale = pattern.mean_diagonal(&first).abs().max(f64::MIN_POSITIVE);
-            let try_factor = |values: &[f64], shift: f64| {
-                let mut shifted = values.to_vec();
-                pattern.shift_diagonal(&mut shifted, shift);
-                pattern.factorize(&shifted).ok()
-            };
-            let mut factor = None;
-            if start_mode == 0 {
-                factor = try_factor(&first, 1e-10 * scale);
-            }
-            if factor.is_none() {
-                let (exact, projected) = if start_mode == 2 {
-                    (None, first)
-                } else {
-                    (Some(first), assemble(plate, true).1)
-                };
-                if let Some(exact) = exact {
-                    let blend: Vec<f64> = exact
+            // Newton matrix (1 − β)·exact + β·projected: β = 0 is the exact Hessian (quadratic
+            // convergence near the optimum), β = 1 the sum of PSD-projected element Hessians
+            // with a gauge shift raised until it factorizes. β adapts across iterations: it
+            // grows when the matrix does not factorize or the step had to be cut, and shrinks
+            // after full steps, so the exact Hessian takes over near the optimum (a fixed blend
+            // converges only linearly: 119 iterations on the face instead of a few).
+            let mut exact: Option<Vec<f64>> = None;
+            let mut projected: Option<Vec<f64>> = None;
+            let mut gradient = Vec::new();
+            let factor = loop {
+                if beta < 1.0 && exact.is_none() {
+                    let (g, v) = assemble(plate, false);
+                    gradient = g;
+                    exact = Some(v);
+                }
+                if beta > 0.0 && projected.is_none() {
+                    let (g, v) = assemble(plate, true);
+                    gradient = g;
+                    projected = Some(v);
+                }
+                let matrix: Vec<f64> = match (&exact, &projected) {
+                    (Some(e), Some(p)) if beta < 1.0 => e
                         .iter()
-                        .zip(&projected)
-                        .map(|(e, p)| 0.9 * e + 0.1 * p)
-                        .collect();
-                    factor = try_factor(&blend, 1e-10 * scale);
-                    start_mode = 1;
+                        .zip(p)
+                        .map(|(e, p)| (1.0 - beta) * e + beta * p)
+                        .collect(),
+                    (Some(e), _) if beta <= 0.0 => e.clone(),
+                    (_, Some(p)) => p.clone(),
+                    _ => unreachable!("one of the Hessians is assembled"),
+                };
+                let scale = pattern.mean_diagonal(&matrix).abs().max(f64::MIN_POSITIVE);
+                let shift = if beta >= 1.0 { shift_scale } else { 1e-10 };
+                let mut shifted = matrix;
+                pattern.shift_diagonal(&mut shifted, shift * scale);
+                if let Ok(factor) = pattern.factorize(&shifted) {
+                    break factor;
                 }
-                if factor.is_none() {
-                    start_mode = 2;
-                    let diagonal_scale = pattern.mean_diagonal(&projected).max(f64::MIN_POSITIVE);
-                    while factor.is_none() {
-                        factor = try_factor(&projected, shift_scale * diagonal_scale);
-                        if factor.is_none() {
-                            if shift_scale > 1.0 {
-                                return Err("the Newton matrix cannot be factorized".into());
-                            }
-                            shift_scale *= 100.0;
-                        }
+                if beta >= 1.0 {
+                    if shift_scale > 1.0 {
+                        return Err("the Newton matrix cannot be factorized".into());
                     }
+                    shift_scale *= 100.0;
+                } else {
+                    beta = raise_blend(beta);
                 }
-            } else {
-                start_mode = 0;
-            }
-            let Some(factor) = factor else {
-                return Err("the Newton matrix cannot be factorized".into());
             };
             let neg_gradient: Vec<f64> = gradient.iter().map(|g| -g).collect();
             let direction = factor.solve(&neg_gradient);
@@ -366,7 +359,12 @@ impl<'a> SmoothingEnergy<'a> {
             if !accepted {
                 plate.copy_from_slice(&start);
                 // The local model is poor (a face about to turn over, or round-off): move
-                // towards gradient descent by raising the shift; stop when that fails too.
+                // towards the projected Hessian, then towards gradient descent by raising the
+                // shift; stop when that fails too.
+                if beta < 1.0 {
+                    beta = raise_blend(beta);
+                    continue;
+                }
                 if shift_scale >= 1e2 {
                     report.stalled = true;
                     break;
@@ -384,11 +382,31 @@ impl<'a> SmoothingEnergy<'a> {
                 stagnant_steps = 0;
             }
             previous_energy = energy;
-            // A successful step means the shift can relax again.
+            // A successful step means the shift can relax again; a full step means the model
+            // is good and can come closer to the exact Hessian, a cut one that it is not.
             shift_scale = (shift_scale * 0.1).max(1e-10);
+            if step == 1.0 {
+                beta = if beta <= 0.01 { beta_floor } else { beta / 4.0 };
+            } else if step < 0.25 {
+                if beta <= 0.0 {
+                    // The exact Hessian factorized but its step had to be cut: it is not
+                    // trusted again (on the face mesh it keeps giving 1e-4 steps).
+                    beta_floor = 0.01;
+                }
+                beta = raise_blend(beta);
+            }
         }
         report.final_energy = energy;
         Ok(report)
+    }
+}
+
+/// Next projected fraction of the Newton matrix after a failure: 0 → 1 % → ×4 → 1.
+fn raise_blend(beta: f64) -> f64 {
+    if beta <= 0.0 {
+        0.01
+    } else {
+        (beta * 4.0).min(1.0)
     }
 }
 
