@@ -87,9 +87,10 @@ pub struct BodySettings {
     /// Filament the G-code before the body left retracted (mm), primed back after the
     /// first travel (Cura retracts at the end of its start G-code).
     pub start_retracted_mm: f64,
-    /// Write acceleration commands. Slicer post-processing leaves the accelerations the
-    /// slicer's G-code set alone (they still drive the time estimate).
-    pub set_acceleration: bool,
+    /// Write machine set-up commands: accelerations, pressure advance, firmware retraction
+    /// (`M207`). Slicer post-processing leaves what the slicer's G-code and the firmware set
+    /// alone (the accelerations still drive the time estimate).
+    pub set_machine_config: bool,
 }
 
 impl BodySettings {
@@ -128,7 +129,7 @@ impl BodySettings {
             nozzle_temperature_c: material.print.nozzle_temperature_c,
             progress: true,
             start_retracted_mm: 0.0,
-            set_acceleration: true,
+            set_machine_config: true,
         }
     }
 
@@ -366,14 +367,16 @@ impl<'a> Emitter<'a> {
         }
         if let Some(cmd) =
             flavor::acceleration_setup(s.firmware, s.print_accel_mm_s2, s.travel_accel_mm_s2)
-                .filter(|_| s.set_acceleration)
+                .filter(|_| s.set_machine_config)
         {
             self.line(&cmd);
         }
-        if let Some(cmd) = flavor::pressure_advance(s.firmware, s.pressure_advance) {
+        if let Some(cmd) = flavor::pressure_advance(s.firmware, s.pressure_advance)
+            .filter(|_| s.set_machine_config)
+        {
             self.line(&cmd);
         }
-        if self.firmware_retraction() {
+        if self.firmware_retraction() && s.set_machine_config {
             let r = &s.retraction;
             let cmd = flavor::firmware_retraction_setup(r.length_mm, r.speed_mm_s, r.z_hop_mm);
             self.line(&cmd);
@@ -507,8 +510,8 @@ impl<'a> Emitter<'a> {
             MoveKind::Travel => self.s.travel_accel_mm_s2,
             MoveKind::Print => self.s.print_accel_mm_s2,
         };
-        if let Some(cmd) =
-            flavor::acceleration_switch(self.s.firmware, accel).filter(|_| self.s.set_acceleration)
+        if let Some(cmd) = flavor::acceleration_switch(self.s.firmware, accel)
+            .filter(|_| self.s.set_machine_config)
         {
             self.line(&cmd);
         }
@@ -799,22 +802,25 @@ mod tests {
     }
 
     #[test]
-    fn acceleration_commands_can_be_left_to_the_slicer() {
+    fn machine_set_up_can_be_left_to_the_slicer() {
+        let plan = line_plan(&[5.0], &[]);
         let mut s = settings();
-        assert!(write_body(&line_plan(&[5.0], &[]), &s)
-            .unwrap()
-            .text
-            .contains("M204"));
-        s.set_acceleration = false;
-        assert!(!write_body(&line_plan(&[5.0], &[]), &s)
-            .unwrap()
-            .text
-            .contains("M204"));
+        s.pressure_advance = 0.05;
+        s.retraction.firmware_retraction = true;
+        let text = write_body(&plan, &s).unwrap().text;
+        for cmd in ["M204", "M900", "M207", "G10"] {
+            assert!(text.contains(cmd), "{cmd} missing");
+        }
+        s.set_machine_config = false;
+        let text = write_body(&plan, &s).unwrap().text;
+        for cmd in ["M204", "M900", "M207"] {
+            assert!(!text.contains(cmd), "{cmd} written");
+        }
+        // Firmware retraction itself is still used, as configured in the firmware.
+        assert!(text.contains("G10"));
         s.firmware = Firmware::Klipper;
-        assert!(!write_body(&line_plan(&[5.0], &[]), &s)
-            .unwrap()
-            .text
-            .contains("M204"));
+        let text = write_body(&plan, &s).unwrap().text;
+        assert!(!text.contains("M204") && !text.contains("SET_PRESSURE_ADVANCE"));
     }
 
     #[test]

@@ -134,7 +134,7 @@ impl<'a> Prepared<'a> {
             EMode::Absolute
         };
         body_settings.start_retracted_mm = self.start.retracted_mm;
-        body_settings.set_acceleration = false;
+        body_settings.set_machine_config = false;
         if let Some(fw) = setup.firmware_retraction {
             body_settings.retraction.firmware_retraction = fw;
         }
