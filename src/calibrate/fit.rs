@@ -1,6 +1,7 @@
 //! Fitting λ1, λ2, λ3 and Δλ from measured bars: λ = l/l0 per dimension, averaged, and
 //! Δλ = h·λ3·λ1·κ with h the printed thickness and κ the curvature of the bent bar.
 
+use super::{fnum, toml_string};
 use crate::profiles::{self, Material};
 use crate::{Error, Result};
 use serde::Deserialize;
@@ -248,19 +249,6 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
         toml: t,
         warnings,
     })
-}
-
-/// A float that TOML reads as a float (always with a decimal point).
-fn fnum(v: f64) -> String {
-    if v.fract() == 0.0 && v.abs() < 1e15 {
-        format!("{v:.1}")
-    } else {
-        format!("{v}")
-    }
-}
-
-fn toml_string(s: &str) -> String {
-    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
 }
 
 #[cfg(test)]

@@ -174,12 +174,33 @@ pub struct CalibratePrintArgs {
     /// Number of bars.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub bars: u32,
-    /// Layer heights to test, one per bar (mm, comma-separated).
+    /// Layer heights to test, one per bar (mm, comma-separated; one value: all bars;
+    /// default: the material's).
     #[arg(long = "layer-heights", value_name = "MM,...", value_delimiter = ',')]
     pub layer_heights: Vec<f64>,
-    /// Nozzle temperatures to test, one per bar (°C, comma-separated).
+    /// Nozzle temperatures to test, one per bar (°C, comma-separated; one value: all bars;
+    /// default: the material's). The first layer keeps the material's first-layer offset.
     #[arg(long, value_name = "C,...", value_delimiter = ',')]
     pub temperatures: Vec<f64>,
+    /// Bar length along the paths (mm).
+    #[arg(long, value_name = "MM", default_value_t = 80.0)]
+    pub length: f64,
+    /// Bar width across the paths (mm).
+    #[arg(long, value_name = "MM", default_value_t = 20.0)]
+    pub width: f64,
+    /// Bar thickness (mm; default: the material's layers × layer height, 0.8 mm for the
+    /// shipped materials); each bar prints round(thickness / layer height) layers.
+    #[arg(long, value_name = "MM")]
+    pub thickness: Option<f64>,
+    /// Gap between neighbouring bars on the bed (mm).
+    #[arg(long, value_name = "MM", default_value_t = 10.0)]
+    pub gap: f64,
+    /// Do not cut the notches that number the bars (bar N: N notches at its +X end).
+    #[arg(long = "no-notches")]
+    pub no_notches: bool,
+    /// Where to write the measurement sheet (default: next to the G-code, `<stem>.sheet.toml`).
+    #[arg(long, value_name = "SHEET.toml")]
+    pub sheet: Option<PathBuf>,
     /// Where to write the G-code.
     #[arg(short = 'o', long = "output", value_name = "calib.gcode")]
     pub output: PathBuf,

@@ -28,9 +28,7 @@ pub fn run(cli: &Cli) -> Result<()> {
         Command::Simulate(a) => simulate::run(a, cli.quiet).map(|_| ()),
         Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),
         Command::PostProcess(_) => Err(Error::NotBuilt("post-process".into())),
-        Command::Calibrate(CalibrateCommand::Print(_)) => {
-            Err(Error::NotBuilt("calibrate print".into()))
-        }
+        Command::Calibrate(CalibrateCommand::Print(a)) => calibrate::print(a, cli.quiet),
         Command::Calibrate(CalibrateCommand::Fit(a)) => calibrate::fit(a, cli.quiet),
         Command::Plugins(a) => plugins::run(&a.plugin_dirs),
     }
