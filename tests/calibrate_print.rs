@@ -146,7 +146,10 @@ fn trace(text: &str, bed: ([f64; 2], [f64; 2]), max_z: f64, line_mm: f64) -> Tra
                 }
             }
             "M104" | "M109" => {
-                let s = word(&words, 'S').expect("temperature command without S");
+                // Marlin's M109 R waits for cooling too.
+                let s = word(&words, 'S')
+                    .or_else(|| word(&words, 'R'))
+                    .expect("temperature command without S or R");
                 temperature = Some(s);
                 if words[0] == "M109" {
                     if let Some(bar) = t.bars.last_mut() {
@@ -453,7 +456,8 @@ fn bars_have_their_settings_size_paths_and_a_sheet() {
         text.contains("; bar 1: layer height 0.08 mm, 190 °C"),
         "label"
     );
-    assert!(text.contains("M109 S200") && text.contains("M109 S210"));
+    // Marlin 2 waits with M109 R, which also waits for cooling.
+    assert!(text.contains("M109 R200") && text.contains("M109 R210"));
 
     // `calibrate fit` refuses the unfilled sheet, and fits it once filled in.
     let sheet_path = dir.join("calib.sheet.toml");
@@ -506,13 +510,13 @@ fn every_flavor_and_a_centred_bed_get_valid_bars() {
     ] {
         check_print(
             &dir,
-            &["--bars", "2", "--temperatures", "195,205", "--gap", "5"],
+            &["--bars", "2", "--temperatures", "205,195", "--gap", "5"],
             &Expect {
                 printer,
                 bed: ([0.0, 0.0], [bed_x, bed_y]),
                 max_z,
                 heights: vec![0.08, 0.08],
-                temperatures: vec![195.0, 205.0],
+                temperatures: vec![205.0, 195.0],
                 length: 80.0,
                 width: 20.0,
                 thickness: 0.8,

@@ -8,7 +8,7 @@
 //! The plate is shortened by one line width so the beads, not their centre lines, span the
 //! requested length. Each bar's layers are written by the G-code body writer; between bars
 //! the nozzle rises above the tallest bar before it travels, waits for the next bar's
-//! temperature (`M109`, which Marlin 2, Klipper and RepRapFirmware all accept) and primes.
+//! temperature (`M109`, heating or cooling) and primes.
 //! Bar number k is also printed into the bar: k notches cut into its +X end (the paths of
 //! two adjacent lines stop short there), when every bar's notches fit in its width.
 
@@ -19,7 +19,7 @@ use crate::gcode::plan::MIN_NOZZLE_TEMPERATURE_C;
 use crate::gcode::{template, write_body, BodySettings, PlannedLayer, PrintPlan};
 use crate::mesh::shapes::rectangle;
 use crate::plugin_host::{PluginRegistry, TrajectoryRequest};
-use crate::profiles::{BedOrigin, Material, Printer};
+use crate::profiles::{BedOrigin, Firmware, Material, Printer};
 use crate::{Error, Result};
 use std::fmt::Write as _;
 
@@ -531,6 +531,17 @@ pub fn calibration_print(
     })
 }
 
+/// Sets the nozzle temperature and waits for it, heating or cooling: Marlin's `M109 S`
+/// waits only when heating, its `M109 R` both ways; Klipper's and RepRapFirmware's
+/// `M109 S` wait both ways.
+fn nozzle_wait(firmware: Firmware, temperature_c: f64) -> String {
+    let t = num(temperature_c, 1);
+    match firmware {
+        Firmware::Marlin2 => format!("M109 R{t}"),
+        Firmware::Klipper | Firmware::Reprapfirmware => format!("M109 S{t}"),
+    }
+}
+
 /// The material as bar `bar` prints it (layer height, layers, temperatures).
 fn bar_material(material: &Material, bar: &Bar) -> Material {
     let mut m = material.clone();
@@ -606,8 +617,8 @@ fn write_program(
             if (bar.first_layer_nozzle_temperature_c - nozzle_c).abs() > 1e-9 {
                 let _ = writeln!(
                     body,
-                    "M109 S{} ; nozzle temperature of bar {}, wait",
-                    num(bar.first_layer_nozzle_temperature_c, 1),
+                    "{} ; nozzle temperature of bar {}, wait",
+                    nozzle_wait(printer.firmware, bar.first_layer_nozzle_temperature_c),
                     bar.number
                 );
             }
