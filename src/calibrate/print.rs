@@ -786,3 +786,90 @@ fn base_material_reference(material_profile: &str) -> String {
 fn round3(v: f64) -> f64 {
     (v * 1e3).round() / 1e3
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::profiles::{load_material, load_printer};
+
+    fn request(bars: u32) -> CalibrationRequest {
+        CalibrationRequest {
+            bars,
+            layer_heights_mm: Vec::new(),
+            temperatures_c: Vec::new(),
+            length_mm: 80.0,
+            width_mm: 20.0,
+            thickness_mm: None,
+            gap_mm: 10.0,
+            notches: true,
+            printer_profile: "cr10s-pro".into(),
+            material_profile: "polymax-pla-grey".into(),
+            gcode_name: "calib.gcode".into(),
+        }
+    }
+
+    #[test]
+    fn clipping_shortens_a_path_at_its_high_x_end() {
+        let straight = vec![[0.0, 1.0], [10.0, 1.0]];
+        assert_eq!(clip_at_x(&straight, 7.0), vec![[0.0, 1.0], [7.0, 1.0]]);
+        let bent = vec![[0.0, 0.0], [4.0, 0.0], [8.0, 4.0]];
+        assert_eq!(
+            clip_at_x(&bent, 6.0),
+            vec![[0.0, 0.0], [4.0, 0.0], [6.0, 2.0]]
+        );
+        assert_eq!(clip_at_x(&bent, 9.0), bent);
+        assert!(clip_at_x(&bent, -1.0).is_empty());
+    }
+
+    #[test]
+    fn notches_keep_full_lines_at_both_edges() {
+        // 50 lines: notches on lines 3–4, 7–8, …, 43–44; lines 0–2 and 45–49 stay full.
+        assert_eq!(notch_capacity(50), 11);
+        assert_eq!(notch_capacity(8), 1);
+        assert_eq!(notch_capacity(7), 0);
+        assert_eq!(notch_capacity(0), 0);
+    }
+
+    #[test]
+    fn settings_broadcast_and_keep_the_first_layer_offset() {
+        let printer = load_printer("cr10s-pro").unwrap();
+        let mut material = load_material("polymax-pla-grey").unwrap();
+        material.print.first_layer_nozzle_temperature_c = 195.0;
+        let mut r = request(3);
+        r.layer_heights_mm = vec![0.1];
+        r.temperatures_c = vec![200.0, 205.0, 210.0];
+        let s = bar_settings(&r, &printer, &material).unwrap();
+        assert!(s.iter().all(|b| b.layer_height_mm == 0.1 && b.layers == 8));
+        let first: Vec<f64> = s.iter().map(|b| b.first_layer_c).collect();
+        assert_eq!(first, vec![205.0, 210.0, 215.0]);
+        // No values: the material's; 0.12 mm layers round 0.8 mm to 7 layers.
+        r.temperatures_c.clear();
+        r.layer_heights_mm = vec![0.12];
+        let s = bar_settings(&r, &printer, &material).unwrap();
+        assert!(s.iter().all(|b| b.nozzle_c == 190.0 && b.layers == 7));
+    }
+
+    #[test]
+    fn one_bar_sits_in_the_middle_of_the_bed() {
+        let printer = load_printer("cr10s-pro").unwrap();
+        let material = load_material("polymax-pla-grey").unwrap();
+        let print = calibration_print(&request(1), &printer, &material).unwrap();
+        let f = print.bars[0].footprint;
+        for (got, want) in f.min.iter().chain(&f.max).zip([110.0, 140.0, 190.0, 160.0]) {
+            assert!((got - want).abs() < 1e-9, "{f:?}");
+        }
+        assert_eq!(print.bars[0].notches, 1);
+    }
+
+    #[test]
+    fn bars_are_notched_only_when_every_number_fits() {
+        let printer = load_printer("cr10s-pro").unwrap();
+        let material = load_material("polymax-pla-grey").unwrap();
+        let eleven = calibration_print(&request(11), &printer, &material).unwrap();
+        let notches: Vec<u32> = eleven.bars.iter().map(|b| b.notches).collect();
+        assert_eq!(notches, (1..=11).collect::<Vec<u32>>());
+        let twelve = calibration_print(&request(12), &printer, &material).unwrap();
+        assert!(twelve.bars.iter().all(|b| b.notches == 0));
+        assert!(twelve.gcode.contains("bars are not notched"));
+    }
+}
