@@ -30,9 +30,6 @@ pub enum Error {
         /// What went wrong.
         message: String,
     },
-    /// A command or stage that a later issue builds (exit code 1).
-    #[error("`{0}` is not built yet in this version of shrink-morph")]
-    NotBuilt(String),
 }
 
 impl Error {
@@ -71,7 +68,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input { .. } | Error::Usage(_) => 2,
-            Error::Computation { .. } | Error::NotBuilt(_) => 1,
+            Error::Computation { .. } => 1,
         }
     }
 }
