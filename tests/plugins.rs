@@ -16,10 +16,11 @@ use shrink_morph::plugin_host::{
 const REPO: &str = env!("CARGO_MANIFEST_DIR");
 
 /// Cargo packages whose shared libraries the tests load, and the library base names.
-const RUST_PLUGINS: [(&str, &str); 4] = [
+const RUST_PLUGINS: [(&str, &str); 5] = [
     ("shrink-morph-raster-cdylib", "shrink_morph_raster_plugin"),
     ("shrink-morph-greedy-cdylib", "shrink_morph_greedy_plugin"),
     ("shrink-morph-two-opt-cdylib", "shrink_morph_two_opt_plugin"),
+    ("shrink-morph-stripes-cdylib", "shrink_morph_stripes_plugin"),
     (
         "shrink-morph-test-faulty",
         "shrink_morph_test_faulty_plugin",
@@ -34,9 +35,10 @@ fn lib_file_name(base: &str) -> String {
     )
 }
 
-/// Builds the plugin `cdylib`s with the `plugin-test` profile (release code without LTO,
-/// a few seconds from scratch; cargo only rebuilds what changed) into this test's target
-/// directory and returns the directory holding them.
+/// Builds the plugin `cdylib`s with the `plugin-test` profile (release code without LTO;
+/// cargo only rebuilds what changed) into this test's target directory and returns the
+/// directory holding them. From scratch the stripes library dominates (faer in that profile:
+/// about 130 s of CPU, measured 2026-12); the others take a few seconds.
 fn built_plugin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -222,7 +224,7 @@ fn is_permutation(ordering: &Ordering, n: usize) -> bool {
 #[test]
 fn plugins_loaded_from_their_libraries_match_their_builtin_copies() {
     let dir = scratch_dir("same");
-    let paths: Vec<PathBuf> = RUST_PLUGINS[..3]
+    let paths: Vec<PathBuf> = RUST_PLUGINS[..4]
         .iter()
         .map(|(_, base)| copy_rust_plugin(base, &dir))
         .collect();
@@ -244,6 +246,24 @@ fn plugins_loaded_from_their_libraries_match_their_builtin_copies() {
             .unwrap();
         assert!(want.len() > 100, "raster made {} curves", want.len());
         assert_eq!(from_file.generate(&req).unwrap(), want);
+    }
+
+    // The stripes library (solver, factorization, isoline extraction) gives the built-in's
+    // curves exactly, with and without options.
+    let stripes_file = trajectory_from_file(&paths[3]).unwrap();
+    for options in ["", "max_edge_spacings=3 max_turn_deg=2"] {
+        let req = request(&vertices, &faces, &field, options);
+        let want = builtin
+            .trajectory("stripes")
+            .unwrap()
+            .generate(&req)
+            .unwrap();
+        assert!(want.len() > 50, "stripes made {} curves", want.len());
+        assert_eq!(
+            stripes_file.generate(&req).unwrap(),
+            want,
+            "stripes from its library differs from the built-in (options `{options}`)"
+        );
     }
 
     let curves = random_segments(400, 9);
@@ -274,12 +294,13 @@ fn plugins_loaded_from_their_libraries_match_their_builtin_copies() {
     // In a registry the files override the built-ins of the same names.
     let registry = PluginRegistry::from_dirs(std::slice::from_ref(&dir));
     assert!(registry.refusals().is_empty(), "{:?}", registry.refusals());
-    assert_eq!(registry.overridden().len(), 3);
+    assert_eq!(registry.overridden().len(), 4);
     let listing = registry.listing();
     for (name, kind, path) in [
         ("raster", "trajectory", &paths[0]),
         ("greedy", "ordering", &paths[1]),
         ("2opt", "ordering", &paths[2]),
+        ("stripes", "trajectory", &paths[3]),
     ] {
         let row = listing
             .lines()
@@ -297,7 +318,7 @@ fn plugins_loaded_from_their_libraries_match_their_builtin_copies() {
 #[test]
 fn misbehaving_plugins_are_refused_with_clear_errors_and_the_host_survives() {
     let dir = scratch_dir("faulty");
-    let faulty = ordering_from_file(&copy_rust_plugin(RUST_PLUGINS[3].1, &dir)).unwrap();
+    let faulty = ordering_from_file(&copy_rust_plugin(RUST_PLUGINS[4].1, &dir)).unwrap();
     let curves = random_segments(20, 4);
     for (fault, expected) in [
         ("panic", "panicked: faulty-order was asked to panic"),
