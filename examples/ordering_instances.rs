@@ -7,7 +7,8 @@
 //! `bench/ortools_ordering.py`, which solves exactly the same problems with OR-Tools.
 //!
 //! Run: `cargo run --release --example ordering_instances -- DIR [DIR ...] [--dump OUT]
-//! [--long-ms MS]`.
+//! [--long-ms MS] [--options "key=value ..."]`; `--options` are passed to the default-run
+//! `2opt` column (e.g. `kicks=4000`) to try settings on real layers.
 //!
 //! The problem is the host's (`toolpaths::generate`): visit every curve once, entered at
 //! either endpoint and left at the other; only pen-up travel counts; the first layer starts
@@ -83,11 +84,13 @@ fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut dump: Option<PathBuf> = None;
     let mut long_ms = 5000u64;
+    let mut two_opt_options = String::new();
     let mut dirs = Vec::new();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--dump" => dump = it.next().map(PathBuf::from),
+            "--options" => two_opt_options = it.next().cloned().unwrap_or_default(),
             "--long-ms" => {
                 long_ms = it
                     .next()
@@ -99,7 +102,7 @@ fn main() -> Result<()> {
     }
     if dirs.is_empty() {
         return Err(Error::usage(
-            "usage: ordering_instances DIR [DIR ...] [--dump OUT] [--long-ms MS]",
+            "usage: ordering_instances DIR [DIR ...] [--dump OUT] [--long-ms MS] [--options OPTS]",
         ));
     }
     if let Some(out) = &dump {
@@ -135,7 +138,7 @@ fn main() -> Result<()> {
             };
             let design = travel_mm(&endpoints(&instance.curves), instance.start, &identity);
             let (g, tg) = timed(&registry, "greedy", &instance, "")?;
-            let (o, to) = timed(&registry, "2opt", &instance, "")?;
+            let (o, to) = timed(&registry, "2opt", &instance, &two_opt_options)?;
             let (l, tl) = timed(&registry, "2opt", &instance, &long_options)?;
             for (s, v) in sums.iter_mut().zip([g, tg, o, to, l, tl]) {
                 *s += v;
