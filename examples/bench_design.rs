@@ -2,12 +2,15 @@
 //! optimization, per model, with the paper's settings (METHOD.md results table).
 //!
 //! `cargo run --release --example bench_design -- [MODEL ...]` with MODEL among saddle,
-//! beetle, face, top, hat, hemisphere (default: saddle). Prints phase times, iteration
-//! counts, distances and peak memory.
+//! beetle, face, top, hat, hemisphere, cap (the bundled `examples/meshes/cap.obj`, default
+//! settings; default: saddle). Prints phase times, iteration counts, distances and peak
+//! memory. The accuracy that counts is the last figure: the written plate re-simulated from
+//! the target positions, as `simulate --init target.obj` does.
 
 use shrink_morph::commands::args::{Cli, Command};
-use shrink_morph::commands::design::{compute, material_with_layers};
+use shrink_morph::commands::design::{compute, distances, material_with_layers};
 use shrink_morph::progress::Progress;
+use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
 use std::path::PathBuf;
 
 fn peak_memory_mib() -> f64 {
@@ -34,7 +37,8 @@ fn main() {
     } else {
         models
     };
-    let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let shared = root.join("../shared/meshes");
     for name in models {
         // (file, width, wD, min faces) as in the reference runs.
         let (file, width, wd, min_faces) = match name.as_str() {
@@ -44,12 +48,17 @@ fn main() {
             "top" => ("top.obj", 250.0, 0.0, 3584),
             "hat" => ("hat.obj", 100.0, 0.1, 11008),
             "hemisphere" => ("hemisphere.obj", 150.0, 0.1, 3248),
+            "cap" => ("cap.obj", 100.0, 0.0, 1000),
             other => {
                 eprintln!("unknown model {other}");
                 continue;
             }
         };
-        let path = shared.join(file);
+        let path = if name == "cap" {
+            root.join("examples/meshes").join(file)
+        } else {
+            shared.join(file)
+        };
         let argv = [
             "shrink-morph".to_string(),
             "design".into(),
@@ -69,8 +78,23 @@ fn main() {
         match compute(&path, &args, &material, Progress::new(false)) {
             Ok(d) => {
                 let r = &d.report;
+                // What `simulate PLATE --init target.obj` gives on the written plate.
+                let resimulated = ShellModel::from_plate(&d.plate, &material, &path)
+                    .and_then(|model| {
+                        solve_equilibrium(
+                            &model,
+                            &d.plate.theta2,
+                            &d.target.positions,
+                            &NewtonOptions::default(),
+                        )
+                    })
+                    .map(|eq| distances(&d.target, &eq.positions).1);
+                let check = match resimulated {
+                    Ok(dist) => format!("{:.3}/{:.3} %", dist.avg_pct, dist.max_pct),
+                    Err(e) => format!("failed: {e}"),
+                };
                 println!(
-                    "{name}: {} faces | flatten {:.2} s | simulate {:.2} s ({} it) | optimize {:.2} s ({} GN) | dist θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} % | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s | simulate {:.2} s ({} it) | optimize {:.2} s ({} GN) | dist θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} % | re-simulated from target {check} | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
                     r.timings_s.simulation,

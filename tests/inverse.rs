@@ -3,10 +3,14 @@
 //! that a known θ2 produces.
 
 use nalgebra::Vector2;
+use shrink_morph::inverse::orientation::{bends_against_curl, flip_side};
 use shrink_morph::inverse::shell::{
     objective_for_target, to_coordinates, to_points, ShellEquilibrium,
 };
-use shrink_morph::inverse::{adjoint_gradient, optimize, EquilibriumModel, InverseOptions};
+use shrink_morph::inverse::{
+    adjoint_gradient, gauss_newton_step, optimize, EquilibriumModel, InverseOptions, Objective,
+    StepSolvers,
+};
 use shrink_morph::mesh::{shapes, Topology, TriMesh};
 use shrink_morph::profiles::{load_material, DEFAULT_MATERIAL};
 use shrink_morph::simulate::{perturbed_flat_start, NewtonOptions, ShellModel};
@@ -48,19 +52,29 @@ fn smooth_theta2(disc: &TriMesh, amplitude: f64) -> Vec<f64> {
         .collect()
 }
 
+/// Target: the dome's equilibrium for one θ2; returns its objective, another θ2 and the
+/// equilibrium for that one.
+fn dome_problem(
+    model: &ShellModel,
+    disc: &TriMesh,
+    forward: &mut ShellEquilibrium,
+) -> (Objective, Vec<f64>, Vec<f64>) {
+    let start = to_coordinates(&perturbed_flat_start(model));
+    let target_x = forward
+        .equilibrium(&smooth_theta2(disc, 0.4), &start)
+        .unwrap();
+    let target = TriMesh::new(to_points(&target_x), disc.faces.clone());
+    let objective = objective_for_target(&target, 0.01, 0.01);
+    let theta = smooth_theta2(disc, -0.2);
+    let x = forward.equilibrium(&theta, &target_x).unwrap();
+    (objective, theta, x)
+}
+
 #[test]
 fn adjoint_gradient_matches_finite_differences_of_the_full_objective() {
     let (model, disc) = dome_model();
     let mut forward = ShellEquilibrium::new(&model, tight()).unwrap();
-    let start = to_coordinates(&perturbed_flat_start(&model));
-    // Target: the equilibrium for one θ2; gradient checked at another.
-    let target_x = forward
-        .equilibrium(&smooth_theta2(&disc, 0.4), &start)
-        .unwrap();
-    let target = TriMesh::new(to_points(&target_x), disc.faces.clone());
-    let objective = objective_for_target(&target, 0.01, 0.01);
-    let theta = smooth_theta2(&disc, -0.2);
-    let x = forward.equilibrium(&theta, &target_x).unwrap();
+    let (objective, theta, x) = dome_problem(&model, &disc, &mut forward);
     let g = adjoint_gradient(&forward, &objective, &x, &theta).unwrap();
     let h = 1e-5;
     let n = theta.len();
@@ -116,5 +130,99 @@ fn optimization_approaches_a_reachable_target() {
     );
     for w in result.objective_history.windows(2) {
         assert!(w[1] <= w[0]);
+    }
+}
+
+#[test]
+fn gauss_newton_dx_is_the_first_order_change_of_the_equilibrium() {
+    let (model, disc) = dome_model();
+    let mut forward = ShellEquilibrium::new(&model, tight()).unwrap();
+    let (objective, theta, x) = dome_problem(&model, &disc, &mut forward);
+    let step = gauss_newton_step(
+        &forward,
+        &objective,
+        &x,
+        &theta,
+        &mut StepSolvers::default(),
+    )
+    .unwrap();
+    assert!(!step.steepest_descent && step.slope < 0.0);
+    let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let dx_norm = norm(&step.dx);
+    assert!(dx_norm > 0.0);
+    // Relative error of the linearization: x(θ + εΔθ) − x(θ) against εΔx. First order means
+    // it shrinks in proportion to ε.
+    let error = |eps: f64, forward: &mut ShellEquilibrium| {
+        let trial: Vec<f64> = theta
+            .iter()
+            .zip(&step.dtheta)
+            .map(|(t, d)| t + eps * d)
+            .collect();
+        let xe = forward.equilibrium(&trial, &x).unwrap();
+        let diff: Vec<f64> = xe
+            .iter()
+            .zip(&x)
+            .zip(&step.dx)
+            .map(|((a, b), d)| a - b - eps * d)
+            .collect();
+        norm(&diff) / (eps * dx_norm)
+    };
+    let coarse = error(1e-2, &mut forward);
+    let fine = error(1e-3, &mut forward);
+    assert!(
+        fine < 1e-2,
+        "relative linearization error {fine:e} at ε = 1e-3"
+    );
+    assert!(
+        fine < 0.2 * coarse,
+        "error does not shrink with ε: {coarse:e} at 1e-2, {fine:e} at 1e-3"
+    );
+}
+
+#[test]
+fn design_is_turned_to_the_side_that_curls_like_the_target() {
+    let (model, disc) = dome_model();
+    let plate: Vec<Vector2<f64>> = model.plate_positions().to_vec();
+    let theta1 = model.theta1().to_vec();
+    let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default()).unwrap();
+    let start = to_coordinates(&perturbed_flat_start(&model));
+    let zero = vec![0.0; disc.vertex_count()];
+    // The natural shape of this plate is, by construction, reachable: the right side.
+    let dome = TriMesh::new(
+        to_points(&forward.equilibrium(&zero, &start).unwrap()),
+        disc.faces.clone(),
+    );
+    assert!(!bends_against_curl(&model, &dome));
+
+    // The same surface seen from its other side: plate mirrored, faces reversed.
+    let (mut plate_b, mut theta1_b, mut dome_b) = (plate.clone(), theta1.clone(), dome.clone());
+    flip_side(&mut plate_b, &mut theta1_b, &mut dome_b);
+    let topology_b = Topology::build(dome_b.vertex_count(), &dome_b.faces).unwrap();
+    let material = load_material(DEFAULT_MATERIAL).unwrap();
+    let model_b =
+        ShellModel::new(&plate_b, &dome_b.faces, &topology_b, &theta1_b, &material).unwrap();
+    assert!(bends_against_curl(&model_b, &dome_b));
+    // Simulated from the target, that design holds a shape that fights its natural curl: its
+    // energy is well above that of the design the right side up.
+    let mut forward_b = ShellEquilibrium::new(&model_b, NewtonOptions::default()).unwrap();
+    let shape_b = forward_b
+        .equilibrium(&zero, &to_coordinates(&dome_b.positions))
+        .unwrap();
+    let shape_a = forward
+        .equilibrium(&zero, &to_coordinates(&dome.positions))
+        .unwrap();
+    let energy_a = model.energy(&to_points(&shape_a), &zero).unwrap();
+    let energy_b = model_b.energy(&to_points(&shape_b), &zero).unwrap();
+    assert!(energy_b > 1.5 * energy_a, "{energy_b:e} vs {energy_a:e}");
+
+    // Flipping twice is the identity.
+    flip_side(&mut plate_b, &mut theta1_b, &mut dome_b);
+    assert_eq!(dome_b.faces, dome.faces);
+    for (a, b) in plate_b.iter().zip(&plate) {
+        assert_eq!(a, b);
+    }
+    // Same line directions (θ and θ + π are one path direction).
+    for (a, b) in theta1_b.iter().zip(&theta1) {
+        assert!((a - b).sin().abs() < 1e-12, "θ1 {a} vs {b}");
     }
 }

@@ -8,7 +8,7 @@ use super::args::DesignArgs;
 use crate::flatten::{self, FlattenOptions};
 use crate::formats::{ply, report, PlateFile, Report};
 use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
-use crate::inverse::{self, InverseOptions};
+use crate::inverse::{self, orientation, InverseOptions};
 use crate::mesh::{self, Topology, TriMesh};
 use crate::profiles::{load_material, load_printer, Material};
 use crate::progress::Progress;
@@ -130,19 +130,23 @@ pub fn compute(
     report.timings_s.parameterization = t.elapsed().as_secs_f64();
     report.distortion = Some(flat.distortion.clone());
     spinner.finish_and_clear();
-    let target = flat.target.clone();
+    let mut target = flat.target.clone();
+    let mut plate_positions = flat.plate_positions.clone();
+    let mut theta1 = flat.theta1.clone();
     report.faces = target.face_count();
     report.vertices = target.vertex_count();
 
-    let topology = Topology::build(target.vertex_count(), &target.faces)
-        .map_err(|e| Error::computation("flatten", e.to_string()))?;
-    let model = ShellModel::new(
-        &flat.plate_positions,
-        &target.faces,
-        &topology,
-        &flat.theta1,
-        material,
-    )?;
+    let build_model = |target: &TriMesh, plate: &[nalgebra::Vector2<f64>], theta1: &[f64]| {
+        let topology = Topology::build(target.vertex_count(), &target.faces)
+            .map_err(|e| Error::computation("flatten", e.to_string()))?;
+        ShellModel::new(plate, &target.faces, &topology, theta1, material)
+    };
+    let mut model = build_model(&target, &plate_positions, &theta1)?;
+    // The plate curls one way only: print it the side up that bends like the target.
+    if orientation::bends_against_curl(&model, &target) {
+        orientation::flip_side(&mut plate_positions, &mut theta1, &mut target);
+        model = build_model(&target, &plate_positions, &theta1)?;
+    }
 
     // Initial simulation from the target shape (selects the branch near it).
     let spinner = progress.spinner("simulate");
@@ -182,9 +186,9 @@ pub fn compute(
     report.timings_s.total = started.elapsed().as_secs_f64();
 
     let plate = PlateFile::new(
-        flat.plate_positions.iter().map(|p| [p.x, p.y]).collect(),
+        plate_positions.iter().map(|p| [p.x, p.y]).collect(),
         target.faces.clone(),
-        flat.theta1.clone(),
+        theta1.clone(),
         result.theta.clone(),
         Some(material.clone()),
     );

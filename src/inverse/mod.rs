@@ -11,6 +11,8 @@
 //! The forward model is reached through [`EquilibriumModel`], so the optimizer is tested on
 //! models with known answers as well as on the shell simulation.
 
+mod kkt;
+pub mod orientation;
 pub mod shell;
 
 use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
@@ -72,6 +74,20 @@ impl Objective {
             .sum();
         let lap = linalg::dot(theta, &linalg::mul_vec(&self.laplacian, theta));
         self.w_mass * mass + self.w_laplacian * lap
+    }
+
+    /// R = 2wM·Mθ + 2wL·L, the Hessian of the regularization (full symmetric storage).
+    pub fn regularization_matrix(&self) -> SparseMatrix {
+        let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
+            .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
+            .collect();
+        e.extend(
+            self.parameter_mass
+                .iter()
+                .enumerate()
+                .map(|(i, w)| (i, i, 2.0 * self.w_mass * w)),
+        );
+        linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
 
     /// Gradient of the regularization.
@@ -329,6 +345,113 @@ fn kkt_matrix(
     linalg::from_triplets(2 * nf + m, 2 * nf + m, &e)
 }
 
+/// One Sparse Gauss-Newton step at an equilibrium (x, θ): the objective's gradient, the
+/// step Δθ on the parameters and the first-order change Δx = (dx/dθ)·Δθ of the equilibrium.
+#[derive(Debug, Clone)]
+pub struct GaussNewtonStep {
+    /// dE/dθ (adjoint method).
+    pub gradient: Vec<f64>,
+    /// Parameter step.
+    pub dtheta: Vec<f64>,
+    /// Position change predicted by the linearized equilibrium (zero on fixed coordinates).
+    pub dx: Vec<f64>,
+    /// gᵀΔθ (negative for a descent step).
+    pub slope: f64,
+    /// True when the KKT step was not a descent direction and −g was used instead.
+    pub steepest_descent: bool,
+}
+
+/// Factorizations reused from one Gauss-Newton step to the next (same sparsity patterns).
+#[derive(Default)]
+pub struct StepSolvers {
+    hessian: HessianSolver,
+    kkt: kkt::KktSolver,
+    kkt_lu: LuSolver,
+}
+
+/// Computes the Sparse Gauss-Newton step at the equilibrium `x` of `theta`.
+pub fn gauss_newton_step<M: EquilibriumModel>(
+    model: &M,
+    objective: &Objective,
+    x: &[f64],
+    theta: &[f64],
+    solvers: &mut StepSolvers,
+) -> Result<GaussNewtonStep> {
+    let n = model.position_count();
+    let prof = std::env::var_os("SHRINK_MORPH_PROFILE").is_some();
+    let c = Instant::now();
+    let free = FreeMap::new(n, &model.fixed_coordinates());
+    let (hxx, hxt) = model.second_derivatives(x, theta)?;
+    let t1 = c.elapsed().as_secs_f64();
+    factorize_hessian(model, &free, &hxx, x, theta, &mut solvers.hessian)?;
+    let t2 = c.elapsed().as_secs_f64();
+    let hxt_free = free.restrict(&hxt, false);
+    let g = gradient_with(objective, &free, &solvers.hessian, &hxt_free, x, theta);
+
+    let hxx_free = free.restrict(&hxx, true);
+    let two_mass: Vec<f64> = free
+        .gather(&objective.position_mass)
+        .iter()
+        .map(|w| 2.0 * w)
+        .collect();
+    let t3 = c.elapsed().as_secs_f64();
+    let (dx, dtheta) = match solvers.kkt.factorize(
+        &two_mass,
+        &objective.regularization_matrix(),
+        &hxx_free,
+        &hxt_free,
+    ) {
+        Ok(()) => {
+            let solution = solvers.kkt.solve(&g);
+            (free.scatter(&solution.dx_free, n), solution.dtheta)
+        }
+        Err(_) => {
+            // Singular equilibrium Hessian: the reduced system is not quasi-definite; a
+            // general LU of the full KKT matrix still solves it when it is nonsingular.
+            let kkt = kkt_matrix(objective, &free, &hxx_free, &hxt_free);
+            if !solvers.kkt_lu.factorize(&kkt) {
+                return Err(Error::computation(
+                    "inverse design",
+                    "the Gauss-Newton system is singular",
+                ));
+            }
+            let mut rhs = vec![0.0; kkt.nrows()];
+            for (i, gi) in g.iter().enumerate() {
+                rhs[free.count + i] = -gi;
+            }
+            let step = solvers.kkt_lu.solve(&rhs);
+            let m = theta.len();
+            (
+                free.scatter(&step[..free.count], n),
+                step[free.count..free.count + m].to_vec(),
+            )
+        }
+    };
+    let t4 = c.elapsed().as_secs_f64();
+    if prof {
+        eprintln!("  step: derivatives {t1:.3} s, hessian factor {:.3} s, gradient+assembly {:.3} s, kkt {:.3} s", t2 - t1, t3 - t2, t4 - t3);
+    }
+    let slope = linalg::dot(&g, &dtheta);
+    if !slope.is_finite() || slope >= 0.0 {
+        // Not a descent direction (indefinite model): fall back to steepest descent.
+        let slope = -linalg::dot(&g, &g);
+        return Ok(GaussNewtonStep {
+            dtheta: g.iter().map(|v| -v).collect(),
+            dx: vec![0.0; n],
+            gradient: g,
+            slope,
+            steepest_descent: true,
+        });
+    }
+    Ok(GaussNewtonStep {
+        gradient: g,
+        dtheta,
+        dx,
+        slope,
+        steepest_descent: false,
+    })
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
 pub fn optimize<M: EquilibriumModel>(
     model: &mut M,
@@ -339,46 +462,19 @@ pub fn optimize<M: EquilibriumModel>(
     mut on_step: impl FnMut(usize, f64, f64, f64),
 ) -> Result<InverseResult> {
     let started = Instant::now();
-    let n = model.position_count();
-    let free = FreeMap::new(n, &model.fixed_coordinates());
     let mut theta = theta_start.to_vec();
     let mut x = model.equilibrium(&theta, x_start)?;
     let mut f = objective.value(&x, &theta);
     let mut history = vec![f];
-    let mut hessian_solver = HessianSolver::default();
-    let mut kkt_solver = LuSolver::default();
+    let mut solvers = StepSolvers::default();
     let mut decrement = f64::INFINITY;
     let mut converged = false;
     let mut iterations = 0;
 
     while iterations < options.max_iterations {
-        let (hxx, hxt) = model.second_derivatives(&x, &theta)?;
-        factorize_hessian(model, &free, &hxx, &x, &theta, &mut hessian_solver)?;
-        let hxt_free = free.restrict(&hxt, false);
-        let g = gradient_with(objective, &free, &hessian_solver, &hxt_free, &x, &theta);
-
-        let kkt = kkt_matrix(objective, &free, &free.restrict(&hxx, true), &hxt_free);
-        if !kkt_solver.factorize(&kkt) {
-            return Err(Error::computation(
-                "inverse design",
-                "the Gauss-Newton system is singular",
-            ));
-        }
-        let m = theta.len();
-        let mut rhs = vec![0.0; kkt.nrows()];
-        for (i, gi) in g.iter().enumerate() {
-            rhs[free.count + i] = -gi;
-        }
-        let step = kkt_solver.solve(&rhs);
-        let mut dx = free.scatter(&step[..free.count], n);
-        let mut dtheta = step[free.count..free.count + m].to_vec();
-        let mut slope = linalg::dot(&g, &dtheta);
-        if !slope.is_finite() || slope >= 0.0 {
-            // Not a descent direction (indefinite model): fall back to steepest descent.
-            dtheta = g.iter().map(|v| -v).collect();
-            dx = vec![0.0; n];
-            slope = -linalg::dot(&g, &g);
-        }
+        let GaussNewtonStep {
+            dtheta, dx, slope, ..
+        } = gauss_newton_step(model, objective, &x, &theta, &mut solvers)?;
         decrement = 0.5 * slope.abs();
         if decrement < options.decrement_tolerance {
             converged = true;
@@ -390,7 +486,16 @@ pub fn optimize<M: EquilibriumModel>(
         for _ in 0..options.max_line_search_steps {
             let trial_theta: Vec<f64> = theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
             let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-            if let Ok(trial_x) = model.equilibrium(&trial_theta, &warm) {
+            let c = Instant::now();
+            let solved = model.equilibrium(&trial_theta, &warm);
+            if std::env::var_os("SHRINK_MORPH_PROFILE").is_some() {
+                eprintln!(
+                    "  trial s = {s}: equilibrium {:.3} s ok {}",
+                    c.elapsed().as_secs_f64(),
+                    solved.is_ok()
+                );
+            }
+            if let Ok(trial_x) = solved {
                 let trial_f = objective.value(&trial_x, &trial_theta);
                 if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
                     accepted = Some((trial_theta, trial_x, trial_f));
@@ -551,6 +656,46 @@ mod tests {
                 "component {k}: fd {fd} vs adjoint {}",
                 g[k]
             );
+        }
+    }
+
+    #[test]
+    fn quasi_definite_kkt_solve_matches_lu_of_the_full_system() {
+        let mut model = ToyModel::new(16, 6);
+        let objective = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1, -0.2, 0.4], 0.01);
+        let theta = vec![0.2, 0.1, -0.4, 0.3, 0.0, -0.1];
+        let x = model.equilibrium(&theta, &[0.0; 16]).unwrap();
+        let step =
+            gauss_newton_step(&model, &objective, &x, &theta, &mut StepSolvers::default()).unwrap();
+        assert!(!step.steepest_descent);
+        // Reference: LU of the full KKT matrix.
+        let free = FreeMap::new(16, &model.fixed_coordinates());
+        let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
+        let kkt = kkt_matrix(
+            &objective,
+            &free,
+            &free.restrict(&hxx, true),
+            &free.restrict(&hxt, false),
+        );
+        let mut lu = LuSolver::default();
+        assert!(lu.factorize(&kkt));
+        let mut rhs = vec![0.0; kkt.nrows()];
+        for (i, g) in step.gradient.iter().enumerate() {
+            rhs[free.count + i] = -g;
+        }
+        let reference = lu.solve(&rhs);
+        let dx_ref = free.scatter(&reference[..free.count], 16);
+        for (a, b) in step.dtheta.iter().zip(&reference[free.count..]) {
+            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
+        }
+        for (a, b) in step.dx.iter().zip(&dx_ref) {
+            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
+        }
+        // Δx is the linearized equilibrium change: H Δx + C Δθ = 0 on free coordinates.
+        let h_dx = linalg::mul_vec(&hxx, &step.dx);
+        let c_dt = linalg::mul_vec(&hxt, &step.dtheta);
+        for i in 1..16 {
+            assert!((h_dx[i] + c_dt[i]).abs() < 1e-10, "row {i}");
         }
     }
 
