@@ -30,6 +30,18 @@ pub trait EquilibriumModel {
     /// Equilibrium positions for `theta`, starting from `x_start` (fixed coordinates keep
     /// their values from `x_start`).
     fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>>;
+    /// [`EquilibriumModel::equilibrium`] for a line-search trial: may give up with an error
+    /// after `max_iterations` solver iterations. A trial whose warm start x + s·Δx is that far
+    /// from its equilibrium lies where the linearization is poor, and is rejected anyway.
+    fn trial_equilibrium(
+        &mut self,
+        theta: &[f64],
+        x_start: &[f64],
+        max_iterations: usize,
+    ) -> Result<Vec<f64>> {
+        let _ = max_iterations;
+        self.equilibrium(theta, x_start)
+    }
     /// ∂²W/∂x² (full symmetric storage, `position_count` square) and ∂²W/∂x∂θ
     /// (`position_count × parameter_count`) at (x, θ).
     fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)>;
@@ -107,6 +119,10 @@ impl Objective {
     }
 }
 
+/// Relative objective increase up to which the equilibrium re-solved from the target counts as
+/// the same one as the warm-started chain's.
+const TARGET_RESTART_TOLERANCE: f64 = 0.05;
+
 /// Stopping and line-search settings.
 #[derive(Debug, Clone)]
 pub struct InverseOptions {
@@ -121,6 +137,18 @@ pub struct InverseOptions {
     pub stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
+    /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
+    /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
+    /// of hundreds of iterations were mostly rejected afterwards).
+    pub trial_iterations: usize,
+    /// After convergence, re-solve the equilibrium from the target positions (what
+    /// `simulate --init target.obj` does on the written plate) and, when that lands on
+    /// another equilibrium, continue from it; at most this many times. The returned positions
+    /// are always that last solve from the target (when this is not 0), so the reported
+    /// distance is the plate's. On the beetle the warm-started chain had drifted to a shape
+    /// that the solve from the target does not reach (0.59 % average distance along the
+    /// chain, 3.06 % re-simulated); three restarts reached 1.79 % but took 800 s.
+    pub target_restarts: usize,
 }
 
 impl Default for InverseOptions {
@@ -131,6 +159,8 @@ impl Default for InverseOptions {
             max_line_search_steps: 30,
             stall_fraction: 1e-3,
             stall_window: 5,
+            trial_iterations: 30,
+            target_restarts: 1,
         }
     }
 }
@@ -144,13 +174,16 @@ pub struct InverseResult {
     pub positions: Vec<f64>,
     /// Gauss-Newton steps taken.
     pub iterations: usize,
-    /// Objective after each accepted step, starting with the initial value.
+    /// Objective after each accepted step, starting with the initial value (a restart from
+    /// the target's equilibrium, see [`InverseOptions::target_restarts`], is not an entry).
     pub objective_history: Vec<f64>,
     /// Final decrement.
     pub decrement: f64,
     /// Whether the decrement tolerance was reached (otherwise the line search stalled or the
     /// iteration cap was hit).
     pub converged: bool,
+    /// Times the optimization continued from the equilibrium solved from the target.
+    pub target_restarts: usize,
     /// Wall seconds.
     pub seconds: f64,
 }
@@ -378,13 +411,9 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
     solvers: &mut StepSolvers,
 ) -> Result<GaussNewtonStep> {
     let n = model.position_count();
-    let prof = std::env::var_os("SHRINK_MORPH_PROFILE").is_some();
-    let c = Instant::now();
     let free = FreeMap::new(n, &model.fixed_coordinates());
     let (hxx, hxt) = model.second_derivatives(x, theta)?;
-    let t1 = c.elapsed().as_secs_f64();
     factorize_hessian(model, &free, &hxx, x, theta, &mut solvers.hessian)?;
-    let t2 = c.elapsed().as_secs_f64();
     let hxt_free = free.restrict(&hxt, false);
     let g = gradient_with(objective, &free, &solvers.hessian, &hxt_free, x, theta);
 
@@ -394,7 +423,6 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
         .iter()
         .map(|w| 2.0 * w)
         .collect();
-    let t3 = c.elapsed().as_secs_f64();
     let (dx, dtheta) = match solvers.kkt.factorize(
         &two_mass,
         &objective.regularization_matrix(),
@@ -427,10 +455,6 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
             )
         }
     };
-    let t4 = c.elapsed().as_secs_f64();
-    if prof {
-        eprintln!("  step: derivatives {t1:.3} s, hessian factor {:.3} s, gradient+assembly {:.3} s, kkt {:.3} s", t2 - t1, t3 - t2, t4 - t3);
-    }
     let slope = linalg::dot(&g, &dtheta);
     if !slope.is_finite() || slope >= 0.0 {
         // Not a descent direction (indefinite model): fall back to steepest descent.
@@ -471,54 +495,71 @@ pub fn optimize<M: EquilibriumModel>(
     let mut converged = false;
     let mut iterations = 0;
 
-    while iterations < options.max_iterations {
-        let GaussNewtonStep {
-            dtheta, dx, slope, ..
-        } = gauss_newton_step(model, objective, &x, &theta, &mut solvers)?;
-        decrement = 0.5 * slope.abs();
-        if decrement < options.decrement_tolerance {
-            converged = true;
-            break;
-        }
-
-        let mut s = 1.0;
-        let mut accepted = None;
-        for _ in 0..options.max_line_search_steps {
-            let trial_theta: Vec<f64> = theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
-            let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-            let c = Instant::now();
-            let solved = model.equilibrium(&trial_theta, &warm);
-            if std::env::var_os("SHRINK_MORPH_PROFILE").is_some() {
-                eprintln!(
-                    "  trial s = {s}: equilibrium {:.3} s ok {}",
-                    c.elapsed().as_secs_f64(),
-                    solved.is_ok()
-                );
+    let mut target_restarts = 0;
+    loop {
+        // Objectives since the last (re)start, for the stall test.
+        let mut recent = vec![f];
+        while iterations < options.max_iterations {
+            let GaussNewtonStep {
+                dtheta, dx, slope, ..
+            } = gauss_newton_step(model, objective, &x, &theta, &mut solvers)?;
+            decrement = 0.5 * slope.abs();
+            if decrement < options.decrement_tolerance {
+                converged = true;
+                break;
             }
-            if let Ok(trial_x) = solved {
-                let trial_f = objective.value(&trial_x, &trial_theta);
-                if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
-                    accepted = Some((trial_theta, trial_x, trial_f));
+
+            let mut s = 1.0;
+            let mut accepted = None;
+            for _ in 0..options.max_line_search_steps {
+                let trial_theta: Vec<f64> =
+                    theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
+                let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
+                let solved = model.trial_equilibrium(&trial_theta, &warm, options.trial_iterations);
+                if let Ok(trial_x) = solved {
+                    let trial_f = objective.value(&trial_x, &trial_theta);
+                    if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
+                        accepted = Some((trial_theta, trial_x, trial_f));
+                        break;
+                    }
+                }
+                s *= 0.5;
+            }
+            let Some((new_theta, new_x, new_f)) = accepted else {
+                break;
+            };
+            theta = new_theta;
+            x = new_x;
+            f = new_f;
+            history.push(f);
+            iterations += 1;
+            on_step(iterations, f, decrement, s);
+            recent.push(f);
+            if recent.len() > options.stall_window {
+                let before = recent[recent.len() - 1 - options.stall_window];
+                if before - f < options.stall_fraction * f.abs() {
                     break;
                 }
             }
-            s *= 0.5;
         }
-        let Some((new_theta, new_x, new_f)) = accepted else {
+
+        if options.target_restarts == 0 {
             break;
-        };
-        theta = new_theta;
-        x = new_x;
-        f = new_f;
-        history.push(f);
-        iterations += 1;
-        on_step(iterations, f, decrement, s);
-        if history.len() > options.stall_window {
-            let before = history[history.len() - 1 - options.stall_window];
-            if before - f < options.stall_fraction * f.abs() {
-                break;
-            }
         }
+        // What the written plate does when simulated from the target.
+        let check = model.equilibrium(&theta, &objective.target)?;
+        let check_f = objective.value(&check, &theta);
+        let same = check_f <= f * (1.0 + TARGET_RESTART_TOLERANCE);
+        x = check;
+        f = check_f;
+        if same
+            || target_restarts == options.target_restarts
+            || iterations >= options.max_iterations
+        {
+            break;
+        }
+        target_restarts += 1;
+        converged = false;
     }
 
     Ok(InverseResult {
@@ -528,6 +569,7 @@ pub fn optimize<M: EquilibriumModel>(
         objective_history: history,
         decrement,
         converged,
+        target_restarts,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

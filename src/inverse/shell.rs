@@ -83,6 +83,19 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         Ok(to_coordinates(&eq.positions))
     }
 
+    fn trial_equilibrium(
+        &mut self,
+        theta: &[f64],
+        x_start: &[f64],
+        max_iterations: usize,
+    ) -> Result<Vec<f64>> {
+        let cap = self.options.max_iterations;
+        self.options.max_iterations = cap.min(max_iterations);
+        let result = self.equilibrium(theta, x_start);
+        self.options.max_iterations = cap;
+        result
+    }
+
     fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)> {
         let points = to_points(x);
         Ok((
