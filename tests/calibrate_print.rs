@@ -4,27 +4,10 @@
 //! measurement sheet is read back as `calibrate fit` input, and bad arguments are refused
 //! with one line and no file.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{shrink_morph, temp_dir};
 
-fn shrink_morph(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shrink-morph"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-calib-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::Path;
 
 /// One extruding move of a bar.
 #[derive(Debug, Clone, Copy)]

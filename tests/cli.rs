@@ -1,18 +1,7 @@
 //! The command line as users and slicers see it: help, exit codes and one-line errors.
 
-use std::process::Command;
-
-fn shrink_morph(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shrink-morph"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::shrink_morph;
 
 #[test]
 fn help_lists_every_contract_command_and_option() {

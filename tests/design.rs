@@ -1,27 +1,16 @@
 //! `design` end to end on a small cap we generate: every CONTRACT file is written, the
 //! optimization improves on θ2 = 0, and bad input writes nothing.
 
+mod common;
+use common::{shrink_morph, temp_dir};
+
 use shrink_morph::formats::{PathsFile, PlateFile, Report};
 use shrink_morph::mesh::{self, shapes};
-use std::path::PathBuf;
-use std::process::Command;
 
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-design-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
+/// Exit code and stderr of `shrink-morph ARGS`.
 fn run(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_shrink-morph"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (code, _, err) = shrink_morph(args);
+    (code, err)
 }
 
 #[test]

@@ -3,6 +3,9 @@
 //! every refusal leaving the file untouched, and a run of the real PrusaSlicer when it is
 //! installed (`.ci/run` installs it and sets `SHRINK_MORPH_REQUIRE_PRUSA_SLICER=1`).
 
+mod common;
+use common::{shrink_morph_with_env, temp_dir};
+
 use shrink_morph::mesh::{self, shapes};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,13 +16,6 @@ const PLACEHOLDER_LAYERS: usize = 10;
 fn fixture(name: &str) -> String {
     let path = Path::new(FIXTURES).join(name);
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-pp-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// A small cap the design handles in seconds.
@@ -44,16 +40,10 @@ const FAST: [&str; 6] = [
 ];
 
 fn post_process(args: &[&str], env: &[(&str, &str)]) -> (i32, String) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_shrink-morph"));
-    cmd.arg("post-process").args(args);
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let out = cmd.output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let mut all = vec!["post-process"];
+    all.extend(args);
+    let (code, _, err) = shrink_morph_with_env(&all, env);
+    (code, err)
 }
 
 /// Copies a fixture into `dir` and post-processes it with the small target.

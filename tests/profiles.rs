@@ -1,15 +1,12 @@
 //! Profiles: every shipped file loads, and every kind of broken profile is refused with one
 //! line naming the file, the line and the key.
 
+mod common;
+use common::temp_dir;
+
 use shrink_morph::profiles::{load_material, load_printer, shipped_profiles};
 use shrink_morph::Error;
 use std::path::PathBuf;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-profiles-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// Writes `text` to a file and loads it as a printer, returning the error message.
 fn printer_error(tag: &str, text: &str) -> (String, i32) {

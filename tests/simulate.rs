@@ -1,6 +1,9 @@
 //! Physics tests of the forward simulation (METHOD.md §3; issue 3, item 5), the global
 //! derivative checks of the model and the `simulate` command end to end.
 
+mod common;
+use common::temp_dir;
+
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use shrink_morph::commands::args::SimulateArgs;
 use shrink_morph::commands::simulate::run as run_simulate;
@@ -691,13 +694,6 @@ fn bad_model_inputs_are_errors() {
     let x = perturbed_flat_start(&model);
     assert!(model.energy(&x[1..], &vec![0.0; pos.len()]).is_err());
     assert!(solve_equilibrium(&model, &[0.0], &x, &NewtonOptions::default()).is_err());
-}
-
-fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-simulate-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn count_obj_vertices(path: &std::path::Path) -> usize {
