@@ -10,7 +10,7 @@ use super::design::Design;
 use crate::formats::{self, PlateFile, Report};
 use crate::mesh;
 use crate::profiles::Material;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A directory of cached designs.
 pub struct DesignCache {
@@ -87,11 +87,6 @@ impl DesignCache {
         if !written || staging.exists() {
             let _ = std::fs::remove_dir_all(&staging);
         }
-    }
-
-    /// The cache directory.
-    pub fn dir(&self) -> &Path {
-        &self.dir
     }
 }
 

@@ -226,8 +226,6 @@ pub struct MachineState {
     pub retracted_mm: f64,
     /// Speed of that retraction (mm/s), if any.
     pub retract_speed_mm_s: Option<f64>,
-    /// Last known Z (mm).
-    pub z_mm: Option<f64>,
     /// Highest Z of an extruding move (mm).
     pub max_print_z_mm: Option<f64>,
     /// Bounding box of extruding moves outside skirt and brim: (min, max) in bed mm.
@@ -305,9 +303,6 @@ pub fn scan(text: &str, mut state: MachineState) -> MachineState {
                             Some(v)
                         };
                     }
-                }
-                if pos[2].is_some() {
-                    state.z_mm = pos[2];
                 }
                 let de = match arg('E') {
                     Some(v) if state.relative_e => v,

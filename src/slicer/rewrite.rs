@@ -206,13 +206,9 @@ pub fn our_block(notes: &[String], body: &str, restore_e_mm: Option<f64>) -> Str
     out
 }
 
-/// `text` with `\n` line endings converted to `newline`.
+/// `text` (written with `\n` line endings) with `newline` line endings.
 pub fn with_newlines(text: &str, newline: &str) -> String {
-    if newline == "\n" {
-        text.to_string()
-    } else {
-        text.replace("\r\n", "\n").replace('\n', newline)
-    }
+    text.replace('\n', newline)
 }
 
 #[cfg(test)]

@@ -96,11 +96,6 @@ impl SlicerConfig {
         self.values.get(key).map(String::as_str)
     }
 
-    /// Number of keys.
-    pub fn len(&self) -> usize {
-        self.values.len()
-    }
-
     /// True without any key.
     pub fn is_empty(&self) -> bool {
         self.values.is_empty()
