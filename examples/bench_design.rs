@@ -7,28 +7,13 @@
 //! memory. The accuracy that counts is the last figure: the written plate re-simulated from
 //! the target positions, as `simulate --init target.obj` does.
 
-use shrink_morph::commands::args::{Cli, Command};
+#[path = "bench_common/mod.rs"]
+mod bench_common;
+use bench_common::{bench_model, peak_memory_mib};
+
 use shrink_morph::commands::design::{compute, distances, material_with_layers};
 use shrink_morph::progress::Progress;
 use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
-use std::path::PathBuf;
-
-fn peak_memory_mib() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM"))
-                .map(|l| l.to_string())
-        })
-        .and_then(|l| {
-            l.split_whitespace()
-                .nth(1)
-                .and_then(|v| v.parse::<f64>().ok())
-        })
-        .map(|kib| kib / 1024.0)
-        .unwrap_or(f64::NAN)
-}
 
 fn main() {
     let models: Vec<String> = std::env::args().skip(1).collect();
@@ -37,42 +22,15 @@ fn main() {
     } else {
         models
     };
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let shared = root.join("../shared/meshes");
     for name in models {
-        // (file, width, wD, min faces) as in the reference runs.
-        let (file, width, wd, min_faces) = match name.as_str() {
-            "saddle" => ("saddle.obj", 100.0, 0.0, 2048),
-            "beetle" => ("beetle.obj", 200.0, 0.0, 2112),
-            "face" => ("face.obj", 200.0, 0.1, 3996),
-            "top" => ("top.obj", 250.0, 0.0, 3584),
-            "hat" => ("hat.obj", 100.0, 0.1, 11008),
-            "hemisphere" => ("hemisphere.obj", 150.0, 0.1, 3248),
-            "cap" => ("cap.obj", 100.0, 0.0, 1000),
-            other => {
-                eprintln!("unknown model {other}");
-                continue;
-            }
-        };
-        let path = if name == "cap" {
-            root.join("examples/meshes").join(file)
-        } else {
-            shared.join(file)
-        };
-        let argv = [
-            "shrink-morph".to_string(),
-            "design".into(),
-            path.to_string_lossy().into_owned(),
-            "--width".into(),
-            width.to_string(),
-            "--smoothing".into(),
-            wd.to_string(),
-            "--min-faces".into(),
-            min_faces.to_string(),
-        ];
-        let cli = <Cli as clap::Parser>::parse_from(argv);
-        let Command::Design(args) = cli.command else {
-            unreachable!()
+        let Some(bench_common::BenchModel {
+            path,
+            args,
+            reference_s,
+        }) = bench_model(&name)
+        else {
+            eprintln!("unknown model {name}");
+            continue;
         };
         let material = material_with_layers(&args.options.profiles.material, None).unwrap();
         match compute(&path, &args, &material, Progress::new(false)) {
@@ -94,11 +52,13 @@ fn main() {
                     Err(e) => format!("failed: {e}"),
                 };
                 println!(
-                    "{name}: {} faces | flatten {:.2} s | simulate {:.2} s ({} it) | optimize {:.2} s ({} GN) | dist θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} % | re-simulated from target {check} | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s ({:.1}× ref) | simulate {:.2} s ({} it, {:.1}× ref) | optimize {:.2} s ({} GN) | dist θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} % | re-simulated from target {check} | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
+                    reference_s.0 / r.timings_s.parameterization,
                     r.timings_s.simulation,
                     r.iterations.newton_initial,
+                    reference_s.1 / r.timings_s.simulation,
                     r.timings_s.optimization,
                     r.iterations.gauss_newton,
                     r.distance_initial.avg_pct,

@@ -15,8 +15,7 @@ use shrink_morph::formats::PlateFile;
 use shrink_morph::mesh::Topology;
 use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
 use shrink_morph::simulate::{
-    perturbed_flat_start, solve_equilibrium, triangle_shape_operator, Equilibrium, NewtonOptions,
-    ShellModel,
+    perturbed_flat_start, solve_equilibrium, Equilibrium, NewtonOptions, ShellModel,
 };
 use std::collections::HashMap;
 
@@ -286,28 +285,33 @@ fn rotate_points(pos: &[Vector2<f64>], angle: f64, centre: Vector2<f64>) -> Vec<
     pos.iter().map(|p| centre + r * (p - centre)).collect()
 }
 
+/// `FᵀΛF` of every face of `plate` (θ1 = 0, so the path frame is the plate frame) placed
+/// at `x`, and the model.
+fn shape_model(plate: &[Vector2<f64>], faces: &[[usize; 3]]) -> ShellModel {
+    let topo = Topology::build(plate.len(), faces).unwrap();
+    ShellModel::new(plate, faces, &topo, &vec![0.0; faces.len()], &material()).unwrap()
+}
+
 #[test]
 fn shape_operator_gives_inverse_radius_on_cylinders_and_spheres() {
     let radius = 20.0;
-    // Strip-triangulated cylinder (a grid wrapped around the axis y), and the same wrapped
-    // at 30° to the grid lines and on an equilateral mesh: 1/R along the circles, 0 along the
-    // axis, per face for the strip and on average otherwise.
-    let cases: [(&str, Mesh2, f64, bool); 3] = [
-        ("strip", grid(40.0, 40.0, 1.0), 0.0, true),
-        ("grid at 30°", grid(40.0, 40.0, 1.0), 30.0, false),
+    // A plate wrapped isometrically around a cylinder of axis y: on a strip grid, the same
+    // grid at 30° to the axis and an equilateral mesh at 17°, every interior face must see
+    // 1/R around the circles and 0 along the axis (Grinspun's operator passes only the strip
+    // case per face, the 30° grid only on average).
+    let cases: [(&str, Mesh2, f64); 3] = [
+        ("strip", grid(40.0, 40.0, 1.0), 0.0),
+        ("grid at 30°", grid(40.0, 40.0, 1.0), 30.0),
         (
             "equilateral at 17°",
-            lattice_mesh(1.0, 40.0, |p| p.x.abs() < 20.0 && p.y.abs() < 20.0),
+            lattice_mesh(1.0, 40.0, |p| {
+                (p.x - 20.0).abs() < 20.0 && (p.y - 20.0).abs() < 20.0
+            }),
             17.0,
-            true,
         ),
     ];
-    for (name, (pos, faces), angle_deg, per_face) in cases {
-        let centre = if name == "equilateral at 17°" {
-            Vector2::zeros()
-        } else {
-            Vector2::new(20.0, 20.0)
-        };
+    let centre = Vector2::new(20.0, 20.0);
+    for (name, (pos, faces), angle_deg) in cases {
         let plate = rotate_points(&pos, angle_deg.to_radians(), centre);
         let x: Vec<Vector3<f64>> = plate
             .iter()
@@ -316,82 +320,76 @@ fn shape_operator_gives_inverse_radius_on_cylinders_and_spheres() {
                 Vector3::new(radius * a.sin(), p.y, radius * (1.0 - a.cos()))
             })
             .collect();
-        let topo = Topology::build(x.len(), &faces).unwrap();
-        let mut mean = Matrix2::zeros();
+        let model = shape_model(&plate, &faces);
+        let topo = Topology::build(plate.len(), &faces).unwrap();
+        let mut worst: f64 = 0.0;
         let mut n = 0;
-        for f in 0..faces.len() {
-            if (centroid2(&plate, &faces[f]) - centre).norm() > 8.0 {
+        for (f, face) in faces.iter().enumerate() {
+            if topo.face_neighbors[f].iter().any(Option::is_none)
+                || (centroid2(&plate, face) - centre).norm() > 15.0
+            {
                 continue;
             }
-            let op = triangle_shape_operator(&x, &faces, &topo, f);
-            let c = faces[f].iter().map(|&v| x[v]).sum::<Vector3<f64>>() / 3.0;
-            let a = c.x.atan2(radius - c.z);
-            let around = Vector3::new(a.cos(), 0.0, a.sin());
-            let axis = Vector3::y();
-            let m = Matrix2::new(
-                around.dot(&(op * around)),
-                around.dot(&(op * axis)),
-                axis.dot(&(op * around)),
-                axis.dot(&(op * axis)),
-            ) * radius;
-            if per_face {
-                // Bends towards its +z normal: −1/R in this convention.
-                assert!((m[(0, 0)] + 1.0).abs() < 0.02, "{name} face {f}: {m}");
-                assert!(
-                    m[(1, 1)].abs() < 0.02 && m[(0, 1)].abs() < 0.02,
-                    "{name}: {m}"
-                );
-            }
-            mean += m;
+            // Plate x runs around the circles, plate y along the axis; bending towards the +z
+            // normal is −1/R in the model's convention.
+            let m = model.pulled_back_shape_operator(f, &x) * radius;
+            let err = (m - Matrix2::new(-1.0, 0.0, 0.0, 0.0)).abs().max();
+            assert!(err < 0.02, "{name} face {f}: {m}");
+            worst = worst.max(err);
             n += 1;
         }
-        mean /= n as f64;
-        assert!((mean[(0, 0)] + 1.0).abs() < 0.02, "{name}: {mean}");
-        assert!(
-            mean[(1, 1)].abs() < 0.02 && mean[(0, 1)].abs() < 0.02,
-            "{name}: {mean}"
-        );
+        assert!(n > 300, "{name}: {n} faces checked");
+        eprintln!("cylinder, {name}: worst per-face error {worst:.5} (×1/R)");
     }
 
-    // Sphere: subdivided icosahedron, outward normals: +1/R in every tangent direction.
-    let (x, faces) = icosphere(radius, 4);
-    let topo = Topology::build(x.len(), &faces).unwrap();
+    // Sphere: the upper part of a subdivided icosahedron, its plate the azimuthal equidistant
+    // map (not isometric: 10 % stretched around at the rim), outward normals: the shape
+    // operator (FᵀF)⁻¹FᵀΛF is I/R.
+    let (x_all, faces_all) = icosphere(radius, 4);
+    let faces: Vec<[usize; 3]> = faces_all
+        .into_iter()
+        .filter(|f| f.iter().all(|&v| x_all[v].z > 0.5 * radius))
+        .collect();
+    let plate: Vec<Vector2<f64>> = x_all
+        .iter()
+        .map(|p| {
+            let r = p.xy().norm();
+            let arc = radius * (p.z / radius).clamp(-1.0, 1.0).acos();
+            if r > 0.0 {
+                p.xy() * (arc / r)
+            } else {
+                Vector2::zeros()
+            }
+        })
+        .collect();
+    let used: std::collections::HashSet<usize> = faces.iter().flatten().copied().collect();
+    let model = shape_model(&plate, &faces);
+    let topo = Topology::build(plate.len(), &faces).unwrap();
     let mut worst: f64 = 0.0;
-    let mut mean_all = 0.0;
-    let mut principal_mean = [0.0; 2];
+    let mut mean = Matrix2::zeros();
+    let mut n = 0;
     for f in 0..faces.len() {
-        let op = triangle_shape_operator(&x, &faces, &topo, f);
-        let [a, b, c] = faces[f].map(|v| x[v]);
-        let n = (b - a).cross(&(c - a)).normalize();
-        let eig = nalgebra::SymmetricEigen::new(op * radius);
-        let mut vals: Vec<f64> = eig.eigenvalues.iter().copied().collect();
-        vals.sort_by(f64::total_cmp);
-        // One eigenvalue (the normal direction) is zero, the two tangent ones are 1/R.
-        assert!(vals[0].abs() < 1e-9, "face {f}: {vals:?}");
-        assert!((n.dot(&(op * n))).abs() < 1e-9);
-        let mean = 0.5 * (vals[1] + vals[2]);
-        worst = worst.max((mean - 1.0).abs());
-        mean_all += mean / faces.len() as f64;
-        principal_mean[0] += vals[1] / faces.len() as f64;
-        principal_mean[1] += vals[2] / faces.len() as f64;
-        // Per face the operator is only consistent on average on the irregular triangles of a
-        // subdivided icosahedron (it is exact on equilateral ones): a loose per-face bound,
-        // the 2 % bound on the average below.
-        assert!((mean - 1.0).abs() < 0.2, "face {f}: {vals:?}");
+        if topo.face_neighbors[f].iter().any(Option::is_none) {
+            continue;
+        }
+        let fg = model.deformation_gradient(f, &x_all);
+        let metric = fg.transpose() * fg;
+        let op = metric.try_inverse().unwrap() * model.pulled_back_shape_operator(f, &x_all);
+        let err = (op * radius - Matrix2::identity()).abs().max();
+        worst = worst.max(err);
+        mean += op * radius;
+        n += 1;
     }
+    mean /= n as f64;
     eprintln!(
-        "sphere: mean {mean_all:.4}, principal means {principal_mean:?}, worst per-face mean-curvature error {worst:.4}"
+        "sphere: {n} faces of {}, worst per-face error {worst:.4}, mean {mean}",
+        used.len()
     );
-    assert!(
-        (mean_all - 1.0).abs() < 0.02,
-        "sphere mean curvature {mean_all}"
-    );
-    for p in principal_mean {
-        assert!(
-            (p - 1.0).abs() < 0.02,
-            "sphere principal curvatures {principal_mean:?}"
-        );
-    }
+    assert!(n > 200);
+    // Per face the fit is first-order accurate on this irregular, non-isometric plate
+    // (measured 2.3 %; Grinspun's operator errs by up to 20 % per face here).
+    assert!(worst < 0.03, "sphere: worst per-face error {worst}");
+    assert!((mean - Matrix2::identity()).abs().max() < 0.005, "{mean}");
 }
 
 /// Icosahedron subdivided `levels` times, projected onto the sphere of `radius`.
@@ -504,11 +502,42 @@ fn circular_paths_make_a_dome_and_radial_paths_a_saddle() {
                 c.y.atan2(c.x) + offset
             })
             .collect();
-        let (_, eq) = simulate(&pos, &faces, &theta1, &vec![0.0; pos.len()], &mat);
-        let defect = angle_defect(&pos, &faces, &eq.positions, &boundary, 0.8 * disc_radius);
-        eprintln!(
-            "{name}: integrated Gaussian curvature {defect:.3} (metric predicts {predicted:.3})"
-        );
+        // The frustrated plate has several equilibria (a flat-ish, strained one among them):
+        // the prediction is the lowest-energy one from a few starts, the perturbed flat plate
+        // and shrunk plates with two and three waves around the centre.
+        let model = ShellModel::new(&pos, &faces, &topo, &theta1, &mat).unwrap();
+        let theta2 = vec![0.0; pos.len()];
+        let waves = |count: f64| -> Vec<Vector3<f64>> {
+            pos.iter()
+                .map(|p| {
+                    let z = 0.02 * p.norm_squared() * (count * p.y.atan2(p.x)).cos();
+                    Vector3::new(l1 * p.x, l1 * p.y, z)
+                })
+                .collect()
+        };
+        let mut best: Option<(f64, f64)> = None;
+        for (start, x0) in [
+            ("flat", perturbed_flat_start(&model)),
+            ("2 waves", waves(2.0)),
+            ("3 waves", waves(3.0)),
+        ] {
+            let eq = solve_equilibrium(&model, &theta2, &x0, &NewtonOptions::default()).unwrap();
+            assert!(
+                eq.converged,
+                "{name} from {start}: decrement {}",
+                eq.decrement
+            );
+            let energy = model.energy(&eq.positions, &theta2).unwrap();
+            let defect = angle_defect(&pos, &faces, &eq.positions, &boundary, 0.8 * disc_radius);
+            eprintln!(
+                "{name} from {start}: energy {energy:.3}, integrated Gaussian curvature \
+                 {defect:.3} (metric predicts {predicted:.3})"
+            );
+            if best.is_none_or(|(e, _)| energy < e) {
+                best = Some((energy, defect));
+            }
+        }
+        let (_, defect) = best.unwrap();
         assert!(defect * predicted > 0.0, "{name}: wrong sign {defect}");
         if name == "dome" {
             assert!(
@@ -516,9 +545,9 @@ fn circular_paths_make_a_dome_and_radial_paths_a_saddle() {
                 "{name}: {defect} vs {predicted}"
             );
         } else {
-            // The excess angle would need a strongly wavy shell; bending stiffness lets the
-            // plate realize only part of it (measured −2.1 of −5.4), the rest is in-plane strain.
-            assert!(defect / predicted > 0.25, "{name}: {defect} vs {predicted}");
+            // The excess angle needs a wavy shell; bending stiffness leaves part of it as
+            // in-plane strain (measured −4.93 of −5.42).
+            assert!(defect / predicted > 0.75, "{name}: {defect} vs {predicted}");
         }
     }
 }

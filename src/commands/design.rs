@@ -97,19 +97,31 @@ pub fn material_with_layers(name: &str, layers: Option<u32>) -> Result<Material>
     Ok(material)
 }
 
-/// Runs the pipeline up to the optimized plate.
-pub fn compute(
-    target_path: &Path,
-    args: &DesignArgs,
-    material: &Material,
-    progress: Progress,
-) -> Result<Design> {
-    let o = &args.options;
-    let started = Instant::now();
-    let mut report = Report::default();
+/// The flat plate of a target, ready to simulate (METHOD.md §1–2 and the print side).
+pub struct PreparedPlate {
+    /// Target at the final scale (same vertices and faces as the plate).
+    pub target: TriMesh,
+    /// Plate positions (mm).
+    pub plate_positions: Vec<nalgebra::Vector2<f64>>,
+    /// θ1 per face (radians).
+    pub theta1: Vec<f64>,
+    /// The shell model of the plate.
+    pub model: ShellModel,
+    /// Distortion figures of the flattening.
+    pub distortion: report::Distortion,
+    /// Time of the parameterization (s).
+    pub parameterization_s: f64,
+}
 
+/// Loads, scales, subdivides and flattens a target, and turns the plate the side up that
+/// curls like the target.
+pub fn prepare_plate(
+    target_path: &Path,
+    options: &super::args::DesignOptions,
+    material: &Material,
+) -> Result<PreparedPlate> {
+    let o = options;
     let (input, _topology, _summary) = mesh::load_target(target_path)?;
-    let spinner = progress.spinner("flatten");
     let t = Instant::now();
     let scaled = flatten::scale_to_width(&input, o.width)?;
     let (prepared, _subdivision) = mesh::subdivide_to_min_faces(&scaled, o.min_faces)?;
@@ -127,14 +139,10 @@ pub fn compute(
         material.shrinkage.lambda2,
         &flat_options,
     )?;
-    report.timings_s.parameterization = t.elapsed().as_secs_f64();
-    report.distortion = Some(flat.distortion.clone());
-    spinner.finish_and_clear();
-    let mut target = flat.target.clone();
-    let mut plate_positions = flat.plate_positions.clone();
-    let mut theta1 = flat.theta1.clone();
-    report.faces = target.face_count();
-    report.vertices = target.vertex_count();
+    let parameterization_s = t.elapsed().as_secs_f64();
+    let mut target = flat.target;
+    let mut plate_positions = flat.plate_positions;
+    let mut theta1 = flat.theta1;
 
     let build_model = |target: &TriMesh, plate: &[nalgebra::Vector2<f64>], theta1: &[f64]| {
         let topology = Topology::build(target.vertex_count(), &target.faces)
@@ -147,6 +155,40 @@ pub fn compute(
         orientation::flip_side(&mut plate_positions, &mut theta1, &mut target);
         model = build_model(&target, &plate_positions, &theta1)?;
     }
+    Ok(PreparedPlate {
+        target,
+        plate_positions,
+        theta1,
+        model,
+        distortion: flat.distortion,
+        parameterization_s,
+    })
+}
+
+/// Runs the pipeline up to the optimized plate.
+pub fn compute(
+    target_path: &Path,
+    args: &DesignArgs,
+    material: &Material,
+    progress: Progress,
+) -> Result<Design> {
+    let started = Instant::now();
+    let mut report = Report::default();
+
+    let spinner = progress.spinner("flatten");
+    let PreparedPlate {
+        target,
+        plate_positions,
+        theta1,
+        model,
+        distortion,
+        parameterization_s,
+    } = prepare_plate(target_path, &args.options, material)?;
+    report.timings_s.parameterization = parameterization_s;
+    report.distortion = Some(distortion);
+    spinner.finish_and_clear();
+    report.faces = target.face_count();
+    report.vertices = target.vertex_count();
 
     // Initial simulation from the target shape (selects the branch near it).
     let spinner = progress.spinner("simulate");

@@ -9,19 +9,32 @@
 //! - With `F = Σ_i x_i d_iᵀ` (3×2, path frame; `d_i` the rest gradient of the barycentric
 //!   coordinate of vertex `i` in path-frame coordinates), `FᵀF` is quadratic in the positions,
 //!   so the membrane strain has a constant Hessian per Voigt component.
-//! - For the triangle shape operator `Λ = Σ_e θ_e ℓ_e/(2A) t̂_e t̂_eᵀ` one has
-//!   `Fᵀ t̂_e = ±(2A/ℓ_e) d_k` (k the corner opposite e), hence
-//!   `FᵀΛF = Σ_k s_k d_k d_kᵀ` with `s_k = θ_k · 2A/ℓ_k` (dihedral angle times the triangle's
-//!   height at corner k). The bending strain is then *linear* in the three scalars `s_k`, and
-//!   only `s_k` (a function of four vertices) needs a Hessian: its gradient is written by
-//!   hand below and differentiated once more with forward-mode [`Dual`] numbers.
+//! - Shape operator (our departure from METHOD.md's Grinspun operator, see the README): the
+//!   bending term needs `FᵀΛF`, the second fundamental form in plate coordinates. We take it
+//!   as the Hessian of the quadratic height function over the plate that vanishes on the
+//!   face's corners and passes through the opposite vertices, whose heights above the face
+//!   plane are `−m_k` with `m_k = θ_k·h_k` (θ_k the signed dihedral angle of edge k, h_k the
+//!   distance of the opposite vertex from that edge; to first order, and without the height's
+//!   fold-over ambiguity past 90°). It is still a dihedral-angle operator, but its weights
+//!   come from the actual position of each neighbour in the plate, so it reproduces any
+//!   quadratic surface on any triangulation; Grinspun's `Σ_e θ_e ℓ_e/(2A) t̂ t̂ᵀ` is exact
+//!   only when the edges follow the curvature directions (on a grid at 30° to a ribbon's
+//!   paths it errs by ±50 % from face to face, and the minimizer trades that for 11 % of
+//!   spurious curvature across the paths).
+//!   The weights are rest constants per face, so `FᵀΛF = Σ_k m_k Q_k` is *linear* in the
+//!   three measures, and only `m_k` (a function of four vertices) needs a Hessian: its
+//!   gradient is written by hand below and differentiated once more with forward-mode
+//!   [`Dual`] numbers.
+//! - On a boundary face the missing neighbours leave some curvature modes unmeasured; they
+//!   are left free (minimized out of the energy in the material norm), as Grinspun's operator
+//!   leaves boundary edges out.
 //!
-//! Sign convention: θ_e > 0 when the faces fold away from their normals (convex seen from the
-//! normal side, e.g. a sphere with outward normals), so `Λ` is the differential of the normal:
-//! a surface that curves *towards* its normal has negative curvature in this convention.
+//! Sign convention: `Λ` is positive when the surface curves away from its normal (convex seen
+//! from the normal side, e.g. a sphere with outward normals), so it is the differential of the
+//! normal: a surface that curves *towards* its normal has negative curvature.
 
 use super::dual::{cross, dot, scale, sub, Dual, Real, V3};
-use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// Number of unknowns of a face's stencil (6 vertices × 3 coordinates).
 pub const STENCIL_DOFS: usize = 18;
@@ -80,12 +93,30 @@ pub struct FaceRest {
     /// `d[i]`: gradient of the barycentric coordinate of corner `i` with respect to
     /// path-frame coordinates (mm⁻¹); `F = Σ_i x_i d[i]ᵀ`.
     pub d: [[f64; 2]; 3],
+    /// `Q_k`: second fundamental form (path frame) per unit flap measure of corner `k`,
+    /// `FᵀΛF = Σ_k m_k Q_k` (mm⁻²); zero for boundary edges.
+    curvature_basis: [Matrix2<f64>; 3],
+    /// Columns: Voigt vectors of `S·Q_k`, so the bending strain is `Σ_k m_k β_k − S·B̄`.
+    bending_basis: Matrix3<f64>,
+    /// Material norm of the bending strain with the modes the stencil cannot measure removed
+    /// (the full norm C on interior faces).
+    bending_norm: Matrix3<f64>,
 }
 
+/// Relative size below which a singular value of a face's height-fit system counts as zero
+/// (the curvature mode it controls is then unmeasured, as on boundary faces).
+const FIT_RELATIVE_TOLERANCE: f64 = 1e-6;
+
 impl FaceRest {
-    /// Rest data of the plate triangle `p` with path direction `theta1_rad`; `None` when the
-    /// triangle is degenerate.
-    pub fn new(p: [[f64; 2]; 3], theta1_rad: f64) -> Option<Self> {
+    /// Rest data of the plate triangle `p` with path direction `theta1_rad` and the plate
+    /// positions of the vertices opposite its corners (`None` across boundary edges); `None`
+    /// when the triangle is degenerate.
+    pub fn new(
+        p: [[f64; 2]; 3],
+        theta1_rad: f64,
+        opposite: [Option<[f64; 2]>; 3],
+        mat: &ElementMaterial,
+    ) -> Option<Self> {
         let e1 = [p[1][0] - p[0][0], p[1][1] - p[0][1]];
         let e2 = [p[2][0] - p[0][0], p[2][1] - p[0][1]];
         let det = e1[0] * e2[1] - e1[1] * e2[0];
@@ -102,9 +133,19 @@ impl FaceRest {
         let d1 = [m[(0, 0)], m[(0, 1)]];
         let d2 = [m[(1, 0)], m[(1, 1)]];
         let d0 = [-d1[0] - d2[0], -d1[1] - d2[1]];
+        let d = [d0, d1, d2];
+        let barycentric = |q: [f64; 2]| {
+            let l = inv * Vector2::new(q[0] - p[0][0], q[1] - p[0][1]);
+            [1.0 - l.x - l.y, l.x, l.y]
+        };
+        let (curvature_basis, bending_basis, bending_norm) =
+            height_fit(&d, opposite.map(|o| o.map(barycentric)), mat);
         Some(FaceRest {
             area_mm2: 0.5 * det.abs(),
-            d: [d0, d1, d2],
+            d,
+            curvature_basis,
+            bending_basis,
+            bending_norm,
         })
     }
 
@@ -119,17 +160,6 @@ impl FaceRest {
         f
     }
 
-    /// Voigt coefficients β_k of `S·d_k d_kᵀ`: the bending strain is `Σ_k s_k β_k − S·B̄`.
-    #[inline]
-    fn bending_basis(&self, mat: &ElementMaterial) -> Matrix3<f64> {
-        let mut b = Matrix3::zeros();
-        for k in 0..3 {
-            let d = self.d[k];
-            b.set_column(k, &mat.voigt(d[0] * d[0], d[1] * d[1], d[0] * d[1]));
-        }
-        b
-    }
-
     /// Constant matrices K⁽ᶜ⁾ with membrane strain ε_c = Σ_ij (x_i·x_j) K⁽ᶜ⁾_ij − δ_c.
     #[inline]
     fn membrane_basis(&self, mat: &ElementMaterial) -> [Matrix3<f64>; 3] {
@@ -142,6 +172,67 @@ impl FaceRest {
     }
 }
 
+/// The height fit of a face, all in rest (path-frame) coordinates: `z(u) = Σ_j c_j φ_j(u)`
+/// with `φ_j = λ_{j+1} λ_{j+2}` (the quadratics that vanish on the corners, λ barycentric),
+/// `M c = z` at the opposite vertices (`M_kj = φ_j(o_k)`), and `FᵀΛF = −∇²z = −Σ_j c_j H_j`,
+/// `H_j = d_{j+1} d_{j+2}ᵀ + d_{j+2} d_{j+1}ᵀ`. The heights are `z_k = −m_k` to first order
+/// (`m_k = θ_k·h_k`, h_k the distance of the opposite vertex from the edge), so
+/// `FᵀΛF = Σ_j (M⁺m)_j H_j`. Returns `Q_k` (the curvature per unit `m_k`), the Voigt columns
+/// of `S·Q_k`, and the bending norm with the modes the stencil does not measure removed.
+fn height_fit(
+    d: &[[f64; 2]; 3],
+    opposite_barycentric: [Option<[f64; 3]>; 3],
+    mat: &ElementMaterial,
+) -> ([Matrix2<f64>; 3], Matrix3<f64>, Matrix3<f64>) {
+    let dv = d.map(|x| Vector2::new(x[0], x[1]));
+    let hess: [Matrix2<f64>; 3] = std::array::from_fn(|j| {
+        let (a, b) = (dv[(j + 1) % 3], dv[(j + 2) % 3]);
+        a * b.transpose() + b * a.transpose()
+    });
+    let mut fit = Matrix3::zeros();
+    for (k, o) in opposite_barycentric.iter().enumerate() {
+        if let Some(l) = o {
+            for j in 0..3 {
+                fit[(k, j)] = l[(j + 1) % 3] * l[(j + 2) % 3];
+            }
+        }
+    }
+    // Pseudo-inverse of M; the right singular vectors it drops span the unmeasured modes.
+    let svd = fit.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        unreachable!("nalgebra returns U and Vᵀ when asked for them")
+    };
+    let sigma_max = svd.singular_values.max();
+    let mut pinv = Matrix3::zeros();
+    let mut free = Vec::new();
+    for i in 0..3 {
+        let sigma = svd.singular_values[i];
+        let v = v_t.row(i).transpose();
+        if sigma > 0.0 && sigma > FIT_RELATIVE_TOLERANCE * sigma_max {
+            pinv += v * u.column(i).transpose() / sigma;
+        } else {
+            free.push(v);
+        }
+    }
+    let curvature_of = |c: &Vector3<f64>| c[0] * hess[0] + c[1] * hess[1] + c[2] * hess[2];
+    let q: [Matrix2<f64>; 3] = std::array::from_fn(|k| curvature_of(&pinv.column(k).into_owned()));
+    let voigt = |m: &Matrix2<f64>| mat.voigt(m[(0, 0)], m[(1, 1)], m[(0, 1)]);
+    let basis = Matrix3::from_columns(&q.map(|m| voigt(&m)));
+    let mut norm = mat.norm;
+    if !free.is_empty() {
+        // Energy minimized over the free modes' amplitudes: C − C Φ (ΦᵀCΦ)⁻¹ ΦᵀC.
+        let columns: Vec<Vector3<f64>> = free.iter().map(|c| voigt(&curvature_of(c))).collect();
+        let modes = nalgebra::Matrix3xX::from_columns(&columns);
+        let c_modes = mat.norm * &modes;
+        let gram = modes.transpose() * &c_modes;
+        if let Some(inv) = gram.try_inverse() {
+            let reduced = mat.norm - &c_modes * inv * c_modes.transpose();
+            norm = 0.5 * (reduced + reduced.transpose());
+        }
+    }
+    (q, basis, norm)
+}
+
 /// Positions of a face's stencil, in slot order; missing opposite vertices (boundary edges)
 /// are `None`.
 #[derive(Debug, Clone, Copy)]
@@ -152,15 +243,17 @@ pub struct StencilPositions {
     pub opposite: [Option<Vector3<f64>>; 3],
 }
 
-/// The four vertices that define `s_k` for corner `k`: edge start and end as the face runs
-/// it, the corner itself and the opposite vertex, with their stencil slots.
+/// Stencil slots of the flap of corner `k`, the four vertices that define its measure
+/// `m_k = θ_k · h_k`, seen from the neighbour: the edge as the neighbour runs it, the opposite
+/// vertex, then the corner.
 #[inline]
-fn hinge(k: usize) -> [usize; 4] {
-    [(k + 1) % 3, (k + 2) % 3, k, 3 + k]
+fn flap(k: usize) -> [usize; 4] {
+    [(k + 2) % 3, (k + 1) % 3, 3 + k, k]
 }
 
 /// `s = θ · 2A/ℓ` and its gradient for the hinge `x = [x0, x1, x2, x3]`: edge x0→x1 as run
-/// by the face (x0, x1, x2), x3 the opposite vertex of the neighbour (x1, x0, x3).
+/// by the face (x0, x1, x2), x3 the opposite vertex of the neighbour (x1, x0, x3); θ the
+/// signed dihedral angle, 2A/ℓ the height of x2 over the edge.
 fn hinge_value_and_gradient<T: Real>(x: &[V3<T>; 4]) -> (T, [V3<T>; 4]) {
     let one = T::constant(1.0);
     let e = sub(&x[1], &x[0]);
@@ -257,29 +350,25 @@ pub fn hinge_gradient(x: &[Vector3<f64>; 4]) -> SVector<f64, 12> {
     SVector::from_fn(|i, _| grad[i / 3][i % 3])
 }
 
-/// Hinge positions for corner `k` of a stencil, if the edge is interior.
+/// Flap positions for corner `k` of a stencil, if the edge is interior.
 #[inline]
-fn hinge_positions(pos: &StencilPositions, k: usize) -> Option<[Vector3<f64>; 4]> {
+fn flap_positions(pos: &StencilPositions, k: usize) -> Option<[Vector3<f64>; 4]> {
     let o = pos.opposite[k]?;
-    let [a, b, c, _] = hinge(k);
-    Some([pos.corners[a], pos.corners[b], pos.corners[c], o])
+    let [a, b, _, c] = flap(k);
+    Some([pos.corners[a], pos.corners[b], o, pos.corners[c]])
 }
 
-/// The three `s_k` of a face (0 on boundary edges): `FᵀΛF = Σ_k s_k d_k d_kᵀ`.
-pub fn face_hinge_values(pos: &StencilPositions) -> [f64; 3] {
-    std::array::from_fn(|k| hinge_positions(pos, k).map_or(0.0, |x| hinge_value(&x)))
+/// The three flap measures `m_k = θ_k·h_k` of a face (0 on boundary edges):
+/// `FᵀΛF = Σ_k m_k Q_k`.
+pub fn face_flap_measures(pos: &StencilPositions) -> [f64; 3] {
+    std::array::from_fn(|k| flap_positions(pos, k).map_or(0.0, |x| hinge_value(&x)))
 }
 
 /// Second fundamental form in the path frame, `FᵀΛF` (2×2, mm⁻¹ after division by the
 /// squared stretches), of a face at `pos`.
 pub fn path_frame_shape_operator(rest: &FaceRest, pos: &StencilPositions) -> Matrix2<f64> {
-    let s = face_hinge_values(pos);
-    let mut m = Matrix2::zeros();
-    for (k, sk) in s.iter().enumerate() {
-        let d = nalgebra::Vector2::new(rest.d[k][0], rest.d[k][1]);
-        m += *sk * d * d.transpose();
-    }
-    m
+    let m = face_flap_measures(pos);
+    (0..3).map(|k| m[k] * rest.curvature_basis[k]).sum()
 }
 
 /// Membrane strain (Voigt) of a face.
@@ -297,35 +386,35 @@ pub fn face_energy(
     theta2_rad: f64,
 ) -> f64 {
     let eps_m = membrane_strain(rest, mat, &pos.corners);
-    let s = face_hinge_values(pos);
-    let basis = rest.bending_basis(mat);
-    let eps_b = basis * Vector3::from(s) - mat.rest_bending_strain(theta2_rad);
+    let m = face_flap_measures(pos);
+    let eps_b = rest.bending_basis * Vector3::from(m) - mat.rest_bending_strain(theta2_rad);
     rest.area_mm2
-        * (eps_m.dot(&(mat.norm * eps_m)) + mat.bending_weight_mm2 * eps_b.dot(&(mat.norm * eps_b)))
+        * (eps_m.dot(&(mat.norm * eps_m))
+            + mat.bending_weight_mm2 * eps_b.dot(&(rest.bending_norm * eps_b)))
 }
 
-/// Per-corner hinge derivatives of a stencil (gradient and Hessian of each `s_k`).
-struct StencilHinges {
-    s: [f64; 3],
+/// Per-corner flap measures of a stencil and their gradients and Hessians.
+struct StencilFlaps {
+    m: [f64; 3],
     grad: [Option<SVector<f64, 12>>; 3],
     hess: [Option<SMatrix<f64, 12, 12>>; 3],
 }
 
-fn stencil_hinges(pos: &StencilPositions, want_hessian: bool) -> StencilHinges {
-    let mut out = StencilHinges {
-        s: [0.0; 3],
+fn stencil_flaps(pos: &StencilPositions, want_hessian: bool) -> StencilFlaps {
+    let mut out = StencilFlaps {
+        m: [0.0; 3],
         grad: [None; 3],
         hess: [None; 3],
     };
     for k in 0..3 {
-        if let Some(x) = hinge_positions(pos, k) {
+        if let Some(x) = flap_positions(pos, k) {
             if want_hessian {
-                let (s, g, h) = hinge_derivatives(&x);
-                out.s[k] = s;
+                let (m, g, h) = hinge_derivatives(&x);
+                out.m[k] = m;
                 out.grad[k] = Some(g);
                 out.hess[k] = Some(h);
             } else {
-                out.s[k] = hinge_value(&x);
+                out.m[k] = hinge_value(&x);
                 out.grad[k] = Some(hinge_gradient(&x));
             }
         }
@@ -333,10 +422,10 @@ fn stencil_hinges(pos: &StencilPositions, want_hessian: bool) -> StencilHinges {
     out
 }
 
-/// Scatters a hinge gradient (12) into stencil slots.
+/// Scatters a flap gradient (12) into stencil slots.
 #[inline]
-fn scatter_hinge_vector(k: usize, g: &SVector<f64, 12>, out: &mut StencilVector, weight: f64) {
-    for (a, slot) in hinge(k).iter().enumerate() {
+fn scatter_flap_vector(k: usize, g: &SVector<f64, 12>, out: &mut StencilVector, weight: f64) {
+    for (a, slot) in flap(k).iter().enumerate() {
         for c in 0..3 {
             out[3 * slot + c] += weight * g[3 * a + c];
         }
@@ -399,31 +488,32 @@ pub fn face_derivatives(
         hessian.fixed_view_mut::<9, 9>(0, 0).copy_from(&h9);
     }
 
-    // Bending: ε = B s − S B̄, W = w A εᵀCε, quadratic in s.
-    let hinges = stencil_hinges(pos, want_hessian);
-    let basis = rest.bending_basis(mat);
-    let eps_b = basis * Vector3::from(hinges.s) - mat.rest_bending_strain(theta2_rad);
+    // Bending: ε = B m − S B̄, W = w A εᵀC_fε, quadratic in the flap measures m.
+    let flaps = stencil_flaps(pos, want_hessian);
+    let basis = &rest.bending_basis;
+    let norm = &rest.bending_norm;
+    let eps_b = basis * Vector3::from(flaps.m) - mat.rest_bending_strain(theta2_rad);
     let weight = mat.bending_weight_mm2 * area;
-    energy += weight * eps_b.dot(&(mat.norm * eps_b));
-    let dw_ds = 2.0 * weight * basis.transpose() * mat.norm * eps_b;
+    energy += weight * eps_b.dot(&(norm * eps_b));
+    let dw_dm = 2.0 * weight * basis.transpose() * norm * eps_b;
     let mut columns = [StencilVector::zeros(); 3];
     for k in 0..3 {
-        if let Some(g) = &hinges.grad[k] {
-            scatter_hinge_vector(k, g, &mut columns[k], 1.0);
-            gradient += dw_ds[k] * columns[k];
+        if let Some(g) = &flaps.grad[k] {
+            scatter_flap_vector(k, g, &mut columns[k], 1.0);
+            gradient += dw_dm[k] * columns[k];
         }
     }
     if want_hessian {
-        let d2w_ds2 = 2.0 * weight * basis.transpose() * mat.norm * basis;
+        let d2w_dm2 = 2.0 * weight * basis.transpose() * norm * basis;
         let gmat = SMatrix::<f64, STENCIL_DOFS, 3>::from_columns(&columns);
-        hessian += gmat * d2w_ds2 * gmat.transpose();
+        hessian += gmat * d2w_dm2 * gmat.transpose();
         for k in 0..3 {
-            if let Some(h) = &hinges.hess[k] {
-                let slots = hinge(k);
+            if let Some(h) = &flaps.hess[k] {
+                let slots = flap(k);
                 for (a, sa) in slots.iter().enumerate() {
                     for (b, sb) in slots.iter().enumerate() {
                         let mut block = hessian.fixed_view_mut::<3, 3>(3 * sa, 3 * sb);
-                        block += dw_ds[k] * h.fixed_view::<3, 3>(3 * a, 3 * b);
+                        block += dw_dm[k] * h.fixed_view::<3, 3>(3 * a, 3 * b);
                     }
                 }
             }
@@ -443,14 +533,16 @@ pub fn face_gradient_per_theta2(
     pos: &StencilPositions,
 ) -> StencilVector {
     let weight = mat.bending_weight_mm2 * rest.area_mm2;
-    let basis = rest.bending_basis(mat);
-    // ∂(∂W/∂s)/∂θ2 = −2 w A Bᵀ C ∂(S B̄)/∂θ2.
-    let dstress =
-        -2.0 * weight * basis.transpose() * mat.norm * mat.rest_bending_strain_per_theta2();
+    // ∂(∂W/∂m)/∂θ2 = −2 w A Bᵀ C ∂(S B̄)/∂θ2.
+    let dstress = -2.0
+        * weight
+        * rest.bending_basis.transpose()
+        * rest.bending_norm
+        * mat.rest_bending_strain_per_theta2();
     let mut out = StencilVector::zeros();
     for k in 0..3 {
-        if let Some(x) = hinge_positions(pos, k) {
-            scatter_hinge_vector(k, &hinge_gradient(&x), &mut out, dstress[k]);
+        if let Some(x) = flap_positions(pos, k) {
+            scatter_flap_vector(k, &hinge_gradient(&x), &mut out, dstress[k]);
         }
     }
     out
@@ -528,7 +620,17 @@ mod tests {
     /// A face with its three neighbours, flat in the plate, then bent and perturbed.
     fn stencil(rng: &mut Lcg, boundary: [bool; 3]) -> (FaceRest, StencilPositions) {
         let plate = [[0.0, 0.0], [1.1, 0.1], [0.4, 0.9]];
-        let rest = FaceRest::new(plate, 0.37).unwrap();
+        // Neighbours in the plate: each corner reflected across its opposite edge, moved a bit.
+        let opposite_plate = std::array::from_fn(|k| {
+            let (a, b, c) = (plate[(k + 1) % 3], plate[(k + 2) % 3], plate[k]);
+            (!boundary[k]).then(|| {
+                [
+                    a[0] + b[0] - c[0] + 0.1 * rng.next(),
+                    a[1] + b[1] - c[1] + 0.1 * rng.next(),
+                ]
+            })
+        });
+        let rest = FaceRest::new(plate, 0.37, opposite_plate, &material()).unwrap();
         let corners = plate.map(|p| Vector3::new(p[0], p[1], 0.0) + rng.vec(0.1));
         let opposite = std::array::from_fn(|k| {
             if boundary[k] {
@@ -619,6 +721,47 @@ mod tests {
         up[3].z = 0.2;
         assert!(hinge_angle(&up) < 0.0);
         assert!((hinge_angle(&x) - 0.2f64.atan()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn height_fit_reproduces_quadratic_surfaces_on_irregular_triangles() {
+        // Any surface z = ½ uᵀ K u + linear over the plate: the fitted second form is −K
+        // in the model's convention, whatever the triangle, its neighbours and θ1.
+        let mat = material();
+        let mut rng = Lcg(21);
+        for trial in 0..20 {
+            let plate: [[f64; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.3, 0.9]]
+                .map(|p| [p[0] + 0.2 * rng.next(), p[1] + 0.2 * rng.next()]);
+            let opposite_plate: [[f64; 2]; 3] = std::array::from_fn(|k| {
+                let (a, b, c) = (plate[(k + 1) % 3], plate[(k + 2) % 3], plate[k]);
+                [
+                    a[0] + b[0] - c[0] + 0.3 * rng.next(),
+                    a[1] + b[1] - c[1] + 0.3 * rng.next(),
+                ]
+            });
+            let theta1 = 3.0 * rng.next();
+            let rest = FaceRest::new(plate, theta1, opposite_plate.map(Some), &mat).unwrap();
+            let k = Matrix2::new(0.3 * rng.next(), 0.1 * rng.next(), 0.0, 0.2 * rng.next());
+            let k = k + k.transpose();
+            let lift = |p: [f64; 2]| {
+                let u = Vector2::new(p[0], p[1]);
+                Vector3::new(p[0], p[1], 0.5 * u.dot(&(k * u)) + 0.2 * p[0] - 0.1 * p[1])
+            };
+            // Small amplitude so the surface stays close to its plate parameterization.
+            let scale_z = |v: Vector3<f64>| Vector3::new(v.x, v.y, 1e-4 * v.z);
+            let pos = StencilPositions {
+                corners: plate.map(|p| scale_z(lift(p))),
+                opposite: opposite_plate.map(|p| Some(scale_z(lift(p)))),
+            };
+            let (s, c) = theta1.sin_cos();
+            let rot = Matrix2::new(c, -s, s, c);
+            let expected = -1e-4 * rot.transpose() * k * rot;
+            let got = path_frame_shape_operator(&rest, &pos);
+            assert!(
+                (got - expected).abs().max() < 1e-8 + 1e-3 * expected.abs().max(),
+                "trial {trial}: {got} vs {expected}"
+            );
+        }
     }
 
     fn check_face_derivatives(boundary: [bool; 3], seed: u64) {

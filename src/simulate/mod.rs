@@ -18,7 +18,7 @@ pub mod model;
 pub mod newton;
 pub mod pattern;
 
-pub use model::{triangle_shape_operator, ShellModel};
+pub use model::ShellModel;
 pub use newton::{solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions};
 
 use nalgebra::Vector3;

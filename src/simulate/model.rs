@@ -122,38 +122,6 @@ impl ShellModel {
             return Err("material delta_lambda must be finite and |nu| < 1".into());
         }
 
-        let mut rest = Vec::with_capacity(faces.len());
-        for (fi, face) in faces.iter().enumerate() {
-            if let Some(&v) = face.iter().find(|&&v| v >= n) {
-                return Err(format!(
-                    "face {fi} refers to vertex {v}, but there are only {n} vertices"
-                ));
-            }
-            if !theta1_rad[fi].is_finite() {
-                return Err(format!("θ1 of face {fi} is not finite"));
-            }
-            let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
-            let doubled_area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
-                - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
-            if doubled_area.is_nan() || doubled_area <= 0.0 {
-                return Err(format!(
-                    "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
-                ));
-            }
-            let r = FaceRest::new(p, theta1_rad[fi])
-                .ok_or_else(|| format!("face {fi} is degenerate"))?;
-            rest.push(r);
-        }
-        let opposite = (0..faces.len())
-            .map(|f| {
-                std::array::from_fn(|k| {
-                    let g = topology.face_neighbors[f][k]?;
-                    let (a, b) = (faces[f][(k + 1) % 3], faces[f][(k + 2) % 3]);
-                    faces[g].iter().copied().find(|&v| v != a && v != b)
-                })
-            })
-            .collect();
-
         let g = (stiff.e1 * stiff.e2).sqrt();
         let nu = stiff.nu;
         let norm = Matrix3::new(
@@ -176,6 +144,42 @@ impl ShellModel {
             rest_b00: -shrink.delta_lambda * l1 / thickness_mm,
             rest_b01_per_theta2: (l2 * l2 - l1 * l1) / (2.0 * thickness_mm),
         };
+
+        for (fi, face) in faces.iter().enumerate() {
+            if let Some(&v) = face.iter().find(|&&v| v >= n) {
+                return Err(format!(
+                    "face {fi} refers to vertex {v}, but there are only {n} vertices"
+                ));
+            }
+        }
+        let opposite: Vec<[Option<usize>; 3]> = (0..faces.len())
+            .map(|f| {
+                std::array::from_fn(|k| {
+                    let g = topology.face_neighbors[f][k]?;
+                    let (a, b) = (faces[f][(k + 1) % 3], faces[f][(k + 2) % 3]);
+                    faces[g].iter().copied().find(|&v| v != a && v != b)
+                })
+            })
+            .collect();
+        let mut rest = Vec::with_capacity(faces.len());
+        for (fi, face) in faces.iter().enumerate() {
+            if !theta1_rad[fi].is_finite() {
+                return Err(format!("θ1 of face {fi} is not finite"));
+            }
+            let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
+            let doubled_area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
+                - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+            if doubled_area.is_nan() || doubled_area <= 0.0 {
+                return Err(format!(
+                    "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
+                ));
+            }
+            let opposite_plate = opposite[fi]
+                .map(|o: Option<usize>| o.map(|v| [plate_positions[v].x, plate_positions[v].y]));
+            let r = FaceRest::new(p, theta1_rad[fi], opposite_plate, &element_material)
+                .ok_or_else(|| format!("face {fi} is degenerate"))?;
+            rest.push(r);
+        }
 
         let central = central_face(plate_positions, faces);
         let fixed_vertices = faces[central];
@@ -489,8 +493,9 @@ impl ShellModel {
         self.rest[f].deformation_gradient(&self.faces[f].map(|v| x[v]))
     }
 
-    /// `FᵀΛF` of face `f` (2×2, path frame): the triangle shape operator pulled back to the
-    /// plate. With the sign convention of [`triangle_shape_operator`].
+    /// `FᵀΛF` of face `f` (2×2, path frame): the second fundamental form in plate coordinates,
+    /// from the height fit of its stencil (positive when the surface curves away from its
+    /// normal; on boundary faces, the part the stencil measures).
     pub fn pulled_back_shape_operator(&self, f: usize, x: &[Vector3<f64>]) -> Matrix2<f64> {
         path_frame_shape_operator(&self.rest[f], &self.stencil_positions(f, x))
     }
@@ -545,38 +550,4 @@ fn central_face(positions: &[Vector2<f64>], faces: &[[usize; 3]]) -> usize {
         .iter()
         .position(|f| dist(f) <= nearest + tolerance)
         .unwrap_or(0)
-}
-
-/// The discrete shape operator of face `f` (3×3, Grinspun et al. 2006):
-/// `Λ = Σ_e θ_e · ℓ_e/(2A) · t̂_e t̂_eᵀ` over its interior edges, θ_e the signed dihedral angle
-/// (positive when the faces fold away from their normals, e.g. a sphere with outward normals
-/// gives `+I/R` in its tangent plane), ℓ_e the edge length, A the face area and t̂_e the unit
-/// in-plane normal of the edge.
-pub fn triangle_shape_operator(
-    positions: &[Vector3<f64>],
-    faces: &[[usize; 3]],
-    topology: &Topology,
-    f: usize,
-) -> Matrix3<f64> {
-    let face = faces[f];
-    let x = face.map(|v| positions[v]);
-    let normal = (x[1] - x[0]).cross(&(x[2] - x[0]));
-    let area2 = normal.norm();
-    let unit_normal = normal / area2;
-    let mut op = Matrix3::zeros();
-    for k in 0..3 {
-        let Some(g) = topology.face_neighbors[f][k] else {
-            continue;
-        };
-        let (a, b) = (face[(k + 1) % 3], face[(k + 2) % 3]);
-        let Some(o) = faces[g].iter().copied().find(|&v| v != a && v != b) else {
-            continue;
-        };
-        let angle = super::element::hinge_angle(&[positions[a], positions[b], x[k], positions[o]]);
-        let edge = positions[b] - positions[a];
-        let len = edge.norm();
-        let t = unit_normal.cross(&edge) / len;
-        op += angle * len / area2 * t * t.transpose();
-    }
-    op
 }
