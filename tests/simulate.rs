@@ -204,13 +204,10 @@ fn free_ribbon_stretches_and_curls_along_the_paths() {
             // Curls towards +z (negative in the model's convention) along the paths.
             assert!((-c[(0, 0)] / kappa - 1.0).abs() < 0.05, "φ {phi_deg}: {c}");
             assert!(c[(0, 1)].abs() < 0.05 * kappa, "φ {phi_deg}: twist {c}");
-            // Across the paths: within 5 % when the paths follow the grid lines; on this
-            // grid at 30°/45° the triangle shape operator errs by ±50 % on alternate faces
-            // (it is exact only on average), and the discrete minimizer trades it for ~11 %
-            // of transverse curvature (measured 0.0035 and 0.0039 mm⁻¹).
-            let across_tol = if phi_deg % 90.0 == 0.0 { 0.05 } else { 0.15 };
+            // Across the paths: below 5 % at every angle (Grinspun's operator gave 11 % at
+            // 30° and 45° on this grid; ours measured 0).
             assert!(
-                c[(1, 1)].abs() < across_tol * kappa,
+                c[(1, 1)].abs() < 0.05 * kappa,
                 "φ {phi_deg}: across {c}"
             );
         }
