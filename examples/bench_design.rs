@@ -9,11 +9,10 @@
 
 #[path = "bench_common/mod.rs"]
 mod bench_common;
-use bench_common::{bench_model, peak_memory_mib};
+use bench_common::{bench_model, distances_text, peak_memory_mib, resimulated_distance};
 
-use shrink_morph::commands::design::{compute, distances, material_with_layers};
+use shrink_morph::commands::design::{compute, material_with_layers};
 use shrink_morph::progress::Progress;
-use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
 
 fn main() {
     let models: Vec<String> = std::env::args().skip(1).collect();
@@ -36,23 +35,13 @@ fn main() {
         match compute(&path, &args, &material, Progress::new(false)) {
             Ok(d) => {
                 let r = &d.report;
-                // What `simulate PLATE --init target.obj` gives on the written plate.
-                let resimulated = ShellModel::from_plate(&d.plate, &material, &path)
-                    .and_then(|model| {
-                        solve_equilibrium(
-                            &model,
-                            &d.plate.theta2,
-                            &d.target.positions,
-                            &NewtonOptions::default(),
-                        )
-                    })
-                    .map(|eq| distances(&d.target, &eq.positions).1);
+                let resimulated = resimulated_distance(&d, &material, &path);
                 let check = match resimulated {
                     Ok(dist) => format!("{:.3}/{:.3} %", dist.avg_pct, dist.max_pct),
                     Err(e) => format!("failed: {e}"),
                 };
                 println!(
-                    "{name}: {} faces | flatten {:.2} s ({:.1}× ref) | simulate {:.2} s ({} it, {:.1}× ref) | optimize {:.2} s ({} GN) | dist θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} % | re-simulated from target {check} | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s ({:.1}× ref) | simulate {:.2} s ({} it, {:.1}× ref) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
                     reference_s.0 / r.timings_s.parameterization,
@@ -61,10 +50,7 @@ fn main() {
                     reference_s.1 / r.timings_s.simulation,
                     r.timings_s.optimization,
                     r.iterations.gauss_newton,
-                    r.distance_initial.avg_pct,
-                    r.distance_initial.max_pct,
-                    r.distance_optimized.avg_pct,
-                    r.distance_optimized.max_pct,
+                    distances_text(r),
                     peak_memory_mib()
                 );
             }

@@ -13,17 +13,18 @@ fn run(args: &[&str]) -> (i32, String) {
     (code, err)
 }
 
-#[test]
-fn design_writes_every_contract_file_and_improves_the_shape() {
-    let dir = temp_dir("cap");
+/// Designs a small cap (40 mm, 100+ faces) in a scratch folder named `name`, with `extra`
+/// options; returns the output folder.
+fn design_small_cap(name: &str, out_name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = temp_dir(name);
     let target = dir.join("cap.obj");
     mesh::write_obj(
         &target,
         &shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap(),
     )
     .unwrap();
-    let out = dir.join("out");
-    let (code, err) = run(&[
+    let out = dir.join(out_name);
+    let mut args = vec![
         "design",
         target.to_str().unwrap(),
         "--out-dir",
@@ -33,8 +34,16 @@ fn design_writes_every_contract_file_and_improves_the_shape() {
         "--min-faces",
         "100",
         "--quiet",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let (code, err) = run(&args);
     assert_eq!(code, 0, "{err}");
+    out
+}
+
+#[test]
+fn design_writes_every_contract_file_and_improves_the_shape() {
+    let out = design_small_cap("cap", "out", &[]);
     for file in [
         "plate.gcode",
         "plate.json",
@@ -73,6 +82,34 @@ fn design_writes_every_contract_file_and_improves_the_shape() {
     assert!(paths.layers.iter().all(|l| !l.paths.is_empty()));
     let gcode = std::fs::read_to_string(out.join("plate.gcode")).unwrap();
     assert!(gcode.contains(";LAYER_CHANGE") && gcode.contains("M109 S190"));
+}
+
+#[test]
+fn theta2_regularization_trades_distance_for_smaller_theta2() {
+    let design = |w: &str| {
+        let out = design_small_cap(
+            &format!("regularization-{w}"),
+            "out",
+            &["--theta2-regularization", w],
+        );
+        let plate = PlateFile::read(&out.join("plate.json")).unwrap();
+        let report: Report =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        let mean_abs =
+            plate.theta2.iter().map(|t| t.abs()).sum::<f64>() / plate.theta2.len() as f64;
+        (mean_abs, report.distance_optimized.avg_pct)
+    };
+    let (weak_theta, weak_distance) = design("0.001");
+    let (strong_theta, strong_distance) = design("1");
+    assert!(
+        strong_theta < 0.5 * weak_theta,
+        "θ2 {strong_theta} (W = 1) vs {weak_theta} (W = 0.001)"
+    );
+    assert!(
+        weak_distance < strong_distance,
+        "distance {weak_distance} (W = 0.001) vs {strong_distance} (W = 1)"
+    );
 }
 
 #[test]

@@ -206,10 +206,7 @@ fn free_ribbon_stretches_and_curls_along_the_paths() {
             assert!(c[(0, 1)].abs() < 0.05 * kappa, "φ {phi_deg}: twist {c}");
             // Across the paths: below 5 % at every angle (Grinspun's operator gave 11 % at
             // 30° and 45° on this grid; ours measured 0).
-            assert!(
-                c[(1, 1)].abs() < 0.05 * kappa,
-                "φ {phi_deg}: across {c}"
-            );
+            assert!(c[(1, 1)].abs() < 0.05 * kappa, "φ {phi_deg}: across {c}");
         }
     }
 }

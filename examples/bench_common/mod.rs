@@ -1,4 +1,7 @@
 //! What the benchmark examples share: the paper's models with the settings of the issues'
+//!
+//! Each example uses part of this module.
+#![allow(dead_code)]
 //! reference runs, the reference implementation's timings on this machine, and peak memory.
 
 use shrink_morph::commands::args::{Cli, Command, DesignArgs};
@@ -68,4 +71,33 @@ pub fn peak_memory_mib() -> f64 {
         })
         .map(|kib| kib / 1024.0)
         .unwrap_or(f64::NAN)
+}
+
+/// Distance (avg, max % of the bbox diagonal) of the written plate re-simulated from the
+/// target positions, as `simulate PLATE --init target.obj` does: the accuracy that counts.
+pub fn resimulated_distance(
+    design: &shrink_morph::commands::design::Design,
+    material: &shrink_morph::profiles::Material,
+    path: &std::path::Path,
+) -> shrink_morph::Result<shrink_morph::formats::report::Distance> {
+    use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
+    let model = ShellModel::from_plate(&design.plate, material, path)?;
+    let eq = solve_equilibrium(
+        &model,
+        &design.plate.theta2,
+        &design.target.positions,
+        &NewtonOptions::default(),
+    )?;
+    Ok(shrink_morph::commands::design::distances(&design.target, &eq.positions).1)
+}
+
+/// `θ2=0 avg/max % → avg/max %`: the distances of a design report.
+pub fn distances_text(r: &shrink_morph::formats::Report) -> String {
+    format!(
+        "θ2=0 {:.2}/{:.2} % → {:.3}/{:.3} %",
+        r.distance_initial.avg_pct,
+        r.distance_initial.max_pct,
+        r.distance_optimized.avg_pct,
+        r.distance_optimized.max_pct
+    )
 }

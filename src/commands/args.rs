@@ -79,6 +79,10 @@ pub struct DesignOptions {
     /// Smoothing weight wD of the path directions (paper eq. 12; 0.1 for hemisphere, face, hat).
     #[arg(long, value_name = "WD", default_value_t = 0.0)]
     pub smoothing: f64,
+    /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01): smaller
+    /// follows the target more closely, larger gives a smoother θ2 and a quicker optimization.
+    #[arg(long = "theta2-regularization", value_name = "W", default_value_t = crate::inverse::DEFAULT_REGULARIZATION)]
+    pub theta2_regularization: f64,
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,

@@ -35,9 +35,10 @@ impl DesignCache {
         h.write(env!("CARGO_PKG_VERSION").as_bytes());
         h.write(target_bytes);
         let design = format!(
-            "width={:?};smoothing={:?};min_faces={};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
+            "width={:?};smoothing={:?};theta2_regularization={:?};min_faces={};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
             options.width,
             options.smoothing,
+            options.theta2_regularization,
             options.min_faces,
             material.shrinkage,
             material.stiffness,

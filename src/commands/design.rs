@@ -18,10 +18,6 @@ use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Regularization weights of METHOD.md §4.
-const W_MASS: f64 = 0.01;
-const W_LAPLACIAN: f64 = 0.01;
-
 /// What a design run computed, before it is written.
 pub struct Design {
     /// Target at the final scale (same vertices and faces as the plate).
@@ -68,6 +64,12 @@ pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
         return Err(Error::usage(format!(
             "--smoothing must be zero or positive, got {}",
             o.smoothing
+        )));
+    }
+    if !(o.theta2_regularization.is_finite() && o.theta2_regularization > 0.0) {
+        return Err(Error::usage(format!(
+            "--theta2-regularization must be a positive number, got {}",
+            o.theta2_regularization
         )));
     }
     if o.min_faces == 0 {
@@ -205,7 +207,8 @@ pub fn compute(
 
     let spinner = progress.spinner("optimize θ2");
     let t = Instant::now();
-    let objective = objective_for_target(&target, W_MASS, W_LAPLACIAN);
+    let w = args.options.theta2_regularization;
+    let objective = objective_for_target(&target, w, w);
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
     let result = inverse::optimize(
         &mut forward,
@@ -220,6 +223,13 @@ pub fn compute(
             spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
         },
     )?;
+    if result.kept_start {
+        eprintln!(
+            "warning: {}: the θ2 optimization ended on a shape farther from the target than θ2 = 0 \
+             (the shell is multistable); the plate keeps θ2 = 0",
+            target_path.display()
+        );
+    }
     report.timings_s.optimization = t.elapsed().as_secs_f64();
     report.iterations.gauss_newton = result.iterations;
     spinner.finish_and_clear();

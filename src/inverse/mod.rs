@@ -119,6 +119,9 @@ impl Objective {
     }
 }
 
+/// Default weight of the θ2 regularization, wM = wL (METHOD.md §4).
+pub const DEFAULT_REGULARIZATION: f64 = 0.01;
+
 /// Relative objective increase up to which the equilibrium re-solved from the target counts as
 /// the same one as the warm-started chain's.
 const TARGET_RESTART_TOLERANCE: f64 = 0.05;
@@ -182,6 +185,9 @@ pub struct InverseResult {
     /// Whether the decrement tolerance was reached (otherwise the line search stalled or the
     /// iteration cap was hit).
     pub converged: bool,
+    /// The optimized plate did worse than the starting θ (its equilibrium solved from the
+    /// target, with target restarts on): the start is returned instead.
+    pub kept_start: bool,
     /// Times the optimization continued from the equilibrium solved from the target.
     pub target_restarts: usize,
     /// Wall seconds.
@@ -490,6 +496,9 @@ pub fn optimize<M: EquilibriumModel>(
     let mut x = model.equilibrium(&theta, x_start)?;
     let mut f = objective.value(&x, &theta);
     let mut history = vec![f];
+    // Multistable shells: a chain of warm-started equilibria can end on a plate that, solved
+    // from the target, does worse than the start (measured on the face). Never return that.
+    let start = (theta.clone(), x.clone(), f);
     let mut solvers = StepSolvers::default();
     let mut decrement = f64::INFINITY;
     let mut converged = false;
@@ -562,9 +571,15 @@ pub fn optimize<M: EquilibriumModel>(
         converged = false;
     }
 
+    let kept_start = f > start.2;
+    if kept_start {
+        (theta, x) = (start.0, start.1);
+        converged = false;
+    }
     Ok(InverseResult {
         theta,
         positions: x,
+        kept_start,
         iterations,
         objective_history: history,
         decrement,
@@ -585,6 +600,8 @@ mod tests {
         cubic: f64,
         coupling: SparseMatrix,
         fixed: Vec<usize>,
+        /// Solves started here with θ ≠ 0 end 10 away on every free coordinate.
+        far_branch_from: Option<Vec<f64>>,
     }
 
     impl ToyModel {
@@ -599,6 +616,7 @@ mod tests {
                 cubic: 0.3,
                 coupling: linalg::from_triplets(n, m, &e),
                 fixed: vec![0],
+                far_branch_from: None,
             }
         }
     }
@@ -626,6 +644,14 @@ mod tests {
                     x[i] -= r / d;
                     if r.abs() < 1e-14 {
                         break;
+                    }
+                }
+            }
+            let far = self.far_branch_from.as_deref() == Some(x_start);
+            if far && theta.iter().any(|t| *t != 0.0) {
+                for (i, xi) in x.iter_mut().enumerate() {
+                    if !self.fixed.contains(&i) {
+                        *xi += 10.0;
                     }
                 }
             }
@@ -767,6 +793,39 @@ mod tests {
             assert!((t - w).abs() < 1e-3, "theta {:?}", result.theta);
         }
         assert!(objective.distance_term(&result.positions) < 1e-8);
+    }
+
+    #[test]
+    fn a_plate_worse_than_the_start_from_the_target_is_not_returned() {
+        let mut toy = ToyModel::new(20, 5);
+        let objective = objective_for(&mut toy, &[0.7, -0.4, 0.2, 0.9, -0.6], 1e-6);
+        // Solving from the target with θ away from the start lands on a far branch, as a
+        // multistable shell can.
+        let mut model = ToyModel {
+            far_branch_from: Some(objective.target.clone()),
+            ..toy
+        };
+        let start_x = model.equilibrium(&[0.0; 5], &[0.0; 20]).unwrap();
+        let from_start = |model: &mut ToyModel| {
+            optimize(
+                model,
+                &objective,
+                &[0.0; 5],
+                &start_x,
+                &InverseOptions::default(),
+                |_, _, _, _| {},
+            )
+            .unwrap()
+        };
+        let result = from_start(&mut model);
+        assert!(result.kept_start);
+        assert!(!result.converged);
+        assert_eq!(result.theta, vec![0.0; 5]);
+        assert_eq!(result.positions, start_x);
+        // Without the far branch the same run improves on the start and keeps its result.
+        let result = from_start(&mut ToyModel::new(20, 5));
+        assert!(!result.kept_start);
+        assert!(result.theta.iter().any(|t| t.abs() > 0.1));
     }
 
     #[test]

@@ -207,6 +207,22 @@ pub fn saddle(size_mm: f64, amplitude_mm: f64, cells: usize) -> Result<TriMesh> 
     }))
 }
 
+/// A round bump `z = h·exp(−r²/(2σ²))` (`h = height_mm`, `σ = spread_mm`) over the disc of
+/// diameter `width_mm` centred on it, `rings` rings of vertices (6·rings² faces): positive
+/// Gaussian curvature on top, negative on its flanks.
+pub fn bump(width_mm: f64, height_mm: f64, spread_mm: f64, rings: usize) -> Result<TriMesh> {
+    positive("bump width", width_mm)?;
+    positive("bump height", height_mm)?;
+    positive("bump spread", spread_mm)?;
+    require(rings >= 1, || "a bump needs at least 1 ring".to_string())?;
+    let radius = width_mm / 2.0;
+    Ok(ring_mesh(rings, |t, angle| {
+        let r = radius * t;
+        let z = height_mm * (-(r * r) / (2.0 * spread_mm * spread_mm)).exp();
+        Vector3::new(r * angle.cos(), r * angle.sin(), z)
+    }))
+}
+
 /// A patch of a cylinder of radius `radius_mm` around an axis parallel to y through
 /// (0, ·, −radius): `angle_rad` of arc (0 < angle < 2π) centred on the top line z = 0, and
 /// `length_mm` along y centred at y = 0; normals point away from the axis; `cells` lattice
@@ -383,6 +399,24 @@ mod tests {
         for p in &mesh.positions {
             assert!((p.z - a * (p.x * p.x - p.y * p.y)).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn bump_follows_its_formula_and_faces_up() {
+        let (w, h, s) = (80.0, 12.0, 15.0);
+        let mesh = bump(w, h, s, 20).unwrap();
+        assert_eq!(mesh.faces.len(), 6 * 20 * 20);
+        for p in &mesh.positions {
+            let r2 = p.x * p.x + p.y * p.y;
+            assert!(r2 <= (w / 2.0) * (w / 2.0) + 1e-9);
+            assert!((p.z - h * (-r2 / (2.0 * s * s)).exp()).abs() < 1e-12);
+        }
+        // Normal of z = f(r): (−∂f/∂x, −∂f/∂y, 1).
+        check_orientation(&mesh, |p| {
+            let g = -h * (-(p.x * p.x + p.y * p.y) / (2.0 * s * s)).exp() / (s * s);
+            Vector3::new(-g * p.x, -g * p.y, 1.0)
+        });
+        assert!(bump(w, -1.0, s, 20).is_err());
     }
 
     #[test]

@@ -1,0 +1,94 @@
+//! Accuracy of `design` on target surfaces nobody tuned for (issue 10, item 4): smooth caps,
+//! saddles and bumps of several depths, generated analytically, with the default settings
+//! (100 mm plate, wD 0). For each: faces, phase times, the distance before and after the θ2
+//! optimization, and the written plate re-simulated from the target (the figure that must be
+//! at most 0.5 % average and 3 % maximum of the bounding-box diagonal).
+//!
+//! Run: `cargo run --release --example bench_unseen [NAME ...]` (default: all).
+
+#[path = "bench_common/mod.rs"]
+mod bench_common;
+use bench_common::{distances_text, resimulated_distance};
+
+use shrink_morph::commands::args::{Cli, Command};
+use shrink_morph::commands::design::{compute, material_with_layers};
+use shrink_morph::mesh::{shapes, write_obj, TriMesh};
+use shrink_morph::progress::Progress;
+
+fn surfaces() -> Vec<(&'static str, TriMesh)> {
+    let ok = |m: shrink_morph::Result<TriMesh>| m.expect("valid shape parameters");
+    vec![
+        (
+            "cap-100x10",
+            ok(shapes::spherical_cap_with_width(100.0, 10.0, 16)),
+        ),
+        (
+            "cap-100x20",
+            ok(shapes::spherical_cap_with_width(100.0, 20.0, 16)),
+        ),
+        (
+            "cap-100x30",
+            ok(shapes::spherical_cap_with_width(100.0, 30.0, 16)),
+        ),
+        ("saddle-100x8", ok(shapes::saddle(100.0, 8.0, 24))),
+        ("saddle-100x15", ok(shapes::saddle(100.0, 15.0, 24))),
+        ("saddle-100x20", ok(shapes::saddle(100.0, 20.0, 24))),
+        ("bump-100x10", ok(shapes::bump(100.0, 10.0, 20.0, 16))),
+        ("bump-100x15", ok(shapes::bump(100.0, 15.0, 18.0, 16))),
+    ]
+}
+
+fn main() {
+    let wanted: Vec<String> = std::env::args().skip(1).collect();
+    let dir = std::env::temp_dir().join(format!("shrink-morph-unseen-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temporary directory");
+    let mut worst = (0.0f64, 0.0f64);
+    for (name, mesh) in surfaces() {
+        if !wanted.is_empty() && !wanted.iter().any(|w| w == name) {
+            continue;
+        }
+        let path = dir.join(format!("{name}.obj"));
+        write_obj(&path, &mesh).expect("write the target");
+        let argv = ["shrink-morph", "design", path.to_str().expect("UTF-8 path")];
+        let Command::Design(args) = <Cli as clap::Parser>::parse_from(argv).command else {
+            unreachable!("the argument list is a design command")
+        };
+        let material = material_with_layers(&args.options.profiles.material, None)
+            .expect("the default material loads");
+        match compute(&path, &args, &material, Progress::new(false)) {
+            Ok(d) => {
+                let r = &d.report;
+                let check = resimulated_distance(&d, &material, &path);
+                let verdict = match &check {
+                    Ok(c) => {
+                        worst = (worst.0.max(c.avg_pct), worst.1.max(c.max_pct));
+                        let pass = c.avg_pct <= 0.5 && c.max_pct <= 3.0;
+                        format!(
+                            "{:.3}/{:.3} % {}",
+                            c.avg_pct,
+                            c.max_pct,
+                            if pass { "ok" } else { "ABOVE 0.5/3" }
+                        )
+                    }
+                    Err(e) => format!("failed: {e}"),
+                };
+                println!(
+                    "{name:14} {:5} faces | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | re-simulated {verdict}",
+                    r.faces,
+                    r.timings_s.parameterization,
+                    r.timings_s.simulation,
+                    r.timings_s.optimization,
+                    r.iterations.gauss_newton,
+                    distances_text(r),
+                );
+            }
+            Err(e) => println!("{name:14} error: {e}"),
+        }
+    }
+    println!(
+        "worst re-simulated: {:.3} % avg, {:.3} % max",
+        worst.0, worst.1
+    );
+    // Best effort: the targets are scratch files.
+    let _ = std::fs::remove_dir_all(&dir);
+}
