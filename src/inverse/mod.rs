@@ -90,6 +90,11 @@ impl Objective {
 
     /// R = 2wM·Mθ + 2wL·L, the Hessian of the regularization (full symmetric storage).
     pub fn regularization_matrix(&self) -> SparseMatrix {
+        self.damped_regularization_matrix(0.0)
+    }
+
+    /// The regularization's Hessian plus the Levenberg–Marquardt damping `2μ·Mθ`.
+    fn damped_regularization_matrix(&self, damping: f64) -> SparseMatrix {
         let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
             .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
             .collect();
@@ -97,7 +102,7 @@ impl Objective {
             self.parameter_mass
                 .iter()
                 .enumerate()
-                .map(|(i, w)| (i, i, 2.0 * self.w_mass * w)),
+                .map(|(i, w)| (i, i, 2.0 * (self.w_mass + damping) * w)),
         );
         linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
@@ -140,6 +145,11 @@ pub struct InverseOptions {
     pub stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
+    /// Levenberg–Marquardt damping of the θ block, adapted to the accepted step length: a
+    /// step the line search had to shorten to s makes the next one damped as if the
+    /// regularization were 1/s times stronger; full steps relax it. Convergence is always
+    /// checked on the undamped step.
+    pub adaptive_damping: bool,
     /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
     /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
     /// of hundreds of iterations were mostly rejected afterwards).
@@ -162,6 +172,7 @@ impl Default for InverseOptions {
             max_line_search_steps: 30,
             stall_fraction: 1e-3,
             stall_window: 5,
+            adaptive_damping: true,
             trial_iterations: 30,
             target_restarts: 1,
         }
@@ -356,6 +367,7 @@ fn gradient_with(
 /// Assembles the Sparse Gauss-Newton KKT matrix over free coordinates.
 fn kkt_matrix(
     objective: &Objective,
+    damping: f64,
     free: &FreeMap,
     hxx_free: &SparseMatrix,
     hxt_free: &SparseMatrix,
@@ -372,7 +384,11 @@ fn kkt_matrix(
         e.push((mu0 + r, c, v));
     }
     for (i, w) in objective.parameter_mass.iter().enumerate() {
-        e.push((theta0 + i, theta0 + i, 2.0 * objective.w_mass * w));
+        e.push((
+            theta0 + i,
+            theta0 + i,
+            2.0 * (objective.w_mass + damping) * w,
+        ));
     }
     for (r, c, v) in linalg::entries(&objective.laplacian) {
         e.push((theta0 + r, theta0 + c, 2.0 * objective.w_laplacian * v));
@@ -416,6 +432,20 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
     theta: &[f64],
     solvers: &mut StepSolvers,
 ) -> Result<GaussNewtonStep> {
+    damped_gauss_newton_step(model, objective, x, theta, 0.0, solvers)
+}
+
+/// [`gauss_newton_step`] with Levenberg–Marquardt damping: `2μ·Mθ` added to the θ block of
+/// the KKT system (μ = `damping`, in the units of wM), which shortens the step and turns it
+/// towards −g where the linearized equilibrium is trusted only near the current point.
+pub fn damped_gauss_newton_step<M: EquilibriumModel>(
+    model: &M,
+    objective: &Objective,
+    x: &[f64],
+    theta: &[f64],
+    damping: f64,
+    solvers: &mut StepSolvers,
+) -> Result<GaussNewtonStep> {
     let n = model.position_count();
     let free = FreeMap::new(n, &model.fixed_coordinates());
     let (hxx, hxt) = model.second_derivatives(x, theta)?;
@@ -431,7 +461,7 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
         .collect();
     let (dx, dtheta) = match solvers.kkt.factorize(
         &two_mass,
-        &objective.regularization_matrix(),
+        &objective.damped_regularization_matrix(damping),
         &hxx_free,
         &hxt_free,
     ) {
@@ -442,7 +472,7 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
         Err(_) => {
             // Singular equilibrium Hessian: the reduced system is not quasi-definite; a
             // general LU of the full KKT matrix still solves it when it is nonsingular.
-            let kkt = kkt_matrix(objective, &free, &hxx_free, &hxt_free);
+            let kkt = kkt_matrix(objective, damping, &free, &hxx_free, &hxt_free);
             if !solvers.kkt_lu.factorize(&kkt) {
                 return Err(Error::computation(
                     "inverse design",
@@ -505,15 +535,24 @@ pub fn optimize<M: EquilibriumModel>(
     let mut iterations = 0;
 
     let mut target_restarts = 0;
+    // Damping μ (units of wM) and the scale it is measured against.
+    let mut damping = 0.0;
+    let damping_unit = objective.w_mass.max(1e-12);
+    let mut failed_searches = 0;
     loop {
         // Objectives since the last (re)start, for the stall test.
         let mut recent = vec![f];
         while iterations < options.max_iterations {
             let GaussNewtonStep {
                 dtheta, dx, slope, ..
-            } = gauss_newton_step(model, objective, &x, &theta, &mut solvers)?;
+            } = damped_gauss_newton_step(model, objective, &x, &theta, damping, &mut solvers)?;
             decrement = 0.5 * slope.abs();
             if decrement < options.decrement_tolerance {
+                if damping > 0.0 {
+                    // A damped step is short by construction: confirm with the true one.
+                    damping = 0.0;
+                    continue;
+                }
                 converged = true;
                 break;
             }
@@ -535,8 +574,27 @@ pub fn optimize<M: EquilibriumModel>(
                 s *= 0.5;
             }
             let Some((new_theta, new_x, new_f)) = accepted else {
+                if options.adaptive_damping && failed_searches < 3 {
+                    // Retry from here with a much shorter, more gradient-like step.
+                    failed_searches += 1;
+                    damping = (damping + damping_unit) * 1024.0;
+                    continue;
+                }
                 break;
             };
+            failed_searches = 0;
+            if options.adaptive_damping {
+                damping = if s == 1.0 {
+                    let relaxed = damping / 4.0;
+                    if relaxed < 1e-3 * damping_unit {
+                        0.0
+                    } else {
+                        relaxed
+                    }
+                } else {
+                    (damping + damping_unit) / s - damping_unit
+                };
+            }
             theta = new_theta;
             x = new_x;
             f = new_f;
@@ -733,38 +791,52 @@ mod tests {
         let objective = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1, -0.2, 0.4], 0.01);
         let theta = vec![0.2, 0.1, -0.4, 0.3, 0.0, -0.1];
         let x = model.equilibrium(&theta, &[0.0; 16]).unwrap();
-        let step =
-            gauss_newton_step(&model, &objective, &x, &theta, &mut StepSolvers::default()).unwrap();
-        assert!(!step.steepest_descent);
-        // Reference: LU of the full KKT matrix.
-        let free = FreeMap::new(16, &model.fixed_coordinates());
-        let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
-        let kkt = kkt_matrix(
-            &objective,
-            &free,
-            &free.restrict(&hxx, true),
-            &free.restrict(&hxt, false),
-        );
-        let mut lu = LuSolver::default();
-        assert!(lu.factorize(&kkt));
-        let mut rhs = vec![0.0; kkt.nrows()];
-        for (i, g) in step.gradient.iter().enumerate() {
-            rhs[free.count + i] = -g;
+        let mut step_norms = Vec::new();
+        for damping in [0.0, 0.3] {
+            let step = damped_gauss_newton_step(
+                &model,
+                &objective,
+                &x,
+                &theta,
+                damping,
+                &mut StepSolvers::default(),
+            )
+            .unwrap();
+            assert!(!step.steepest_descent);
+            // Reference: LU of the full KKT matrix.
+            let free = FreeMap::new(16, &model.fixed_coordinates());
+            let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
+            let kkt = kkt_matrix(
+                &objective,
+                damping,
+                &free,
+                &free.restrict(&hxx, true),
+                &free.restrict(&hxt, false),
+            );
+            let mut lu = LuSolver::default();
+            assert!(lu.factorize(&kkt));
+            let mut rhs = vec![0.0; kkt.nrows()];
+            for (i, g) in step.gradient.iter().enumerate() {
+                rhs[free.count + i] = -g;
+            }
+            let reference = lu.solve(&rhs);
+            let dx_ref = free.scatter(&reference[..free.count], 16);
+            for (a, b) in step.dtheta.iter().zip(&reference[free.count..]) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
+            }
+            for (a, b) in step.dx.iter().zip(&dx_ref) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
+            }
+            // Δx is the linearized equilibrium change: H Δx + C Δθ = 0 on free coordinates.
+            let h_dx = linalg::mul_vec(&hxx, &step.dx);
+            let c_dt = linalg::mul_vec(&hxt, &step.dtheta);
+            for i in 1..16 {
+                assert!((h_dx[i] + c_dt[i]).abs() < 1e-10, "row {i}");
+            }
+            step_norms.push(linalg::dot(&step.dtheta, &step.dtheta).sqrt());
         }
-        let reference = lu.solve(&rhs);
-        let dx_ref = free.scatter(&reference[..free.count], 16);
-        for (a, b) in step.dtheta.iter().zip(&reference[free.count..]) {
-            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
-        }
-        for (a, b) in step.dx.iter().zip(&dx_ref) {
-            assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
-        }
-        // Δx is the linearized equilibrium change: H Δx + C Δθ = 0 on free coordinates.
-        let h_dx = linalg::mul_vec(&hxx, &step.dx);
-        let c_dt = linalg::mul_vec(&hxt, &step.dtheta);
-        for i in 1..16 {
-            assert!((h_dx[i] + c_dt[i]).abs() < 1e-10, "row {i}");
-        }
+        // Damping shortens the step.
+        assert!(step_norms[1] < 0.9 * step_norms[0], "{step_norms:?}");
     }
 
     #[test]
