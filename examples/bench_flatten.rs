@@ -42,9 +42,23 @@ fn run(
         },
         None => options,
     };
-    let started = Instant::now();
-    let result = flatten(&mesh, &topology, 0.58, 1.08, &options).map_err(|e| e.to_string())?;
-    let wall = started.elapsed().as_secs_f64();
+    // `BENCH_REPEAT=n` (default 1) runs the flattening n times and reports the fastest run:
+    // the machine is shared, so the minimum is the least disturbed measurement.
+    let repeats: usize = std::env::var("BENCH_REPEAT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1)
+        .max(1);
+    let mut best: Option<(f64, Flattening)> = None;
+    for _ in 0..repeats {
+        let started = Instant::now();
+        let result = flatten(&mesh, &topology, 0.58, 1.08, &options).map_err(|e| e.to_string())?;
+        let wall = started.elapsed().as_secs_f64();
+        if best.as_ref().is_none_or(|(w, _)| wall < *w) {
+            best = Some((wall, result));
+        }
+    }
+    let (wall, result) = best.expect("at least one run");
     let t = &result.timings;
     let it = &result.iterations;
     let d = &result.distortion;
@@ -84,6 +98,14 @@ fn run(
             .iter()
             .all(|f| shrink_morph::flatten::geometry::signed_area_2d(&result.plate_positions, f) > 0.0)
     );
+    if wd > 0.0 {
+        let energy = shrink_morph::flatten::theta_dirichlet_energy(
+            &result.target,
+            &topology,
+            &result.theta1,
+        );
+        println!("{:15} θ1 Dirichlet energy {energy:.6e}", "");
+    }
     Ok(result)
 }
 

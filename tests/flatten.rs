@@ -100,7 +100,7 @@ fn developable_cylinder_patch_flattens_isometrically_under_arap() {
         })
         .fold(0.0, f64::max);
     assert!(tutte_worst > 0.1);
-    let solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
+    let mut solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
     let report = solver.solve(&mut plate, 1.0, 1.0, 1e-10, 20_000);
     assert!(report.converged, "ARAP did not converge: {report:?}");
     for f in 0..frames.face_count() {

@@ -78,7 +78,7 @@ impl<'a> LocalGlobalSolver<'a> {
     /// `target_small`) until no face's singular values change by more than `tolerance`
     /// between iterations, or `max_iterations` is reached.
     pub fn solve(
-        &self,
+        &mut self,
         plate: &mut [Vector2<f64>],
         target_big: f64,
         target_small: f64,
@@ -151,7 +151,7 @@ impl<'a> LocalGlobalSolver<'a> {
                     }
                 }
             }
-            self.factor.solve_in_place(&mut rhs);
+            self.factor.solve_in_place(rhs.as_mut());
             for (v, p) in plate.iter_mut().enumerate() {
                 if let Some(r) = self.free_index[v] {
                     *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);

@@ -223,7 +223,7 @@ pub fn flatten(
     timings.tutte_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let solver = LocalGlobalSolver::new(&frames, positions.len())
+    let mut solver = LocalGlobalSolver::new(&frames, positions.len())
         .map_err(|e| Error::computation(STAGE, format!("cotangent Laplacian: {e}")))?;
     let arap = solver.solve(
         &mut plate,

@@ -15,7 +15,7 @@
 //! decreases (Armijo) and no face turns over. With wD = 0 the same code finishes the
 //! anisotropic local/global (the distortion term is the energy local/global decreases).
 
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
 use rayon::prelude::*;
 
 use super::geometry::{singular_values, SurfaceFrames};
@@ -44,6 +44,9 @@ pub struct SmoothingEnergy<'a> {
     face_weights: Vec<f64>,
     /// Interior edges as (face f, face g, wD · w_e).
     edge_terms: Vec<(usize, usize, f64)>,
+    /// Per face (CSR with `face_edge_offsets`), its edge terms and its sign in Φ.
+    face_edge_terms: Vec<(usize, f64)>,
+    face_edge_offsets: Vec<usize>,
     target_big: f64,
     target_small: f64,
 }
@@ -94,11 +97,24 @@ impl<'a> SmoothingEnergy<'a> {
         } else {
             Vec::new()
         };
+        let mut per_face: Vec<Vec<(usize, f64)>> = vec![Vec::new(); frames.face_count()];
+        for (e, &(f, g, _)) in edge_terms.iter().enumerate() {
+            per_face[f].push((e, 1.0));
+            per_face[g].push((e, -1.0));
+        }
+        let mut face_edge_offsets = vec![0];
+        let mut face_edge_terms = Vec::new();
+        for list in per_face {
+            face_edge_terms.extend(list);
+            face_edge_offsets.push(face_edge_terms.len());
+        }
         SmoothingEnergy {
             frames,
             maps,
             face_weights,
             edge_terms,
+            face_edge_terms,
+            face_edge_offsets,
             target_big,
             target_small,
         }
@@ -190,9 +206,191 @@ impl<'a> SmoothingEnergy<'a> {
         faces + edges
     }
 
+    /// Per-face terms of the assembly: every face's distortion and the parts of its edge
+    /// terms that involve only this face, in its six plate coordinates; with
+    /// `angle_gradient` (the plate-coordinate gradient of the face's doubled angle β + γ)
+    /// the coupling between two faces of an edge term is rank one.
+    fn face_terms(&self, plate: &[Vector2<f64>]) -> (Vec<FaceTerms>, Vec<(f64, f64)>) {
+        let n_faces = self.frames.face_count();
+        let (target_big, target_small) = (self.target_big, self.target_small);
+        let locals: Vec<FaceLocal> = (0..n_faces)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|f| {
+                let inv = self.invariants(f, plate);
+                let weight = self.face_weights[f];
+                let exact = distortion_in_invariants(inv, weight, target_big, target_small, false);
+                let projected =
+                    distortion_in_invariants(inv, weight, target_big, target_small, true);
+                let (grad_beta, hess_beta) = angle_derivatives(inv[0], inv[1]);
+                let (grad_gamma, hess_gamma) = angle_derivatives(inv[2], inv[3]);
+                let curvature = |x: f64, y: f64| 1.0 / (x * x + y * y + 1e-300);
+                FaceLocal {
+                    direction: doubled_direction(inv),
+                    angle_gradient: Vector4::new(
+                        grad_beta.x,
+                        grad_beta.y,
+                        grad_gamma.x,
+                        grad_gamma.y,
+                    ),
+                    angle_hessians: [hess_beta, hess_gamma],
+                    angle_curvatures: [curvature(inv[0], inv[1]), curvature(inv[2], inv[3])],
+                    distortion_gradient: exact.gradient,
+                    distortion_exact: exact.hessian,
+                    distortion_projected: projected.hessian,
+                }
+            })
+            .collect();
+        // Per edge term: (w/2)·cos Φ and (w/2)·sin Φ.
+        let edge_values: Vec<(f64, f64)> = self
+            .edge_terms
+            .par_iter()
+            .with_min_len(512)
+            .map(|&(f, g, w)| {
+                let (uf, ug) = (locals[f].direction, locals[g].direction);
+                let half_w = 0.5 * w;
+                (half_w * uf.dot(&ug), half_w * (uf.y * ug.x - uf.x * ug.y))
+            })
+            .collect();
+        let terms = (0..n_faces)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|f| {
+                let local = &locals[f];
+                // Sums over the face's edge terms: cos weights (exact, clamped at 0), signed
+                // sin weights (Φ = 2α_f − 2α_g, so the face's sign is ±1) and |sin| weights.
+                let (mut cos_exact, mut cos_projected, mut sin_signed, mut sin_abs) =
+                    (0.0, 0.0, 0.0, 0.0);
+                for &(e, sign) in
+                    &self.face_edge_terms[self.face_edge_offsets[f]..self.face_edge_offsets[f + 1]]
+                {
+                    let (c, s) = edge_values[e];
+                    cos_exact += c;
+                    cos_projected += c.max(0.0);
+                    sin_signed += sign * s;
+                    sin_abs += s.abs();
+                }
+                let g = local.angle_gradient;
+                let rank_one = g * g.transpose();
+                let mut exact = local.distortion_exact + cos_exact * rank_one;
+                let mut projected = local.distortion_projected + cos_projected * rank_one;
+                for (k, (hessian, curvature)) in local
+                    .angle_hessians
+                    .iter()
+                    .zip(local.angle_curvatures)
+                    .enumerate()
+                {
+                    // sin·∇²(angle): its PSD part summed over edges is
+                    // Σ (|τ|·λ·I + τ·∇²)/2, since ∇² of atan2 has eigenvalues ±λ = ±1/r².
+                    let exact_block = sin_signed * hessian;
+                    let projected_block =
+                        0.5 * (sin_abs * curvature * Matrix2::identity() + exact_block);
+                    let mut view = exact.fixed_view_mut::<2, 2>(2 * k, 2 * k);
+                    view += exact_block;
+                    let mut view = projected.fixed_view_mut::<2, 2>(2 * k, 2 * k);
+                    view += projected_block;
+                }
+                let map = &self.maps[f];
+                let map_t = map.transpose();
+                FaceTerms {
+                    gradient: map_t * (local.distortion_gradient + sin_signed * g),
+                    exact: map_t * exact * map,
+                    projected: map_t * projected * map,
+                    angle_gradient: map_t * g,
+                }
+            })
+            .collect();
+        (terms, edge_values)
+    }
+
+    /// Assembles the gradient and the exact and projected Newton matrices at `plate` into
+    /// `out`, in `system`'s pattern (elements: the faces, then the edge terms).
+    fn assemble(&self, plate: &[Vector2<f64>], system: &NewtonSystem, out: &mut Assembled) {
+        let (terms, edge_values) = self.face_terms(plate);
+        out.gradient.iter_mut().for_each(|g| *g = 0.0);
+        out.exact.iter_mut().for_each(|v| *v = 0.0);
+        out.projected.iter_mut().for_each(|v| *v = 0.0);
+        let pattern = &system.pattern;
+        for (f, term) in terms.iter().enumerate() {
+            for (&u, &g) in system.face_unknowns[f].iter().zip(term.gradient.iter()) {
+                if let Some(r) = system.free_index[u] {
+                    out.gradient[r] += g;
+                }
+            }
+            // nalgebra is column-major; the matrices are symmetric, so row-major is equal.
+            pattern.add_element(&mut out.exact, f, term.exact.as_slice());
+            pattern.add_element(&mut out.projected, f, term.projected.as_slice());
+        }
+        let n_faces = terms.len();
+        for (e, (&(f, g, _), &(cos, _))) in self.edge_terms.iter().zip(&edge_values).enumerate() {
+            // Cross block (face f's rows, face g's columns) of (w/2)·cos Φ·∇Φ∇Φᵀ: −c·p_f p_gᵀ.
+            let slots = pattern.element_slots(n_faces + e);
+            let (pf, pg) = (&terms[f].angle_gradient, &terms[g].angle_gradient);
+            let (exact_c, projected_c) = (-cos, -cos.max(0.0));
+            for i in 0..6 {
+                for j in 0..6 {
+                    let product = pf[i] * pg[j];
+                    for slot in [slots[i * 12 + 6 + j], slots[(6 + j) * 12 + i]] {
+                        if slot != usize::MAX {
+                            out.exact[slot] += exact_c * product;
+                            out.projected[slot] += projected_c * product;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The Newton system over `plate`'s vertices: the first face's first vertex is pinned
+    /// (translation) and so is the y coordinate of the vertex farthest from it in x
+    /// (rotation: the energy is invariant under rotations of the plate, which otherwise
+    /// leave a null direction in the Hessian).
+    fn newton_system(&self, plate: &[Vector2<f64>]) -> Result<NewtonSystem, String> {
+        let frames = self.frames;
+        let n_vertices = plate.len();
+        let pinned = frames.faces.first().ok_or("the mesh has no faces")?[0];
+        let far = (0..n_vertices)
+            .max_by(|&a, &b| {
+                (plate[a].x - plate[pinned].x)
+                    .abs()
+                    .total_cmp(&(plate[b].x - plate[pinned].x).abs())
+            })
+            .unwrap_or(pinned);
+        let pin_rotation = far != pinned && plate[far].x != plate[pinned].x;
+        let mut free_index = vec![None; 2 * n_vertices];
+        let mut next = 0;
+        for (u, slot) in free_index.iter_mut().enumerate() {
+            if u / 2 != pinned && !(pin_rotation && u == 2 * far + 1) {
+                *slot = Some(next);
+                next += 1;
+            }
+        }
+        let face_unknowns: Vec<[usize; 6]> = frames
+            .faces
+            .iter()
+            .map(|face| {
+                let [a, b, c] = *face;
+                [2 * a, 2 * a + 1, 2 * b, 2 * b + 1, 2 * c, 2 * c + 1]
+            })
+            .collect();
+        let mut elements: Vec<Vec<usize>> = face_unknowns.iter().map(|u| u.to_vec()).collect();
+        for &(f, g, _) in &self.edge_terms {
+            let mut unknowns = face_unknowns[f].to_vec();
+            unknowns.extend(face_unknowns[g]);
+            elements.push(unknowns);
+        }
+        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+        Ok(NewtonSystem {
+            pattern,
+            free_index,
+            n_free: next,
+            face_unknowns,
+        })
+    }
+
     /// Newton's method from `plate` (modified in place) until the Newton decrement −gᵀd/2 is
-    /// below `tolerance` times the energy, the energy stalls, or `max_iterations` steps were taken. One vertex is pinned (the
-    /// translation); the rotation gauge is handled by a small diagonal shift.
+    /// below `tolerance` times the energy, the energy stalls, or `max_iterations` steps were
+    /// taken. Translation and rotation are pinned (see [`Self::newton_system`]).
     pub fn minimize(
         &self,
         plate: &mut [Vector2<f64>],
@@ -200,29 +398,17 @@ impl<'a> SmoothingEnergy<'a> {
         max_iterations: usize,
     ) -> Result<NewtonReport, String> {
         let frames = self.frames;
-        let n_vertices = plate.len();
-        let pinned = frames.faces.first().ok_or("the mesh has no faces")?[0];
-        let mut free_index = vec![None; 2 * n_vertices];
-        let mut next = 0;
-        for (u, slot) in free_index.iter_mut().enumerate() {
-            if u / 2 != pinned {
-                *slot = Some(next);
-                next += 1;
-            }
-        }
-        let face_unknowns = |f: usize| -> Vec<usize> {
-            frames.faces[f]
-                .iter()
-                .flat_map(|&v| [2 * v, 2 * v + 1])
-                .collect()
+        let system = self.newton_system(plate)?;
+        let pattern = &system.pattern;
+        let free_index = &system.free_index;
+        let mut factor = pattern.new_factor()?;
+        let mut assembled = Assembled {
+            gradient: vec![0.0; system.n_free],
+            exact: pattern.zero_values(),
+            projected: pattern.zero_values(),
         };
-        let mut elements: Vec<Vec<usize>> = (0..frames.face_count()).map(face_unknowns).collect();
-        for &(f, g, _) in &self.edge_terms {
-            let mut unknowns = face_unknowns(f);
-            unknowns.extend(face_unknowns(g));
-            elements.push(unknowns);
-        }
-        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+        let mut matrix = pattern.zero_values();
+        let mut direction = vec![0.0; system.n_free];
 
         let mut energy = self.energy(plate);
         let mut report = NewtonReport {
@@ -238,77 +424,27 @@ impl<'a> SmoothingEnergy<'a> {
         let mut stagnant_steps = 0;
         let mut beta: f64 = 0.0;
         let mut beta_floor: f64 = 0.0;
-        // Gradient and Hessian values (exact, or per-element PSD parts) at `plate`.
-        let assemble = |plate: &[Vector2<f64>], project: bool| -> (Vec<f64>, Vec<f64>) {
-            let face_parts: Vec<ElementDerivatives<6>> = (0..frames.face_count())
-                .into_par_iter()
-                .map(|f| self.face_element(f, plate, project))
-                .collect();
-            let edge_parts: Vec<ElementDerivatives<12>> = (0..self.edge_terms.len())
-                .into_par_iter()
-                .map(|e| self.edge_element(e, plate, project))
-                .collect();
-            let mut values = pattern.zero_values();
-            let mut gradient = vec![0.0; next];
-            let mut scatter = |element: usize, g: &[f64], h: &[f64]| {
-                for (&u, &gu) in elements[element].iter().zip(g) {
-                    if let Some(r) = free_index[u] {
-                        gradient[r] += gu;
-                    }
-                }
-                pattern.add_element(&mut values, element, h);
-            };
-            // nalgebra is column-major; the Hessians are symmetric, so row-major is equal.
-            for (f, part) in face_parts.iter().enumerate() {
-                scatter(f, part.gradient.as_slice(), part.hessian.as_slice());
-            }
-            let n_faces = frames.face_count();
-            for (e, part) in edge_parts.iter().enumerate() {
-                scatter(
-                    n_faces + e,
-                    part.gradient.as_slice(),
-                    part.hessian.as_slice(),
-                );
-            }
-            (gradient, values)
-        };
+        let mut start = plate.to_vec();
         while report.iterations < max_iterations {
             // Newton matrix (1 − β)·exact + β·projected: β = 0 is the exact Hessian (quadratic
             // convergence near the optimum), β = 1 the sum of PSD-projected element Hessians
             // with a gauge shift raised until it factorizes. β adapts across iterations: it
             // grows when the matrix does not factorize or the step had to be cut, and shrinks
-            // after full steps, so the exact Hessian takes over near the optimum (a fixed blend
-            // converges only linearly: 119 iterations on the face instead of a few).
-            let mut exact: Option<Vec<f64>> = None;
-            let mut projected: Option<Vec<f64>> = None;
-            let mut gradient = Vec::new();
-            let factor = loop {
-                if beta < 1.0 && exact.is_none() {
-                    let (g, v) = assemble(plate, false);
-                    gradient = g;
-                    exact = Some(v);
+            // after full steps, so the exact Hessian takes over near the optimum.
+            self.assemble(plate, &system, &mut assembled);
+            loop {
+                for ((m, e), p) in matrix
+                    .iter_mut()
+                    .zip(&assembled.exact)
+                    .zip(&assembled.projected)
+                {
+                    *m = e + beta * (p - e);
                 }
-                if beta > 0.0 && projected.is_none() {
-                    let (g, v) = assemble(plate, true);
-                    gradient = g;
-                    projected = Some(v);
-                }
-                let matrix: Vec<f64> = match (&exact, &projected) {
-                    (Some(e), Some(p)) if beta < 1.0 => e
-                        .iter()
-                        .zip(p)
-                        .map(|(e, p)| (1.0 - beta) * e + beta * p)
-                        .collect(),
-                    (Some(e), _) if beta <= 0.0 => e.clone(),
-                    (_, Some(p)) => p.clone(),
-                    _ => unreachable!("one of the Hessians is assembled"),
-                };
                 let scale = pattern.mean_diagonal(&matrix).abs().max(f64::MIN_POSITIVE);
                 let shift = if beta >= 1.0 { shift_scale } else { 1e-10 };
-                let mut shifted = matrix;
-                pattern.shift_diagonal(&mut shifted, shift * scale);
-                if let Ok(factor) = pattern.factorize(&shifted) {
-                    break factor;
+                pattern.shift_diagonal(&mut matrix, shift * scale);
+                if factor.refactorize(&matrix).is_ok() {
+                    break;
                 }
                 if beta >= 1.0 {
                     if shift_scale > 1.0 {
@@ -318,9 +454,12 @@ impl<'a> SmoothingEnergy<'a> {
                 } else {
                     beta = raise_blend(beta);
                 }
-            };
-            let neg_gradient: Vec<f64> = gradient.iter().map(|g| -g).collect();
-            let direction = factor.solve(&neg_gradient);
+            }
+            let gradient = &assembled.gradient;
+            for (d, g) in direction.iter_mut().zip(gradient) {
+                *d = -g;
+            }
+            factor.solve_slice_in_place(&mut direction);
             let slope: f64 = gradient.iter().zip(&direction).map(|(g, d)| g * d).sum();
             report.decrement = -0.5 * slope;
             if !(report.decrement.is_finite()) {
@@ -333,7 +472,7 @@ impl<'a> SmoothingEnergy<'a> {
                 break;
             }
             // Backtracking: sufficient decrease and no face turned over.
-            let start = plate.to_vec();
+            start.copy_from_slice(plate);
             let mut step = 1.0;
             let mut accepted = false;
             for _ in 0..50 {
@@ -344,6 +483,7 @@ impl<'a> SmoothingEnergy<'a> {
                 }
                 let no_flip = (0..frames.face_count())
                     .into_par_iter()
+                    .with_min_len(512)
                     .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0);
                 if no_flip {
                     let trial = self.energy(plate);
@@ -356,6 +496,9 @@ impl<'a> SmoothingEnergy<'a> {
                 step *= 0.5;
             }
             report.iterations += 1;
+            if std::env::var_os("SM_DEBUG_NEWTON").is_some() {
+                eprintln!("newton it {} E {energy:.9e} dec {:.3e} beta {beta} shift {shift_scale:.1e} step {step} acc {accepted}", report.iterations, report.decrement);
+            }
             if !accepted {
                 plate.copy_from_slice(&start);
                 // The local model is poor (a face about to turn over, or round-off): move
@@ -386,12 +529,16 @@ impl<'a> SmoothingEnergy<'a> {
             // is good and can come closer to the exact Hessian, a cut one that it is not.
             shift_scale = (shift_scale * 0.1).max(1e-10);
             if step == 1.0 {
-                beta = if beta <= 0.01 { beta_floor } else { beta / 4.0 };
+                beta = if beta <= min_blend() {
+                    beta_floor
+                } else {
+                    beta / 4.0
+                };
             } else if step < 0.25 {
                 if beta <= 0.0 {
                     // The exact Hessian factorized but its step had to be cut: it is not
                     // trusted again (on the face mesh it keeps giving 1e-4 steps).
-                    beta_floor = 0.01;
+                    beta_floor = min_blend();
                 }
                 beta = raise_blend(beta);
             }
@@ -401,10 +548,55 @@ impl<'a> SmoothingEnergy<'a> {
     }
 }
 
+/// Gradient and Newton matrices assembled at one plate.
+struct Assembled {
+    gradient: Vec<f64>,
+    exact: Vec<f64>,
+    projected: Vec<f64>,
+}
+
+/// The sparsity pattern and unknown numbering of a Newton run.
+struct NewtonSystem {
+    pattern: SymmetricPattern,
+    free_index: Vec<Option<usize>>,
+    n_free: usize,
+    face_unknowns: Vec<[usize; 6]>,
+}
+
+/// Per-face derivatives in the invariants, shared by the face's distortion and edge terms.
+struct FaceLocal {
+    direction: Vector2<f64>,
+    /// ∇(β + γ) in `[E, H, F, G]`.
+    angle_gradient: Vector4<f64>,
+    /// ∇²β in (E, H) and ∇²γ in (F, G).
+    angle_hessians: [Matrix2<f64>; 2],
+    /// Eigenvalue magnitudes of those Hessians (1/Q², 1/R²).
+    angle_curvatures: [f64; 2],
+    distortion_gradient: Vector4<f64>,
+    distortion_exact: Matrix4<f64>,
+    distortion_projected: Matrix4<f64>,
+}
+
+/// One face's assembled terms in its six plate coordinates.
+struct FaceTerms {
+    gradient: SVector<f64, 6>,
+    exact: SMatrix<f64, 6, 6>,
+    projected: SMatrix<f64, 6, 6>,
+    /// Plate-coordinate gradient of the doubled angle β + γ.
+    angle_gradient: SVector<f64, 6>,
+}
+
+fn min_blend() -> f64 {
+    std::env::var("SM_MIN_BLEND")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.01)
+}
+
 /// Next projected fraction of the Newton matrix after a failure: 0 → 1 % → ×4 → 1.
 fn raise_blend(beta: f64) -> f64 {
     if beta <= 0.0 {
-        0.01
+        min_blend()
     } else {
         (beta * 4.0).min(1.0)
     }
@@ -659,6 +851,123 @@ mod tests {
             + energy.face_element(1, &plate, false).value
             + base.value;
         assert!((energy.energy(&plate) - total).abs() < 1e-12);
+    }
+
+    /// A 4 × 4-vertex grid patch on a curved surface (18 faces, interior edges in both
+    /// diagonal and axis directions) with a perturbed, anisotropically stretched plate.
+    fn grid_setup() -> Setup {
+        let n = 4;
+        let mut pos = Vec::new();
+        let mut plate = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let (x, y) = (i as f64, j as f64);
+                pos.push(Vector3::new(
+                    x,
+                    y,
+                    0.15 * x * x - 0.1 * y * y + 0.05 * x * y,
+                ));
+                let wobble = (1.7 * x + 2.3 * y).sin() * 0.12;
+                plate.push(Vector2::new(
+                    1.6 * x + wobble,
+                    0.9 * y - 0.2 * x + wobble * 0.5,
+                ));
+            }
+        }
+        let mut faces = Vec::new();
+        for j in 0..n - 1 {
+            for i in 0..n - 1 {
+                let v = j * n + i;
+                faces.push([v, v + 1, v + n + 1]);
+                faces.push([v, v + n + 1, v + n]);
+            }
+        }
+        (pos, faces, plate)
+    }
+
+    #[test]
+    fn fast_assembly_equals_the_sum_of_element_derivatives() {
+        let (pos, faces, plate) = grid_setup();
+        let frames = SurfaceFrames::new(&pos, &faces).unwrap();
+        let topology = crate::mesh::Topology::build(pos.len(), &faces).unwrap();
+        let w = dual_cotan_weights(&pos, &faces, &topology.edges, &topology.edge_faces);
+        let energy = SmoothingEnergy::new(&frames, &topology.edge_faces, &w, 0.3, 1.72, 0.93);
+        assert!(energy.edge_term_count() > 10);
+        let system = energy.newton_system(&plate).unwrap();
+        let mut fast = Assembled {
+            gradient: vec![0.0; system.n_free],
+            exact: system.pattern.zero_values(),
+            projected: system.pattern.zero_values(),
+        };
+        energy.assemble(&plate, &system, &mut fast);
+        for project in [false, true] {
+            let mut gradient = vec![0.0; system.n_free];
+            let mut values = system.pattern.zero_values();
+            let mut scatter = |element: usize, unknowns: &[usize], g: &[f64], h: &[f64]| {
+                for (&u, &gu) in unknowns.iter().zip(g) {
+                    if let Some(r) = system.free_index[u] {
+                        gradient[r] += gu;
+                    }
+                }
+                system.pattern.add_element(&mut values, element, h);
+            };
+            for f in 0..faces.len() {
+                let part = energy.face_element(f, &plate, project);
+                let unknowns = system.face_unknowns[f];
+                scatter(
+                    f,
+                    &unknowns,
+                    part.gradient.as_slice(),
+                    part.hessian.as_slice(),
+                );
+            }
+            for e in 0..energy.edge_term_count() {
+                let (f, g, _) = energy.edge_terms[e];
+                let mut unknowns = system.face_unknowns[f].to_vec();
+                unknowns.extend(system.face_unknowns[g]);
+                let part = energy.edge_element(e, &plate, project);
+                scatter(
+                    faces.len() + e,
+                    &unknowns,
+                    part.gradient.as_slice(),
+                    part.hessian.as_slice(),
+                );
+            }
+            let matrix = if project {
+                &fast.projected
+            } else {
+                &fast.exact
+            };
+            let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, b) in matrix.iter().zip(&values) {
+                assert!(
+                    (a - b).abs() < 1e-10 * scale,
+                    "project {project}: {a} vs {b}"
+                );
+            }
+            for (a, b) in fast.gradient.iter().zip(&gradient) {
+                assert!(
+                    (a - b).abs() < 1e-12 * (1.0 + b.abs()),
+                    "gradient {a} vs {b}"
+                );
+            }
+        }
+        // The rotation gauge is pinned: one vertex fully, one more coordinate.
+        assert_eq!(system.n_free, 2 * pos.len() - 3);
+    }
+
+    #[test]
+    fn newton_reaches_a_stationary_point_on_the_grid() {
+        let (pos, faces, mut plate) = grid_setup();
+        let frames = SurfaceFrames::new(&pos, &faces).unwrap();
+        let topology = crate::mesh::Topology::build(pos.len(), &faces).unwrap();
+        let w = dual_cotan_weights(&pos, &faces, &topology.edges, &topology.edge_faces);
+        let energy = SmoothingEnergy::new(&frames, &topology.edge_faces, &w, 0.05, 1.72, 0.93);
+        let before = energy.energy(&plate);
+        let report = energy.minimize(&mut plate, 1e-10, 200).unwrap();
+        assert!(report.converged, "{report:?}");
+        assert!(report.final_energy < before);
+        assert!((energy.energy(&plate) - report.final_energy).abs() < 1e-12);
     }
 
     #[test]

@@ -1,19 +1,28 @@
 //! Sparse symmetric systems of the flattening (METHOD.md §2): a fixed lower-triangular
 //! pattern over the free unknowns, built once from the elements' variable lists, so that the
 //! Tutte/ARAP Laplacians and the Newton Hessians of the smoothing step are assembled into a
-//! value array and Cholesky-factorized with one reused symbolic analysis (faer).
+//! value array and Cholesky-factorized with one reused symbolic analysis (faer). The numeric
+//! factor keeps its value and workspace buffers, so refactorizing a Newton matrix of the same
+//! pattern allocates nothing.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use std::sync::Arc;
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{Mat, Side};
+use faer::{Conj, MatMut, Par, Side};
 
 /// A symmetric sparsity pattern (lower triangle, CSC) over free unknowns, with for every
 /// element the value slot of each of its local (row, column) pairs.
 #[derive(Debug, Clone)]
 pub struct SymmetricPattern {
     symbolic: SymbolicSparseColMat<usize>,
-    cholesky_symbolic: SymbolicLlt<usize>,
+    cholesky_symbolic: Arc<SymbolicCholesky<usize>>,
     /// Per element, `local_len²` slots row-major; `usize::MAX` when the pair is dropped
     /// (a pinned unknown, or the upper-triangle twin of a kept pair).
     slots: Vec<usize>,
@@ -23,6 +32,10 @@ pub struct SymmetricPattern {
 
 /// Marks a dropped slot.
 const DROPPED: usize = usize::MAX;
+
+/// Systems up to this many unknowns are factorized and solved on one thread: the work is a
+/// few hundred microseconds, less than waking a second thread on a shared machine.
+const SEQUENTIAL_UP_TO: usize = 20_000;
 
 impl SymmetricPattern {
     /// Builds the pattern. `free_index[u]` is the free position of global unknown `u` (None
@@ -75,11 +88,22 @@ impl SymmetricPattern {
         }
         let diagonal_slots = (0..n).map(|c| col_ptr[c]).collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        let cholesky_symbolic = SymbolicLlt::try_new(symbolic.as_ref(), Side::Lower)
-            .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
+        // Supernodal even where faer's flop heuristic picks the simplicial variant: on these
+        // mesh matrices (2D fill, a few thousand unknowns) it factorizes several times faster.
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let cholesky_symbolic = factorize_symbolic_cholesky(
+            symbolic.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            params,
+        )
+        .map_err(|e| format!("symbolic Cholesky failed: {e:?}"))?;
         Ok(SymmetricPattern {
             symbolic,
-            cholesky_symbolic,
+            cholesky_symbolic: Arc::new(cholesky_symbolic),
             slots,
             element_offsets,
             diagonal_slots,
@@ -96,10 +120,15 @@ impl SymmetricPattern {
         vec![0.0; self.symbolic.row_idx().len()]
     }
 
+    /// The value slots of element `e`'s local matrix (row-major, `local_len²` entries;
+    /// [`usize::MAX`] marks a dropped pair).
+    pub fn element_slots(&self, e: usize) -> &[usize] {
+        &self.slots[self.element_offsets[e]..self.element_offsets[e + 1]]
+    }
+
     /// Adds element `e`'s dense local matrix (row-major, `local_len²` entries) to `values`.
     pub fn add_element(&self, values: &mut [f64], e: usize, local: &[f64]) {
-        let slots = &self.slots[self.element_offsets[e]..self.element_offsets[e + 1]];
-        for (&slot, &v) in slots.iter().zip(local) {
+        for (&slot, &v) in self.element_slots(e).iter().zip(local) {
             if slot != DROPPED {
                 values[slot] += v;
             }
@@ -119,33 +148,106 @@ impl SymmetricPattern {
         self.diagonal_slots.iter().map(|&s| values[s]).sum::<f64>() / n as f64
     }
 
+    /// A numeric factor for this pattern (not yet factorized): its buffers are allocated
+    /// once and reused by every [`Factor::refactorize`].
+    pub fn new_factor(&self) -> Result<Factor, String> {
+        let symbolic = Arc::clone(&self.cholesky_symbolic);
+        let n = self.dimension();
+        let par = if n <= SEQUENTIAL_UP_TO {
+            Par::Seq
+        } else {
+            faer::get_global_parallelism()
+        };
+        let factor_req = symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
+        // Up to two right-hand sides (the two plate coordinates).
+        let solve_req = symbolic.solve_in_place_scratch::<f64>(2, par);
+        let stack = MemBuffer::try_new(factor_req.or(solve_req))
+            .map_err(|_| "out of memory for the Cholesky workspace".to_string())?;
+        Ok(Factor {
+            l_values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            matrix_symbolic: self.symbolic.clone(),
+            stack,
+            par,
+            valid: false,
+        })
+    }
+
     /// Cholesky factorization of the matrix with these `values`, reusing the symbolic
     /// analysis. Fails when the matrix is not numerically positive definite.
     pub fn factorize(&self, values: &[f64]) -> Result<Factor, String> {
-        let matrix = SparseColMatRef::new(self.symbolic.as_ref(), values);
-        Llt::try_new_with_symbolic(self.cholesky_symbolic.clone(), matrix, Side::Lower)
-            .map(|llt| Factor { llt })
-            .map_err(|e| format!("Cholesky factorization failed: {e:?}"))
+        let mut factor = self.new_factor()?;
+        factor.refactorize(values)?;
+        Ok(factor)
     }
 }
 
-/// A numeric Cholesky factor.
-#[derive(Debug)]
+/// A numeric Cholesky factor with its reusable buffers.
 pub struct Factor {
-    llt: Llt<usize, f64>,
+    symbolic: Arc<SymbolicCholesky<usize>>,
+    matrix_symbolic: SymbolicSparseColMat<usize>,
+    l_values: Vec<f64>,
+    stack: MemBuffer,
+    par: Par,
+    /// False until a factorization succeeded (and after one failed).
+    valid: bool,
+}
+
+impl std::fmt::Debug for Factor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Factor")
+            .field("dimension", &self.symbolic.nrows())
+            .field("factor_values", &self.l_values.len())
+            .field("valid", &self.valid)
+            .finish()
+    }
 }
 
 impl Factor {
-    /// Solves in place for every column of `rhs` (independent right-hand sides).
-    pub fn solve_in_place(&self, rhs: &mut Mat<f64>) {
-        self.llt.solve_in_place(rhs.as_mut());
+    /// Factorizes the matrix with `values` (in the pattern this factor was made for) in
+    /// place. Fails when the matrix is not numerically positive definite; the factor is then
+    /// unusable until a later call succeeds.
+    pub fn refactorize(&mut self, values: &[f64]) -> Result<(), String> {
+        self.valid = false;
+        let matrix = SparseColMatRef::new(self.matrix_symbolic.as_ref(), values);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                matrix,
+                Side::Lower,
+                LltRegularization::default(),
+                self.par,
+                MemStack::new(&mut self.stack),
+                Default::default(),
+            )
+            .map_err(|e| format!("Cholesky factorization failed: {e:?}"))?;
+        self.valid = true;
+        Ok(())
+    }
+
+    /// Solves in place for every column of `rhs` (independent right-hand sides, at most
+    /// two).
+    pub fn solve_in_place(&mut self, rhs: MatMut<'_, f64>) {
+        assert!(self.valid, "solve with a failed Cholesky factor");
+        LltRef::new(&self.symbolic, &self.l_values).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            self.par,
+            MemStack::new(&mut self.stack),
+        );
+    }
+
+    /// Solves one right-hand side in place.
+    pub fn solve_slice_in_place(&mut self, rhs: &mut [f64]) {
+        let n = rhs.len();
+        self.solve_in_place(faer::MatMut::from_column_major_slice_mut(rhs, n, 1));
     }
 
     /// Solves one right-hand side.
-    pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let mut b = Mat::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-        self.solve_in_place(&mut b);
-        (0..rhs.len()).map(|i| b[(i, 0)]).collect()
+    pub fn solve(&mut self, rhs: &[f64]) -> Vec<f64> {
+        let mut b = rhs.to_vec();
+        self.solve_slice_in_place(&mut b);
+        b
     }
 }
 
@@ -163,7 +265,7 @@ mod tests {
         for e in 0..2 {
             pattern.add_element(&mut values, e, &[1.0, -1.0, -1.0, 1.0]);
         }
-        let factor = pattern.factorize(&values).unwrap();
+        let mut factor = pattern.factorize(&values).unwrap();
         // K = [[2, −1], [−1, 1]]; K x = (1, 1) gives x = (2, 3).
         let x = factor.solve(&[1.0, 1.0]);
         assert!((x[0] - 2.0).abs() < 1e-12 && (x[1] - 3.0).abs() < 1e-12);

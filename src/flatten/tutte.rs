@@ -104,8 +104,8 @@ pub fn tutte_embedding(
             }
         }
     }
-    let factor = pattern.factorize(&values).map_err(TutteError::Solver)?;
-    factor.solve_in_place(&mut rhs);
+    let mut factor = pattern.factorize(&values).map_err(TutteError::Solver)?;
+    factor.solve_in_place(rhs.as_mut());
     for v in 0..n {
         if let Some(r) = free_index[v] {
             plate[v] = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
