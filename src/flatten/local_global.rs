@@ -9,7 +9,7 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use super::geometry::{invariants_to_jacobian, SurfaceFrames};
-use super::sparse::{Factor, SymmetricPattern};
+use super::sparse::{CholeskyVariant, Factor, SymmetricPattern};
 
 /// A local/global solver bound to one surface, its Laplacian factorized once.
 #[derive(Debug)]
@@ -47,7 +47,8 @@ impl<'a> LocalGlobalSolver<'a> {
             }
         }
         let elements: Vec<Vec<usize>> = frames.faces.iter().map(|f| f.to_vec()).collect();
-        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+        let pattern =
+            SymmetricPattern::with_variant(&free_index, &elements, CholeskyVariant::Simplicial)?;
         let mut values = pattern.zero_values();
         let mut pinned_coupling = vec![0.0; next];
         for (f, face) in frames.faces.iter().enumerate() {

@@ -210,7 +210,11 @@ impl<'a> SmoothingEnergy<'a> {
     /// terms that involve only this face, in its six plate coordinates; with
     /// `angle_gradient` (the plate-coordinate gradient of the face's doubled angle β + γ)
     /// the coupling between two faces of an edge term is rank one.
-    fn face_terms(&self, plate: &[Vector2<f64>]) -> (Vec<FaceTerms>, Vec<(f64, f64)>) {
+    fn face_terms(
+        &self,
+        plate: &[Vector2<f64>],
+        with_hessians: bool,
+    ) -> (Vec<FaceTerms>, Vec<(f64, f64)>) {
         let n_faces = self.frames.face_count();
         let (target_big, target_small) = (self.target_big, self.target_small);
         let locals: Vec<FaceLocal> = (0..n_faces)
@@ -271,6 +275,18 @@ impl<'a> SmoothingEnergy<'a> {
                     sin_abs += s.abs();
                 }
                 let g = local.angle_gradient;
+                let map = &self.maps[f];
+                let map_t = map.transpose();
+                let gradient = map_t * (local.distortion_gradient + sin_signed * g);
+                let angle_gradient = map_t * g;
+                if !with_hessians {
+                    return FaceTerms {
+                        gradient,
+                        exact: SMatrix::zeros(),
+                        projected: SMatrix::zeros(),
+                        angle_gradient,
+                    };
+                }
                 let rank_one = g * g.transpose();
                 let mut exact = local.distortion_exact + cos_exact * rank_one;
                 let mut projected = local.distortion_projected + cos_projected * rank_one;
@@ -290,33 +306,43 @@ impl<'a> SmoothingEnergy<'a> {
                     let mut view = projected.fixed_view_mut::<2, 2>(2 * k, 2 * k);
                     view += projected_block;
                 }
-                let map = &self.maps[f];
-                let map_t = map.transpose();
                 FaceTerms {
-                    gradient: map_t * (local.distortion_gradient + sin_signed * g),
+                    gradient,
                     exact: map_t * exact * map,
                     projected: map_t * projected * map,
-                    angle_gradient: map_t * g,
+                    angle_gradient,
                 }
             })
             .collect();
         (terms, edge_values)
     }
 
-    /// Assembles the gradient and the exact and projected Newton matrices at `plate` into
-    /// `out`, in `system`'s pattern (elements: the faces, then the edge terms).
-    fn assemble(&self, plate: &[Vector2<f64>], system: &NewtonSystem, out: &mut Assembled) {
-        let (terms, edge_values) = self.face_terms(plate);
+    /// Assembles the gradient and (with `with_hessians`) the exact and projected Newton
+    /// matrices at `plate` into `out`, in `system`'s pattern (elements: the faces, then the
+    /// edge terms).
+    fn assemble(
+        &self,
+        plate: &[Vector2<f64>],
+        system: &NewtonSystem,
+        out: &mut Assembled,
+        with_hessians: bool,
+    ) {
+        let (terms, edge_values) = self.face_terms(plate, with_hessians);
         out.gradient.iter_mut().for_each(|g| *g = 0.0);
-        out.exact.iter_mut().for_each(|v| *v = 0.0);
-        out.projected.iter_mut().for_each(|v| *v = 0.0);
-        let pattern = &system.pattern;
         for (f, term) in terms.iter().enumerate() {
             for (&u, &g) in system.face_unknowns[f].iter().zip(term.gradient.iter()) {
                 if let Some(r) = system.free_index[u] {
                     out.gradient[r] += g;
                 }
             }
+        }
+        if !with_hessians {
+            return;
+        }
+        out.exact.iter_mut().for_each(|v| *v = 0.0);
+        out.projected.iter_mut().for_each(|v| *v = 0.0);
+        let pattern = &system.pattern;
+        for (f, term) in terms.iter().enumerate() {
             // nalgebra is column-major; the matrices are symmetric, so row-major is equal.
             pattern.add_element(&mut out.exact, f, term.exact.as_slice());
             pattern.add_element(&mut out.projected, f, term.projected.as_slice());
@@ -339,6 +365,27 @@ impl<'a> SmoothingEnergy<'a> {
                 }
             }
         }
+    }
+
+    /// Solves `factor`·d = −g for the assembled gradient into `direction` and returns the
+    /// Newton decrement −gᵀd/2.
+    fn solve_direction(
+        &self,
+        factor: &mut super::sparse::Factor,
+        assembled: &Assembled,
+        direction: &mut [f64],
+    ) -> f64 {
+        for (d, g) in direction.iter_mut().zip(&assembled.gradient) {
+            *d = -g;
+        }
+        factor.solve_slice_in_place(direction);
+        let slope: f64 = assembled
+            .gradient
+            .iter()
+            .zip(direction.iter())
+            .map(|(g, d)| g * d)
+            .sum();
+        -0.5 * slope
     }
 
     /// The Newton system over `plate`'s vertices: the first face's first vertex is pinned
@@ -398,7 +445,12 @@ impl<'a> SmoothingEnergy<'a> {
         max_iterations: usize,
     ) -> Result<NewtonReport, String> {
         let frames = self.frames;
+        let dbg = std::env::var_os("SM_DEBUG_NEWTON").is_some();
+        let t0 = std::time::Instant::now();
         let system = self.newton_system(plate)?;
+        if dbg {
+            eprintln!("  system {:.2} ms", t0.elapsed().as_secs_f64() * 1e3);
+        }
         let pattern = &system.pattern;
         let free_index = &system.free_index;
         let mut factor = pattern.new_factor()?;
@@ -425,52 +477,81 @@ impl<'a> SmoothingEnergy<'a> {
         let mut beta: f64 = 0.0;
         let mut beta_floor: f64 = 0.0;
         let mut start = plate.to_vec();
+        // The factor of the last Newton matrix stays usable for the next iterate: after a
+        // full step it tests convergence there (saving the factorization that would only
+        // confirm it), and once the blend sits at its floor, where convergence is linear
+        // anyway, it gives the step too (a chord step: gradient only, no refactorization)
+        // for as long as those steps are taken in full.
+        let mut stale_usable = false;
         while report.iterations < max_iterations {
-            // Newton matrix (1 − β)·exact + β·projected: β = 0 is the exact Hessian (quadratic
-            // convergence near the optimum), β = 1 the sum of PSD-projected element Hessians
-            // with a gauge shift raised until it factorizes. β adapts across iterations: it
-            // grows when the matrix does not factorize or the step had to be cut, and shrinks
-            // after full steps, so the exact Hessian takes over near the optimum.
-            self.assemble(plate, &system, &mut assembled);
-            loop {
-                for ((m, e), p) in matrix
-                    .iter_mut()
-                    .zip(&assembled.exact)
-                    .zip(&assembled.projected)
-                {
-                    *m = e + beta * (p - e);
+            let chord = stale_usable && beta_floor > 0.0 && beta <= beta_floor;
+            let mut fresh = true;
+            let near_tolerance =
+                report.decrement < 1e3 * tolerance * energy.abs().max(f64::MIN_POSITIVE);
+            if stale_usable && (chord || near_tolerance) {
+                self.assemble(plate, &system, &mut assembled, false);
+                let decrement = self.solve_direction(&mut factor, &assembled, &mut direction);
+                if !decrement.is_finite() {
+                    return Err("Newton direction is not finite".into());
                 }
-                let scale = pattern.mean_diagonal(&matrix).abs().max(f64::MIN_POSITIVE);
-                let shift = if beta >= 1.0 { shift_scale } else { 1e-10 };
-                pattern.shift_diagonal(&mut matrix, shift * scale);
-                if factor.refactorize(&matrix).is_ok() {
+                if decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
+                    report.decrement = decrement;
+                    report.converged = true;
                     break;
                 }
-                if beta >= 1.0 {
-                    if shift_scale > 1.0 {
-                        return Err("the Newton matrix cannot be factorized".into());
-                    }
-                    shift_scale *= 100.0;
-                } else {
-                    beta = raise_blend(beta);
+                if chord {
+                    report.decrement = decrement;
+                    fresh = false;
                 }
             }
-            let gradient = &assembled.gradient;
-            for (d, g) in direction.iter_mut().zip(gradient) {
-                *d = -g;
+            if fresh {
+                // Newton matrix (1 − β)·exact + β·projected: β = 0 is the exact Hessian
+                // (quadratic convergence near the optimum), β = 1 the sum of PSD-projected
+                // element Hessians with a gauge shift raised until it factorizes. β adapts
+                // across iterations: it grows when the matrix does not factorize or the step
+                // had to be cut, and shrinks after full steps, so the exact Hessian takes
+                // over near the optimum.
+                self.assemble(plate, &system, &mut assembled, true);
+                loop {
+                    for ((m, e), p) in matrix
+                        .iter_mut()
+                        .zip(&assembled.exact)
+                        .zip(&assembled.projected)
+                    {
+                        *m = e + beta * (p - e);
+                    }
+                    let scale = pattern.mean_diagonal(&matrix).abs().max(f64::MIN_POSITIVE);
+                    let shift = if beta >= 1.0 { shift_scale } else { 1e-10 };
+                    pattern.shift_diagonal(&mut matrix, shift * scale);
+                    if factor.refactorize(&matrix).is_ok() {
+                        break;
+                    }
+                    if beta >= 1.0 {
+                        if shift_scale > 1.0 {
+                            return Err("the Newton matrix cannot be factorized".into());
+                        }
+                        shift_scale *= 100.0;
+                    } else if report.iterations == 0 {
+                        // Nothing is known about this energy yet: rather than climbing the
+                        // blend ladder (a failed factorization per rung), take the projected
+                        // matrix, which is where the ladder ends on every mesh measured.
+                        beta = 1.0;
+                    } else {
+                        beta = raise_blend(beta);
+                    }
+                }
+                report.decrement = self.solve_direction(&mut factor, &assembled, &mut direction);
+                if !report.decrement.is_finite() {
+                    return Err("Newton direction is not finite".into());
+                }
+                // Relative to the energy: its scale depends on wD and on how far the target
+                // is from developable.
+                if report.decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
+                    report.converged = true;
+                    break;
+                }
             }
-            factor.solve_slice_in_place(&mut direction);
-            let slope: f64 = gradient.iter().zip(&direction).map(|(g, d)| g * d).sum();
-            report.decrement = -0.5 * slope;
-            if !(report.decrement.is_finite()) {
-                return Err("Newton direction is not finite".into());
-            }
-            // Relative to the energy: its scale depends on wD and on how far the target is
-            // from developable.
-            if report.decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
-                report.converged = true;
-                break;
-            }
+            let slope = -2.0 * report.decrement;
             // Backtracking: sufficient decrease and no face turned over.
             start.copy_from_slice(plate);
             let mut step = 1.0;
@@ -497,7 +578,16 @@ impl<'a> SmoothingEnergy<'a> {
             }
             report.iterations += 1;
             if std::env::var_os("SM_DEBUG_NEWTON").is_some() {
-                eprintln!("newton it {} E {energy:.9e} dec {:.3e} beta {beta} shift {shift_scale:.1e} step {step} acc {accepted}", report.iterations, report.decrement);
+                eprintln!("newton it {} E {energy:.9e} dec {:.3e} beta {beta} shift {shift_scale:.1e} step {step} acc {accepted} fresh {fresh}", report.iterations, report.decrement);
+            }
+            stale_usable = accepted && step == 1.0;
+            if !fresh {
+                // A chord step that had to be cut: the next iteration refactorizes (and the
+                // blend is left as it was, it was not what failed).
+                if !accepted {
+                    plate.copy_from_slice(&start);
+                }
+                continue;
             }
             if !accepted {
                 plate.copy_from_slice(&start);
@@ -899,7 +989,7 @@ mod tests {
             exact: system.pattern.zero_values(),
             projected: system.pattern.zero_values(),
         };
-        energy.assemble(&plate, &system, &mut fast);
+        energy.assemble(&plate, &system, &mut fast, true);
         for project in [false, true] {
             let mut gradient = vec![0.0; system.n_free];
             let mut values = system.pattern.zero_values();

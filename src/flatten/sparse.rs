@@ -30,6 +30,18 @@ pub struct SymmetricPattern {
     diagonal_slots: Vec<usize>,
 }
 
+/// Which Cholesky variant a pattern uses. faer's flop heuristic picks simplicial for these
+/// mesh matrices, but on the Newton Hessians (a few thousand unknowns, 2D fill) supernodal
+/// factorizes about 1.5× faster; simplicial solves faster, which is what the local/global
+/// iterations (one factorization, hundreds of solves) need.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CholeskyVariant {
+    /// Column by column: cheapest solves.
+    Simplicial,
+    /// Dense blocks: cheapest refactorizations.
+    Supernodal,
+}
+
 /// Marks a dropped slot.
 const DROPPED: usize = usize::MAX;
 
@@ -42,6 +54,15 @@ impl SymmetricPattern {
     /// when pinned); `elements` lists each element's global unknowns (repeats are allowed:
     /// their contributions add up).
     pub fn new(free_index: &[Option<usize>], elements: &[Vec<usize>]) -> Result<Self, String> {
+        Self::with_variant(free_index, elements, CholeskyVariant::Supernodal)
+    }
+
+    /// [`Self::new`] with the factorization variant chosen by the caller.
+    pub fn with_variant(
+        free_index: &[Option<usize>],
+        elements: &[Vec<usize>],
+        variant: CholeskyVariant,
+    ) -> Result<Self, String> {
         let n = free_index.iter().flatten().count();
         let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (c, column) in columns.iter_mut().enumerate() {
@@ -88,10 +109,11 @@ impl SymmetricPattern {
         }
         let diagonal_slots = (0..n).map(|c| col_ptr[c]).collect();
         let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        // Supernodal even where faer's flop heuristic picks the simplicial variant: on these
-        // mesh matrices (2D fill, a few thousand unknowns) it factorizes several times faster.
         let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            supernodal_flop_ratio_threshold: match variant {
+                CholeskyVariant::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
+                CholeskyVariant::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
+            },
             ..Default::default()
         };
         let cholesky_symbolic = factorize_symbolic_cholesky(
