@@ -113,6 +113,40 @@ fn developable_cylinder_patch_flattens_isometrically_under_arap() {
 }
 
 #[test]
+fn anderson_accelerated_local_global_reaches_the_plain_fixed_point_in_fewer_iterations() {
+    // ARAP on a doubly curved patch (the hemisphere): the fixed point is not isometric.
+    // (Anisotropic targets from this start have several fixed points, one per anisotropy
+    // layout, so which one a run reaches is not a property of the acceleration.)
+    let mesh = load("hemisphere", 150.0);
+    let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
+    let frames = SurfaceFrames::new(&mesh.positions, &mesh.faces).unwrap();
+    let start = tutte_embedding(&mesh.positions, &mesh.faces, &topology.boundary_loops).unwrap();
+    let mut solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
+    let mut plain = start.clone();
+    let plain_report = solver.solve(&mut plain, 1.0, 1.0, 1e-10, 20_000);
+    let mut accelerated = start;
+    solver.set_anderson_memory(5);
+    let accelerated_report = solver.solve(&mut accelerated, 1.0, 1.0, 1e-10, 20_000);
+    assert!(plain_report.converged && accelerated_report.converged);
+    assert!(
+        2 * accelerated_report.iterations < plain_report.iterations,
+        "accelerated {} vs plain {} iterations",
+        accelerated_report.iterations,
+        plain_report.iterations
+    );
+    // Same fixed point: per-face singular values agree (the plates may differ by a rigid
+    // motion about the pinned vertex only if the fixed point were not unique).
+    for f in 0..frames.face_count() {
+        let (pb, ps) = singular_values(frames.invariants(f, &plain));
+        let (ab, as_) = singular_values(frames.invariants(f, &accelerated));
+        assert!(
+            (pb - ab).abs() < 1e-6 && (ps - as_).abs() < 1e-6,
+            "face {f}: plain ({pb}, {ps}) vs accelerated ({ab}, {as_})"
+        );
+    }
+}
+
+#[test]
 fn hemisphere_anisotropic_singular_values_within_measured_tolerance() {
     // Measured (hemisphere.obj, 812 faces, width 150 mm, wD = 0, defaults):
     // |σ_big − 1/λ1| mean 0.00943, max 0.0736; |σ_small − 1/λ2| mean 0.00465, max 0.0220.

@@ -20,6 +20,8 @@ pub struct LocalGlobalSolver<'a> {
     pinned_vertex: usize,
     /// L[free, pinned] column: moves the pinned vertex's contribution to the right side.
     pinned_coupling: Vec<f64>,
+    /// Anderson acceleration memory (0: off).
+    anderson_memory: usize,
 }
 
 /// What a local/global run did.
@@ -72,7 +74,19 @@ impl<'a> LocalGlobalSolver<'a> {
             free_index,
             pinned_vertex,
             pinned_coupling,
+            anderson_memory: 0,
         })
+    }
+
+    /// Sets the memory of the Anderson acceleration of [`Self::solve`] (0, the default:
+    /// plain iterations). Local/global is a fixed-point iteration x ← G(x) that converges
+    /// linearly; the accelerated iterate combines the last `memory` + 1 images G(x) with
+    /// the weights that minimize the combined residual G(x) − x. It is kept only if the
+    /// local/global energy Σ A_f ((σ_big − s_big)² + (σ_small − s_small)²) did not grow;
+    /// otherwise the plain image is taken and the history restarts, so the energy decreases
+    /// as without it.
+    pub fn set_anderson_memory(&mut self, memory: usize) {
+        self.anderson_memory = memory;
     }
 
     /// Runs local/global iterations on `plate` towards singular values (`target_big`,
@@ -86,6 +100,7 @@ impl<'a> LocalGlobalSolver<'a> {
         tolerance: f64,
         max_iterations: usize,
     ) -> LocalGlobalReport {
+        let memory = self.anderson_memory;
         let frames = self.frames;
         let n_free = self.pinned_coupling.len();
         let half_sum = 0.5 * (target_big + target_small);
@@ -97,10 +112,16 @@ impl<'a> LocalGlobalSolver<'a> {
             converged: false,
         };
         let mut rhs = Mat::<f64>::zeros(n_free, 2);
+        let mut anderson = Anderson::new(memory, 2 * plate.len());
+        // The plain image G(x) of the previous iterate and that iterate's energy, for the
+        // safeguard.
+        let mut plain_image: Vec<Vector2<f64>> = Vec::new();
+        let mut accepted_energy = f64::INFINITY;
+        let mut accelerated = false;
         loop {
             // Local step: nearest matrix with the target singular values, same singular
             // vectors (and the orientation-preserving one when the face is flipped). The
-            // singular values of the current plate come out of the same pass.
+            // singular values and energy of the current plate come out of the same pass.
             let local: Vec<((f64, f64), [f64; 4])> = (0..frames.face_count())
                 .into_par_iter()
                 .with_min_len(256)
@@ -119,6 +140,23 @@ impl<'a> LocalGlobalSolver<'a> {
                     ((q + r, q - r), target)
                 })
                 .collect();
+            if memory > 0 {
+                let energy: f64 = local
+                    .iter()
+                    .zip(&frames.areas)
+                    .map(|(((big, small), _), area)| {
+                        area * ((big - target_big).powi(2) + (small - target_small).powi(2))
+                    })
+                    .sum();
+                if accelerated && (energy > accepted_energy || energy.is_nan()) {
+                    // The extrapolation overshot: fall back to the plain image.
+                    plate.copy_from_slice(&plain_image);
+                    anderson.reset();
+                    accelerated = false;
+                    continue;
+                }
+                accepted_energy = energy;
+            }
             let current: Vec<(f64, f64)> = local.iter().map(|l| l.0).collect();
             if let Some(previous) = &previous {
                 report.last_change = current
@@ -153,13 +191,116 @@ impl<'a> LocalGlobalSolver<'a> {
                 }
             }
             self.factor.solve_in_place(rhs.as_mut());
-            for (v, p) in plate.iter_mut().enumerate() {
-                if let Some(r) = self.free_index[v] {
-                    *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
-                }
-            }
             report.iterations += 1;
+            if memory == 0 {
+                for (v, p) in plate.iter_mut().enumerate() {
+                    if let Some(r) = self.free_index[v] {
+                        *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
+                    }
+                }
+                continue;
+            }
+            plain_image.clear();
+            plain_image.extend(
+                plate
+                    .iter()
+                    .enumerate()
+                    .map(|(v, p)| match self.free_index[v] {
+                        Some(r) => Vector2::new(rhs[(r, 0)], rhs[(r, 1)]),
+                        None => *p,
+                    }),
+            );
+            accelerated = anderson.extrapolate(plate, &plain_image);
         }
         report
     }
+}
+
+/// Anderson acceleration (type II) state for a fixed-point iteration x ← G(x) on plate
+/// positions: differences of the last few residuals G(x) − x and images G(x).
+#[derive(Debug)]
+struct Anderson {
+    memory: usize,
+    /// Residual and image of the previous iterate.
+    last: Option<(Vec<f64>, Vec<f64>)>,
+    /// Differences (Δresidual, Δimage) of consecutive iterates, oldest first.
+    history: std::collections::VecDeque<(Vec<f64>, Vec<f64>)>,
+    residual: Vec<f64>,
+    image: Vec<f64>,
+}
+
+impl Anderson {
+    fn new(memory: usize, len: usize) -> Self {
+        Anderson {
+            memory,
+            last: None,
+            history: std::collections::VecDeque::with_capacity(memory + 1),
+            residual: vec![0.0; len],
+            image: vec![0.0; len],
+        }
+    }
+
+    fn reset(&mut self) {
+        self.last = None;
+        self.history.clear();
+    }
+
+    /// Given the current iterate `plate` and its image, writes the next iterate into
+    /// `plate`; returns true when it is an extrapolation (not the plain image).
+    fn extrapolate(&mut self, plate: &mut [Vector2<f64>], image: &[Vector2<f64>]) -> bool {
+        for (v, (x, g)) in plate.iter().zip(image).enumerate() {
+            self.image[2 * v] = g.x;
+            self.image[2 * v + 1] = g.y;
+            self.residual[2 * v] = g.x - x.x;
+            self.residual[2 * v + 1] = g.y - x.y;
+        }
+        if let Some((last_residual, last_image)) = self.last.take() {
+            let mut delta_residual = last_residual;
+            let mut delta_image = last_image;
+            for (d, r) in delta_residual.iter_mut().zip(&self.residual) {
+                *d = r - *d;
+            }
+            for (d, g) in delta_image.iter_mut().zip(&self.image) {
+                *d = g - *d;
+            }
+            if self.history.len() == self.memory {
+                self.history.pop_front();
+            }
+            self.history.push_back((delta_residual, delta_image));
+        }
+        self.last = Some((self.residual.clone(), self.image.clone()));
+        plate.copy_from_slice(image);
+        let m = self.history.len();
+        if m == 0 {
+            return false;
+        }
+        // Least squares min |r − ΔR γ| by the normal equations, slightly regularized: the
+        // columns become nearly dependent as the iteration converges.
+        let gram =
+            nalgebra::DMatrix::from_fn(m, m, |i, j| dot(&self.history[i].0, &self.history[j].0));
+        let scale = (0..m).map(|i| gram[(i, i)]).fold(0.0, f64::max);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return false;
+        }
+        let regularized = gram + nalgebra::DMatrix::identity(m, m) * (1e-10 * scale);
+        let right = nalgebra::DVector::from_fn(m, |i, _| dot(&self.history[i].0, &self.residual));
+        let Some(gamma) = regularized.cholesky().map(|c| c.solve(&right)) else {
+            return false;
+        };
+        if !gamma.iter().all(|g| g.is_finite()) {
+            return false;
+        }
+        for (j, (_, delta_image)) in self.history.iter().enumerate() {
+            let weight = gamma[j];
+            for (v, p) in plate.iter_mut().enumerate() {
+                p.x -= weight * delta_image[2 * v];
+                p.y -= weight * delta_image[2 * v + 1];
+            }
+        }
+        true
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

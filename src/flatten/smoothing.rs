@@ -445,12 +445,7 @@ impl<'a> SmoothingEnergy<'a> {
         max_iterations: usize,
     ) -> Result<NewtonReport, String> {
         let frames = self.frames;
-        let dbg = std::env::var_os("SM_DEBUG_NEWTON").is_some();
-        let t0 = std::time::Instant::now();
         let system = self.newton_system(plate)?;
-        if dbg {
-            eprintln!("  system {:.2} ms", t0.elapsed().as_secs_f64() * 1e3);
-        }
         let pattern = &system.pattern;
         let free_index = &system.free_index;
         let mut factor = pattern.new_factor()?;
@@ -486,6 +481,7 @@ impl<'a> SmoothingEnergy<'a> {
         while report.iterations < max_iterations {
             let chord = stale_usable && beta_floor > 0.0 && beta <= beta_floor;
             let mut fresh = true;
+            let mut factorization_failed = false;
             let near_tolerance =
                 report.decrement < 1e3 * tolerance * energy.abs().max(f64::MIN_POSITIVE);
             if stale_usable && (chord || near_tolerance) {
@@ -526,6 +522,7 @@ impl<'a> SmoothingEnergy<'a> {
                     if factor.refactorize(&matrix).is_ok() {
                         break;
                     }
+                    factorization_failed = true;
                     if beta >= 1.0 {
                         if shift_scale > 1.0 {
                             return Err("the Newton matrix cannot be factorized".into());
@@ -577,9 +574,6 @@ impl<'a> SmoothingEnergy<'a> {
                 step *= 0.5;
             }
             report.iterations += 1;
-            if std::env::var_os("SM_DEBUG_NEWTON").is_some() {
-                eprintln!("newton it {} E {energy:.9e} dec {:.3e} beta {beta} shift {shift_scale:.1e} step {step} acc {accepted} fresh {fresh}", report.iterations, report.decrement);
-            }
             stale_usable = accepted && step == 1.0;
             if !fresh {
                 // A chord step that had to be cut: the next iteration refactorizes (and the
@@ -618,7 +612,10 @@ impl<'a> SmoothingEnergy<'a> {
             // A successful step means the shift can relax again; a full step means the model
             // is good and can come closer to the exact Hessian, a cut one that it is not.
             shift_scale = (shift_scale * 0.1).max(1e-10);
-            if step == 1.0 {
+            if step == 1.0 && factorization_failed {
+                // A smaller blend failed to factorize in this very iteration: retrying it
+                // right away would most likely fail again (a wasted factorization).
+            } else if step == 1.0 {
                 beta = if beta <= min_blend() {
                     beta_floor
                 } else {
@@ -676,11 +673,10 @@ struct FaceTerms {
     angle_gradient: SVector<f64, 6>,
 }
 
+/// Smallest nonzero projected fraction of the Newton matrix (the floor the blend stays at
+/// once the exact Hessian gave a step that had to be cut).
 fn min_blend() -> f64 {
-    std::env::var("SM_MIN_BLEND")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.01)
+    0.01
 }
 
 /// Next projected fraction of the Newton matrix after a failure: 0 → 1 % → ×4 → 1.
