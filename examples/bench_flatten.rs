@@ -4,7 +4,10 @@
 //! width and wD to show that all of them flatten.
 //!
 //! Run: `cargo run --release --example bench_flatten [MESH_DIR]` (default
-//! `../shared/meshes`, resolved from the crate root).
+//! `../shared/meshes`, resolved from the crate root). Environment: `BENCH_REPEAT=n` reports
+//! the fastest of n runs per mesh (the machine is shared), `BENCH_ONLY=name` one mesh,
+//! `BENCH_HANDOFF=x` the local/global → Newton hand-off, `BENCH_ANDERSON=m` the Anderson
+//! memory (0: plain local/global), `BENCH_BASELINE=1` adds a local/global-only run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,6 +41,16 @@ fn run(
     let options = match handoff.or(env_handoff) {
         Some(handoff) => FlattenOptions {
             newton_handoff: handoff,
+            ..options
+        },
+        None => options,
+    };
+    let options = match std::env::var("BENCH_ANDERSON")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        Some(anderson_memory) => FlattenOptions {
+            anderson_memory,
             ..options
         },
         None => options,

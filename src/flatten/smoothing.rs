@@ -9,11 +9,18 @@
 //! cones, whose Hessians project onto the PSD cone in closed form. The smoothness term is
 //! (1 − cos Φ)/2 with Φ = 2α_f − 2α_g = β_f + γ_f − β_g − γ_g, β = atan2(H, E),
 //! γ = atan2(G, F): doubled angles, so α and α + π are the same line everywhere.
-//! The Newton matrix is the exact Hessian when it factorizes, else 0.9·exact + 0.1·(sum of
-//! per-element PSD parts), else the PSD parts with a growing diagonal shift; its sparsity
-//! pattern and symbolic Cholesky are built once; steps are backtracked until the energy
-//! decreases (Armijo) and no face turns over. With wD = 0 the same code finishes the
-//! anisotropic local/global (the distortion term is the energy local/global decreases).
+//! The Newton matrix is (1 − β)·exact Hessian + β·(sum of per-element PSD parts), with β
+//! adapted between iterations (and a growing diagonal shift once β = 1); steps are
+//! backtracked until the energy decreases (Armijo) and no face turns over. Translation and
+//! rotation are pinned. With wD = 0 the same code finishes the anisotropic local/global (the
+//! distortion term is the energy local/global decreases).
+//!
+//! Cost per iteration, for speed: the sparsity pattern, symbolic Cholesky and factor buffers
+//! are built once per run; the assembly is one pass that computes the exact and projected
+//! matrices together, per face in its invariants (an edge term's coupling between its two
+//! faces is rank one, the PSD parts of the angle Hessians are closed-form); the last factor
+//! is reused to test convergence after a full step and, once β sits at its floor where
+//! convergence is linear anyway, for chord steps that need only the gradient.
 
 use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
 use rayon::prelude::*;
