@@ -7,7 +7,7 @@
 //! `../shared/meshes`, resolved from the crate root). Environment: `BENCH_REPEAT=n` reports
 //! the fastest of n runs per mesh (the machine is shared), `BENCH_ONLY=name` one mesh,
 //! `BENCH_HANDOFF=x` the local/global → Newton hand-off, `BENCH_ANDERSON=m` the Anderson
-//! memory (0: plain local/global), `BENCH_BASELINE=1` adds a local/global-only run.
+//! memory (0: plain local/global), `BENCH_NEWTON_TOL=t` the Newton tolerance, `BENCH_BASELINE=1` adds a local/global-only run.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -29,39 +29,24 @@ fn run(
     let (mesh, _) =
         shrink_morph::mesh::subdivide_to_min_faces(&mesh, min_faces).map_err(|e| e.to_string())?;
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).map_err(|e| e.to_string())?;
-    let options = FlattenOptions {
+    let mut options = FlattenOptions {
         width_mm,
         smoothing_wd: wd,
         ..FlattenOptions::default()
     };
     // `handoff` (or BENCH_HANDOFF) overrides the local/global → Newton hand-over tolerance.
-    let env_handoff = std::env::var("BENCH_HANDOFF")
-        .ok()
-        .and_then(|s| s.parse().ok());
-    let options = match handoff.or(env_handoff) {
-        Some(handoff) => FlattenOptions {
-            newton_handoff: handoff,
-            ..options
-        },
-        None => options,
-    };
-    let options = match std::env::var("BENCH_ANDERSON")
-        .ok()
-        .and_then(|s| s.parse().ok())
-    {
-        Some(anderson_memory) => FlattenOptions {
-            anderson_memory,
-            ..options
-        },
-        None => options,
-    };
+    if let Some(handoff) = handoff.or(env_value("BENCH_HANDOFF")) {
+        options.newton_handoff = handoff;
+    }
+    if let Some(tolerance) = env_value("BENCH_NEWTON_TOL") {
+        options.newton_tolerance = tolerance;
+    }
+    if let Some(memory) = env_value("BENCH_ANDERSON") {
+        options.anderson_memory = memory;
+    }
     // `BENCH_REPEAT=n` (default 1) runs the flattening n times and reports the fastest run:
     // the machine is shared, so the minimum is the least disturbed measurement.
-    let repeats: usize = std::env::var("BENCH_REPEAT")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1)
-        .max(1);
+    let repeats: usize = env_value("BENCH_REPEAT").unwrap_or(1).max(1);
     let mut best: Option<(f64, Flattening)> = None;
     for _ in 0..repeats {
         let started = Instant::now();
@@ -120,6 +105,11 @@ fn run(
         println!("{:15} θ1 Dirichlet energy {energy:.6e}", "");
     }
     Ok(result)
+}
+
+/// The value of environment variable `name`, when it is set and parses.
+fn env_value<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|s| s.parse().ok())
 }
 
 /// `BENCH_ONLY=name` restricts the run to one mesh (for profiling).
