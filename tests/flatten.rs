@@ -100,7 +100,7 @@ fn developable_cylinder_patch_flattens_isometrically_under_arap() {
         })
         .fold(0.0, f64::max);
     assert!(tutte_worst > 0.1);
-    let solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
+    let mut solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
     let report = solver.solve(&mut plate, 1.0, 1.0, 1e-10, 20_000);
     assert!(report.converged, "ARAP did not converge: {report:?}");
     for f in 0..frames.face_count() {
@@ -108,6 +108,40 @@ fn developable_cylinder_patch_flattens_isometrically_under_arap() {
         assert!(
             (big - 1.0).abs() < 1e-3 && (small - 1.0).abs() < 1e-3,
             "face {f}: σ = ({big}, {small})"
+        );
+    }
+}
+
+#[test]
+fn anderson_accelerated_local_global_reaches_the_plain_fixed_point_in_fewer_iterations() {
+    // ARAP on a doubly curved patch (the hemisphere): the fixed point is not isometric.
+    // (Anisotropic targets from this start have several fixed points, one per anisotropy
+    // layout, so which one a run reaches is not a property of the acceleration.)
+    let mesh = load("hemisphere", 150.0);
+    let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
+    let frames = SurfaceFrames::new(&mesh.positions, &mesh.faces).unwrap();
+    let start = tutte_embedding(&mesh.positions, &mesh.faces, &topology.boundary_loops).unwrap();
+    let mut solver = LocalGlobalSolver::new(&frames, mesh.positions.len()).unwrap();
+    let mut plain = start.clone();
+    let plain_report = solver.solve(&mut plain, 1.0, 1.0, 1e-10, 20_000);
+    let mut accelerated = start;
+    solver.set_anderson_memory(5);
+    let accelerated_report = solver.solve(&mut accelerated, 1.0, 1.0, 1e-10, 20_000);
+    assert!(plain_report.converged && accelerated_report.converged);
+    assert!(
+        2 * accelerated_report.iterations < plain_report.iterations,
+        "accelerated {} vs plain {} iterations",
+        accelerated_report.iterations,
+        plain_report.iterations
+    );
+    // Same fixed point: per-face singular values agree (the plates may differ by a rigid
+    // motion about the pinned vertex only if the fixed point were not unique).
+    for f in 0..frames.face_count() {
+        let (pb, ps) = singular_values(frames.invariants(f, &plain));
+        let (ab, as_) = singular_values(frames.invariants(f, &accelerated));
+        assert!(
+            (pb - ab).abs() < 1e-6 && (ps - as_).abs() < 1e-6,
+            "face {f}: plain ({pb}, {ps}) vs accelerated ({ab}, {as_})"
         );
     }
 }
