@@ -200,7 +200,8 @@ fn height_fit(
     // Pseudo-inverse of M; the right singular vectors it drops span the unmeasured modes.
     let svd = fit.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        unreachable!("nalgebra returns U and Vᵀ when asked for them")
+        // nalgebra returns both when asked; were it not to, nothing is measured.
+        return ([Matrix2::zeros(); 3], Matrix3::zeros(), Matrix3::zeros());
     };
     let sigma_max = svd.singular_values.max();
     let mut pinv = Matrix3::zeros();

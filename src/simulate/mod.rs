@@ -2,7 +2,9 @@
 //! (METHOD.md §3, paper §3.1).
 //!
 //! Owns the non-Euclidean plate model ([`ShellModel`]: membrane and bending energy with the
-//! orthotropic material norm, rest forms in the path frame), its exact derivatives
+//! orthotropic material norm, rest forms in the path frame, and a per-face shape operator
+//! fitted through the dihedral-angle hinges instead of Grinspun's, see `element`), its exact
+//! derivatives
 //! (`element`, FD-tested), the sparse Hessians the inverse stage needs
 //! ([`ShellModel::hessian_xx`], [`ShellModel::hessian_x_theta2`]) and the projected Newton
 //! solver ([`EquilibriumSolver`], [`solve_equilibrium`]).
