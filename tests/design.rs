@@ -96,6 +96,7 @@ fn theta2_regularization_trades_distance_for_smaller_theta2() {
         let report: Report =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
                 .unwrap();
+        assert_eq!(report.theta2_regularization, w.parse::<f64>().unwrap());
         let mean_abs =
             plate.theta2.iter().map(|t| t.abs()).sum::<f64>() / plate.theta2.len() as f64;
         (mean_abs, report.distance_optimized.avg_pct)

@@ -208,6 +208,7 @@ pub fn compute(
     let spinner = progress.spinner("optimize θ2");
     let t = Instant::now();
     let w = args.options.theta2_regularization;
+    report.theta2_regularization = w;
     let objective = objective_for_target(&target, w, w);
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
     let result = inverse::optimize(

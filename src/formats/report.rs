@@ -30,6 +30,9 @@ pub struct Report {
     /// Filament mass (g).
     #[serde(default)]
     pub filament_g: f64,
+    /// Weight wM = wL of the θ2 regularization the optimization used.
+    #[serde(default)]
+    pub theta2_regularization: f64,
 }
 
 /// Wall seconds per phase.
