@@ -79,8 +79,8 @@ pub struct DesignOptions {
     /// Smoothing weight wD of the path directions (paper eq. 12; 0.1 for hemisphere, face, hat).
     #[arg(long, value_name = "WD", default_value_t = 0.0)]
     pub smoothing: f64,
-    /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01): smaller
-    /// follows the target more closely, larger gives a smoother θ2 and a quicker optimization.
+    /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01; our default is
+    /// 0.001): smaller follows the target more closely, larger gives a smoother θ2.
     #[arg(long = "theta2-regularization", value_name = "W", default_value_t = crate::inverse::DEFAULT_REGULARIZATION)]
     pub theta2_regularization: f64,
     /// Loop-subdivide the target until it has at least this many faces.

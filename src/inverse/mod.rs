@@ -124,8 +124,11 @@ impl Objective {
     }
 }
 
-/// Default weight of the θ2 regularization, wM = wL (METHOD.md §4).
-pub const DEFAULT_REGULARIZATION: f64 = 0.01;
+/// Default weight of the θ2 regularization, wM = wL. METHOD.md §4 uses 0.01; with it the
+/// regularization, not the solver, limits the accuracy (on the saddle the θ2 mass term ends as
+/// large as the distance term). At 0.001, with the adaptive damping, every model measured
+/// came closer to its target, most of them faster (README, "Where we depart from METHOD.md").
+pub const DEFAULT_REGULARIZATION: f64 = 0.001;
 
 /// Relative objective increase up to which the equilibrium re-solved from the target counts as
 /// the same one as the warm-started chain's.
