@@ -176,7 +176,9 @@ fn smoothing_lowers_theta_dirichlet_energy_and_keeps_distortion_bounded() {
     let mesh = load("hemisphere", 150.0);
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
     let plain = run(&mesh, 150.0, 0.0);
-    let smooth = run(&mesh, 150.0, 0.1);
+    // wD in the paper's units (mm² of target area): 1000 here is about the weight the
+    // normalized energy would call 0.08.
+    let smooth = run(&mesh, 150.0, 1000.0);
     assert_valid_plate(&smooth, 150.0);
     let e_plain = theta_dirichlet_energy(&plain.target, &topology, &plain.theta1);
     let e_smooth = theta_dirichlet_energy(&smooth.target, &topology, &smooth.theta1);
@@ -189,6 +191,43 @@ fn smoothing_lowers_theta_dirichlet_energy_and_keeps_distortion_bounded() {
     let d = &smooth.distortion;
     assert!(d.big_mean < 0.15 && d.small_mean < 0.15, "{d:?}");
     assert!(d.big_max < 0.6 && d.small_max < 0.6, "{d:?}");
+}
+
+#[test]
+fn smoothing_weight_is_in_the_papers_area_units() {
+    // The paper's energy Σ ½A_f·distortion² + wD Σ w_e sin²: lengths ×2 make areas ×4, so
+    // the same plate (up to scale) needs wD ×4, and the paper's wD = 0.1 is a light touch
+    // on a 150 mm model.
+    let big = load("hemisphere", 150.0);
+    let small = load("hemisphere", 75.0);
+    let plain = run(&big, 150.0, 0.0);
+    let light = run(&big, 150.0, 0.1);
+    let a = run(&big, 150.0, 1000.0);
+    let b = run(&small, 75.0, 250.0);
+    let worst = a
+        .theta1
+        .iter()
+        .zip(&b.theta1)
+        .map(|(x, y)| {
+            // θ is a line direction: compare doubled angles.
+            let d = 2.0 * (x - y);
+            d.sin().atan2(d.cos()).abs() / 2.0
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-3, "θ1 differs by {worst} rad between the scales");
+    assert!((a.distortion.big_mean - b.distortion.big_mean).abs() < 1e-4);
+    // Both plates have the width as their extent, so they coincide point by point.
+    let gap = a
+        .plate_positions
+        .iter()
+        .zip(&b.plate_positions)
+        .map(|(p, q)| (p - 2.0 * q).norm())
+        .fold(0.0, f64::max);
+    assert!(gap < 1e-2, "plates differ by {gap} mm");
+    // A light touch: the paper's 0.1 keeps the distortion of wD = 0 within 10 %, where
+    // 1000 trades distortion for smoothness.
+    assert!(light.distortion.big_mean < 1.1 * plain.distortion.big_mean + 1e-3);
+    assert!(a.distortion.big_mean > 2.0 * plain.distortion.big_mean);
 }
 
 #[test]

@@ -211,6 +211,7 @@ pub fn compute(
     report.theta2_regularization = w;
     let objective = objective_for_target(&target, w, w);
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
+    let optimization_started = Instant::now();
     let result = inverse::optimize(
         &mut forward,
         &objective,
@@ -219,7 +220,10 @@ pub fn compute(
         &InverseOptions::default(),
         |i, f, dec, step| {
             if verbose {
-                eprintln!("gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}");
+                eprintln!(
+                    "gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",
+                    optimization_started.elapsed().as_secs_f64()
+                );
             }
             spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
         },

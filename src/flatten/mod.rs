@@ -39,7 +39,12 @@ const STAGE: &str = "flatten";
 pub struct FlattenOptions {
     /// Largest extent of the final plate (mm).
     pub width_mm: f64,
-    /// Smoothing weight wD of paper eq. 12 (0 disables the smoothing Newton).
+    /// Smoothing weight wD of paper eq. 12 (0 disables the smoothing Newton), in the units
+    /// of the code that produced the paper's Table 1: relative to Σ_f ½A_f·(distortion)²
+    /// with A_f the target's face areas in mm² at the flattening scale (largest extent =
+    /// width). The energy minimized is that one divided by ½A (see [`smoothing`]), so the
+    /// edge weight used is 2·wD/A. The later reference code divides by A instead, which
+    /// makes the same wD about A/2 (10⁴ on the paper's models) times stronger.
     pub smoothing_wd: f64,
     /// Local/global convergence: largest per-face change of a singular value between
     /// iterations (reference: 1e-8).
@@ -279,9 +284,11 @@ pub fn flatten(
     } else {
         Vec::new()
     };
+    // wD in the paper's units (see `FlattenOptions::smoothing_wd`).
+    let normalized_wd = 2.0 * options.smoothing_wd / frames.total_area();
     let stages = [
         (0.0, options.newton_handoff > options.tolerance),
-        (options.smoothing_wd, options.smoothing_wd > 0.0),
+        (normalized_wd, options.smoothing_wd > 0.0),
     ];
     for (wd, wanted) in stages {
         if !wanted {
