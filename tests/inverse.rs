@@ -75,7 +75,7 @@ fn adjoint_gradient_matches_finite_differences_of_the_full_objective() {
     let (model, disc) = dome_model();
     let mut forward = ShellEquilibrium::new(&model, tight()).unwrap();
     let (objective, theta, x) = dome_problem(&model, &disc, &mut forward);
-    let g = adjoint_gradient(&forward, &objective, &x, &theta).unwrap();
+    let g = adjoint_gradient(&mut forward, &objective, &x, &theta).unwrap();
     let h = 1e-5;
     let n = theta.len();
     // Not the fixed (central) vertices: their θ2 hardly moves the free ones (the mixed
@@ -139,7 +139,7 @@ fn gauss_newton_dx_is_the_first_order_change_of_the_equilibrium() {
     let mut forward = ShellEquilibrium::new(&model, tight()).unwrap();
     let (objective, theta, x) = dome_problem(&model, &disc, &mut forward);
     let step = gauss_newton_step(
-        &forward,
+        &mut forward,
         &objective,
         &x,
         &theta,

@@ -48,6 +48,20 @@ pub trait EquilibriumModel {
     /// ∂²W/∂x² with every element Hessian projected onto the PSD cone, for when the exact
     /// Hessian cannot be factorized.
     fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix>;
+
+    /// Factorizes the free block of ∂²W/∂x² at (x, θ), plus 1e-10 on the diagonal, with the
+    /// model's own solver, for [`EquilibriumModel::solve_hessian`]. False (the default) when
+    /// the model has no such solver or the matrix is not positive definite; the generic
+    /// sparse factorizations are used then.
+    fn factorize_hessian(&mut self, _x: &[f64], _theta: &[f64]) -> bool {
+        false
+    }
+
+    /// Solves with the factorization of the last successful
+    /// [`EquilibriumModel::factorize_hessian`], over the free coordinates in increasing order.
+    fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
+        rhs.to_vec()
+    }
 }
 
 /// The objective's data.
@@ -165,6 +179,13 @@ pub struct InverseOptions {
     /// that the solve from the target does not reach (0.59 % average distance along the
     /// chain, 3.06 % re-simulated); three restarts reached 1.79 % but took 800 s.
     pub target_restarts: usize,
+    /// Memory of the Anderson acceleration of the Gauss-Newton iteration (0: off). Where the
+    /// target is not reachable, Gauss-Newton misses the curvature of x(θ) weighted by the
+    /// residual and converges only linearly, with full steps (measured on the saddle: 23
+    /// steps, the decrement falling by 0.7 per step). While steps are full and undamped, the
+    /// next point is first tried at the Anderson extrapolation of the last steps; the plain
+    /// line search runs only when that point does not lower the objective.
+    pub anderson_memory: usize,
 }
 
 impl Default for InverseOptions {
@@ -178,6 +199,7 @@ impl Default for InverseOptions {
             adaptive_damping: true,
             trial_iterations: 30,
             target_restarts: 1,
+            anderson_memory: 4,
         }
     }
 }
@@ -265,52 +287,68 @@ impl FreeMap {
     }
 }
 
+/// Which factorization of the free block of ∂²W/∂x² the adjoint equation uses.
+#[derive(Default, Clone, Copy, PartialEq)]
+enum HessianFactor {
+    /// The model's own solver ([`EquilibriumModel::factorize_hessian`]).
+    #[default]
+    Model,
+    Cholesky,
+    Lu,
+}
+
 /// Solver of the free block of ∂²W/∂x² for the adjoint equation.
 #[derive(Default)]
 struct HessianSolver {
     cholesky: CholeskySolver,
     lu: LuSolver,
-    use_lu: bool,
+    factor: HessianFactor,
 }
 
 impl HessianSolver {
-    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        if self.use_lu {
-            self.lu.solve(rhs)
-        } else {
-            self.cholesky.solve(rhs)
+    fn solve<M: EquilibriumModel>(&self, model: &mut M, rhs: &[f64]) -> Vec<f64> {
+        match self.factor {
+            HessianFactor::Model => model.solve_hessian(rhs),
+            HessianFactor::Cholesky => self.cholesky.solve(rhs),
+            HessianFactor::Lu => self.lu.solve(rhs),
         }
     }
 }
 
-/// Factorizes the free block of ∂²W/∂x² (+1e-10 on the diagonal). Cholesky first; when the
+/// Factorizes the free block of ∂²W/∂x² (+1e-10 on the diagonal). Cholesky first (the
+/// model's own, with its symbolic analysis, when it has one: on the saddle the generic
+/// factorization took 50 ms per Gauss-Newton step, a third of the step); when the
 /// equilibrium is not a strict minimum, an LU of the same exact matrix, which keeps the
 /// gradient exact (the reference switches to a blended or PSD-projected Hessian there, which
 /// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(
-    model: &M,
+    model: &mut M,
     free: &FreeMap,
     hxx: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
     solver: &mut HessianSolver,
 ) -> Result<()> {
+    solver.factor = HessianFactor::Model;
+    if model.factorize_hessian(x, theta) {
+        return Ok(());
+    }
     let shifted = |m: &SparseMatrix| {
         let mut e: Vec<(usize, usize, f64)> = linalg::entries(m).collect();
         e.extend((0..m.nrows()).map(|i| (i, i, 1e-10)));
         linalg::from_triplets(m.nrows(), m.ncols(), &e)
     };
     let exact = shifted(&free.restrict(hxx, true));
-    solver.use_lu = false;
+    solver.factor = HessianFactor::Cholesky;
     if solver.cholesky.factorize(&exact) {
         return Ok(());
     }
-    solver.use_lu = true;
+    solver.factor = HessianFactor::Lu;
     if solver.lu.factorize(&exact) {
         return Ok(());
     }
     let projected = shifted(&free.restrict(&model.projected_hessian(x, theta)?, true));
-    solver.use_lu = false;
+    solver.factor = HessianFactor::Cholesky;
     if solver.cholesky.factorize(&projected) {
         return Ok(());
     }
@@ -323,7 +361,7 @@ fn factorize_hessian<M: EquilibriumModel>(
 /// Gradient dE/dθ at an equilibrium x(θ) by the adjoint method, with the pieces the
 /// Gauss-Newton step reuses.
 pub fn adjoint_gradient<M: EquilibriumModel>(
-    model: &M,
+    model: &mut M,
     objective: &Objective,
     x: &[f64],
     theta: &[f64],
@@ -332,20 +370,17 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
     let (hxx, hxt) = model.second_derivatives(x, theta)?;
     let mut solver = HessianSolver::default();
     factorize_hessian(model, &free, &hxx, x, theta, &mut solver)?;
+    let hxt_free = free.restrict(&hxt, false);
     Ok(gradient_with(
-        objective,
-        &free,
-        &solver,
-        &free.restrict(&hxt, false),
-        x,
-        theta,
+        objective, &free, &solver, model, &hxt_free, x, theta,
     ))
 }
 
-fn gradient_with(
+fn gradient_with<M: EquilibriumModel>(
     objective: &Objective,
     free: &FreeMap,
     hessian: &HessianSolver,
+    model: &mut M,
     hxt_free: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
@@ -357,7 +392,7 @@ fn gradient_with(
         .zip(&objective.position_mass)
         .map(|((xi, ti), mi)| mi * (xi - ti))
         .collect();
-    let adjoint = hessian.solve(&free.gather(&residual));
+    let adjoint = hessian.solve(model, &free.gather(&residual));
     let coupling = linalg::mul_transpose_vec(hxt_free, &adjoint);
     objective
         .regularization_gradient(theta)
@@ -429,7 +464,7 @@ pub struct StepSolvers {
 
 /// Computes the Sparse Gauss-Newton step at the equilibrium `x` of `theta`.
 pub fn gauss_newton_step<M: EquilibriumModel>(
-    model: &M,
+    model: &mut M,
     objective: &Objective,
     x: &[f64],
     theta: &[f64],
@@ -442,7 +477,7 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
 /// the KKT system (μ = `damping`, in the units of wM), which shortens the step and turns it
 /// towards −g where the linearized equilibrium is trusted only near the current point.
 pub fn damped_gauss_newton_step<M: EquilibriumModel>(
-    model: &M,
+    model: &mut M,
     objective: &Objective,
     x: &[f64],
     theta: &[f64],
@@ -454,7 +489,15 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     let (hxx, hxt) = model.second_derivatives(x, theta)?;
     factorize_hessian(model, &free, &hxx, x, theta, &mut solvers.hessian)?;
     let hxt_free = free.restrict(&hxt, false);
-    let g = gradient_with(objective, &free, &solvers.hessian, &hxt_free, x, theta);
+    let g = gradient_with(
+        objective,
+        &free,
+        &solvers.hessian,
+        model,
+        &hxt_free,
+        x,
+        theta,
+    );
 
     let hxx_free = free.restrict(&hxx, true);
     let two_mass: Vec<f64> = free
@@ -515,6 +558,129 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     })
 }
 
+/// Anderson acceleration (type II) of the fixed-point map θ ↦ θ + Δθ(θ) of the Gauss-Newton
+/// iteration, with residual Δθ measured in the θ mass norm. Each entry is an iterate with its
+/// step and the equilibrium's first-order change, so the extrapolated point also gets an
+/// extrapolated warm start.
+struct GaussNewtonAnderson {
+    memory: usize,
+    entries: std::collections::VecDeque<AndersonEntry>,
+}
+
+struct AndersonEntry {
+    theta: Vec<f64>,
+    dtheta: Vec<f64>,
+    x: Vec<f64>,
+    dx: Vec<f64>,
+}
+
+impl GaussNewtonAnderson {
+    fn new(memory: usize) -> Self {
+        GaussNewtonAnderson {
+            memory,
+            entries: Default::default(),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.entries.clear();
+    }
+
+    /// Forgets all but the latest iterate (its step is still a true Gauss-Newton step).
+    fn keep_last(&mut self) {
+        while self.entries.len() > 1 {
+            self.entries.pop_front();
+        }
+    }
+
+    /// Records the step at an iterate and, when `extrapolate`, returns the extrapolated
+    /// (θ, warm start), once there is at least one earlier iterate.
+    fn push_and_extrapolate(
+        &mut self,
+        entry: AndersonEntry,
+        theta_mass: &[f64],
+        extrapolate: bool,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        if self.memory == 0 {
+            return None;
+        }
+        self.entries.push_back(entry);
+        while self.entries.len() > self.memory + 1 {
+            self.entries.pop_front();
+        }
+        let k = self.entries.len() - 1;
+        if k == 0 || !extrapolate {
+            return None;
+        }
+        let last = &self.entries[k];
+        let diff =
+            |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x - y).collect() };
+        // Columns: differences of consecutive residuals.
+        let columns: Vec<Vec<f64>> = (0..k)
+            .map(|i| diff(&self.entries[i + 1].dtheta, &self.entries[i].dtheta))
+            .collect();
+        let weighted_dot = |a: &[f64], b: &[f64]| -> f64 {
+            a.iter()
+                .zip(b)
+                .zip(theta_mass)
+                .map(|((x, y), w)| x * y * w)
+                .sum()
+        };
+        let gram = nalgebra::DMatrix::from_fn(k, k, |i, j| weighted_dot(&columns[i], &columns[j]));
+        let rhs = nalgebra::DVector::from_fn(k, |i, _| weighted_dot(&columns[i], &last.dtheta));
+        // Tikhonov term relative to the Gram diagonal: nearly parallel residual differences
+        // must not produce huge coefficients.
+        let scale = (0..k).map(|i| gram[(i, i)]).fold(0.0, f64::max);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return None;
+        }
+        let regularized = gram + nalgebra::DMatrix::identity(k, k) * (1e-10 * scale);
+        let gamma = regularized.cholesky()?.solve(&rhs);
+        if gamma.iter().any(|g| !g.is_finite()) {
+            return None;
+        }
+        // θ_acc = θ_k + Δθ_k − Σ γ_i ((θ_{i+1} + Δθ_{i+1}) − (θ_i + Δθ_i)), same for x.
+        let sum =
+            |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p + q).collect() };
+        let mut theta = sum(&last.theta, &last.dtheta);
+        let mut x = sum(&last.x, &last.dx);
+        for (i, g) in gamma.iter().enumerate() {
+            let (lo, hi) = (&self.entries[i], &self.entries[i + 1]);
+            for (j, t) in theta.iter_mut().enumerate() {
+                *t -= g * ((hi.theta[j] + hi.dtheta[j]) - (lo.theta[j] + lo.dtheta[j]));
+            }
+            for (j, xi) in x.iter_mut().enumerate() {
+                *xi -= g * ((hi.x[j] + hi.dx[j]) - (lo.x[j] + lo.dx[j]));
+            }
+        }
+        Some((theta, x))
+    }
+}
+
+/// Curvature of the undamped Gauss-Newton model along a step, per unit of θ mass:
+/// (ΔxᵀMΔx + wM·ΔθᵀMθΔθ + wL·ΔθᵀLΔθ) / ΔθᵀMθΔθ, with Δx = (dx/dθ)Δθ.
+fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
+    let weighted = |v: &[f64], w: &[f64]| v.iter().zip(w).map(|(a, m)| a * a * m).sum::<f64>();
+    let theta_mass = weighted(dtheta, &objective.parameter_mass);
+    if theta_mass.is_nan() || theta_mass <= 0.0 {
+        return objective.w_mass;
+    }
+    let laplacian = linalg::dot(dtheta, &linalg::mul_vec(&objective.laplacian, dtheta));
+    (weighted(dx, &objective.position_mass)
+        + objective.w_mass * theta_mass
+        + objective.w_laplacian * laplacian)
+        / theta_mass
+}
+
+/// Damping that shortens the last step by `factor`: along the step the model's curvature
+/// was `curvature` (undamped part plus `damping`, per unit of θ mass), so the step scales by
+/// curvature / (curvature − damping + new damping). The damping was previously measured
+/// in units of wM alone, which at wM = 0.001 is a thousand times weaker than the data term
+/// on the hat: it hardly shortened the steps, and line searches kept halving to 1/16.
+fn damping_for_step_factor(curvature: f64, damping: f64, factor: f64) -> f64 {
+    (curvature / factor - (curvature - damping)).max(0.0)
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
 pub fn optimize<M: EquilibriumModel>(
     model: &mut M,
@@ -542,7 +708,10 @@ pub fn optimize<M: EquilibriumModel>(
     let mut damping = 0.0;
     let damping_unit = objective.w_mass.max(1e-12);
     let mut failed_searches = 0;
+    let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
+    let mut previous_decrement = f64::INFINITY;
     loop {
+        anderson.clear();
         // Objectives since the last (re)start, for the stall test.
         let mut recent = vec![f];
         while iterations < options.max_iterations {
@@ -560,9 +729,43 @@ pub fn optimize<M: EquilibriumModel>(
                 break;
             }
 
+            // Curvature of the damped model along this step, the scale of the damping update.
+            let step_curvature = model_curvature(objective, &dx, &dtheta) + damping;
             let mut s = 1.0;
             let mut accepted = None;
+            // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing
+            // in older steps only slows it; extrapolate only once the decrement falls slowly.
+            let converging_linearly = decrement > 0.1 * previous_decrement;
+            previous_decrement = decrement;
+            let extrapolated = if damping == 0.0 {
+                let entry = AndersonEntry {
+                    theta: theta.clone(),
+                    dtheta: dtheta.clone(),
+                    x: x.clone(),
+                    dx: dx.clone(),
+                };
+                anderson.push_and_extrapolate(entry, &objective.parameter_mass, converging_linearly)
+            } else {
+                anderson.clear();
+                None
+            };
+            if let Some((trial_theta, warm)) = extrapolated {
+                let solved = model.trial_equilibrium(&trial_theta, &warm, options.trial_iterations);
+                if let Ok(trial_x) = solved {
+                    let trial_f = objective.value(&trial_x, &trial_theta);
+                    // At least the decrease the plain step's Armijo test asks for.
+                    if trial_f.is_finite() && trial_f <= f + 1e-4 * slope {
+                        accepted = Some((trial_theta, trial_x, trial_f));
+                    }
+                }
+                if accepted.is_none() {
+                    anderson.keep_last();
+                }
+            }
             for _ in 0..options.max_line_search_steps {
+                if accepted.is_some() {
+                    break;
+                }
                 let trial_theta: Vec<f64> =
                     theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
                 let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
@@ -580,22 +783,25 @@ pub fn optimize<M: EquilibriumModel>(
                 if options.adaptive_damping && failed_searches < 3 {
                     // Retry from here with a much shorter, more gradient-like step.
                     failed_searches += 1;
-                    damping = (damping + damping_unit) * 1024.0;
+                    damping = damping_for_step_factor(step_curvature, damping, 1.0 / 1024.0);
                     continue;
                 }
                 break;
             };
             failed_searches = 0;
+            if s < 1.0 {
+                anderson.clear();
+            }
             if options.adaptive_damping {
                 damping = if s == 1.0 {
                     let relaxed = damping / 4.0;
-                    if relaxed < 1e-3 * damping_unit {
+                    if relaxed < 1e-3 * step_curvature.max(damping_unit) {
                         0.0
                     } else {
                         relaxed
                     }
                 } else {
-                    (damping + damping_unit) / s - damping_unit
+                    damping_for_step_factor(step_curvature, damping, s)
                 };
             }
             theta = new_theta;
@@ -770,7 +976,7 @@ mod tests {
         let theta = vec![0.2, 0.1, -0.4, 0.3];
         let x0 = vec![0.0; 12];
         let x = model.equilibrium(&theta, &x0).unwrap();
-        let g = adjoint_gradient(&model, &objective, &x, &theta).unwrap();
+        let g = adjoint_gradient(&mut model, &objective, &x, &theta).unwrap();
         let h = 1e-6;
         for k in 0..theta.len() {
             let mut tp = theta.clone();
@@ -797,7 +1003,7 @@ mod tests {
         let mut step_norms = Vec::new();
         for damping in [0.0, 0.3] {
             let step = damped_gauss_newton_step(
-                &model,
+                &mut model,
                 &objective,
                 &x,
                 &theta,
@@ -867,7 +1073,13 @@ mod tests {
         for (t, w) in result.theta.iter().zip(theta_true) {
             assert!((t - w).abs() < 1e-3, "theta {:?}", result.theta);
         }
-        assert!(objective.distance_term(&result.positions) < 1e-8);
+        assert!(
+            objective.distance_term(&result.positions) < 1e-8,
+            "{} {:?} {}",
+            objective.distance_term(&result.positions),
+            result.objective_history,
+            result.decrement
+        );
     }
 
     #[test]
@@ -901,6 +1113,71 @@ mod tests {
         let result = from_start(&mut ToyModel::new(20, 5));
         assert!(!result.kept_start);
         assert!(result.theta.iter().any(|t| t.abs() > 0.1));
+    }
+
+    #[test]
+    fn anderson_acceleration_reaches_the_same_optimum_of_an_unreachable_target_sooner() {
+        let mut model = ToyModel {
+            cubic: 2.0,
+            ..ToyModel::new(20, 5)
+        };
+        let mut objective = objective_for(&mut model, &[0.7, -0.4, 0.2, 0.9, -0.6], 1e-4);
+        // Off the reachable set: a large-residual problem, where Gauss-Newton is linear.
+        for (i, t) in objective.target.iter_mut().enumerate().skip(1) {
+            *t += 4.0 * (1.3 * i as f64).sin();
+        }
+        let run = |model: &mut ToyModel, anderson_memory: usize| {
+            let options = InverseOptions {
+                anderson_memory,
+                stall_fraction: 0.0,
+                decrement_tolerance: 1e-12,
+                ..InverseOptions::default()
+            };
+            optimize(
+                model,
+                &objective,
+                &[0.0; 5],
+                &[0.0; 20],
+                &options,
+                |_, _, _, _| {},
+            )
+            .unwrap()
+        };
+        let plain = run(&mut model, 0);
+        let accelerated = run(&mut model, 4);
+        assert!(plain.converged && accelerated.converged);
+        let (fp, fa) = (
+            *plain.objective_history.last().unwrap(),
+            *accelerated.objective_history.last().unwrap(),
+        );
+        eprintln!(
+            "plain {} steps, accelerated {} steps, objective {fp} / {fa}",
+            plain.iterations, accelerated.iterations
+        );
+        assert!((fp - fa).abs() < 1e-9 * fp, "{fp} vs {fa}");
+        assert!(
+            accelerated.iterations < plain.iterations,
+            "{} vs {}",
+            accelerated.iterations,
+            plain.iterations
+        );
+    }
+
+    #[test]
+    fn damping_update_shortens_a_step_by_the_line_search_factor() {
+        // Along a direction the damped model's step is g/(curvature), so a step cut to s by
+        // the line search must come out s times as long with the new damping.
+        let mut model = ToyModel::new(12, 4);
+        let objective = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1], 1e-3);
+        let (dx, dtheta) = (vec![0.3; 12], vec![0.2, -0.1, 0.4, 0.05]);
+        let undamped = model_curvature(&objective, &dx, &dtheta);
+        assert!(undamped > objective.w_mass);
+        for (damping, s) in [(0.0, 0.25), (0.7, 0.5), (2.0, 1.0 / 1024.0)] {
+            let curvature = undamped + damping;
+            let new_damping = damping_for_step_factor(curvature, damping, s);
+            let ratio = curvature / (undamped + new_damping);
+            assert!((ratio - s).abs() < 1e-12 * s, "{damping} {s}: {ratio}");
+        }
     }
 
     #[test]

@@ -104,6 +104,15 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         ))
     }
 
+    fn factorize_hessian(&mut self, x: &[f64], theta: &[f64]) -> bool {
+        self.solver
+            .factorize_hessian_at(self.model, &to_points(x), theta, 1e-10)
+    }
+
+    fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
+        self.solver.solve_free(rhs)
+    }
+
     fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix> {
         self.model.hessian_xx_projected(&to_points(x), theta)
     }

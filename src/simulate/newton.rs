@@ -174,6 +174,28 @@ impl EquilibriumSolver {
             );
     }
 
+    /// Factorizes the exact reduced Hessian of `model` at `x` plus `shift` on the diagonal,
+    /// with the solver's symbolic analysis (for adjoint solves at an equilibrium); false when
+    /// it is not positive definite.
+    pub fn factorize_hessian_at(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        shift: f64,
+    ) -> bool {
+        let exact = model.assemble_hessian(&self.pattern, x, theta2, |h| h);
+        self.factorize(&exact, shift, Par::Seq)
+    }
+
+    /// Solves H·d = rhs over the free unknowns (numbered in increasing coordinate order) with
+    /// the last successful factorization.
+    pub fn solve_free(&mut self, rhs: &[f64]) -> Vec<f64> {
+        let mut m = faer::Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+        self.solve_factored(&mut m, Par::Seq);
+        (0..rhs.len()).map(|i| m[(i, 0)]).collect()
+    }
+
     /// Finds the equilibrium of `model` for `theta2` (per vertex, radians), starting at `x0`.
     /// Non-convergence within the iteration cap is reported in the result, not as an error;
     /// errors are size mismatches and non-finite energies at the start.
