@@ -2,7 +2,8 @@
 //! optimization, per model, with the paper's settings (METHOD.md results table).
 //!
 //! `cargo run --release --example bench_design -- [MODEL ...]` with MODEL among saddle,
-//! beetle, face, top, hat, hemisphere, cap (the bundled `examples/meshes/cap.obj`, default
+//! beetle, face, top, hat, hemisphere, hemisphere-big, beetle-8448 (the paper's Table 1 meshes
+//! for those two), cap (the bundled `examples/meshes/cap.obj`, default
 //! settings; default: saddle). Prints phase times, iteration counts, distances and peak
 //! memory. The accuracy that counts is the last figure: the written plate re-simulated from
 //! the target positions, as `simulate --init target.obj` does.

@@ -17,7 +17,8 @@ pub struct BenchModel {
     pub reference_s: (f64, f64),
 }
 
-/// The model called `name` (saddle, beetle, face, top, hat, hemisphere, or cap: the bundled
+/// The model called `name` (saddle, beetle, face, top, hat, hemisphere, hemisphere-big and
+/// beetle-8448 (the paper's Table 1 meshes for those two), or cap: the bundled
 /// `examples/meshes/cap.obj` with default settings).
 pub fn bench_model(name: &str) -> Option<BenchModel> {
     // (file, width, wD, min faces, reference flattening s, reference initial simulation s).
@@ -28,6 +29,16 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
         "top" => ("top.obj", 250.0, 0.0, 3584, (1.43, 23.3)),
         "hat" => ("hat.obj", 100.0, 0.1, 11008, (18.2, 31.6)),
         "hemisphere" => ("hemisphere.obj", 150.0, 0.1, 3248, (4.15, 8.5)),
+        // The paper's Table 1 settings where they differ from the reference runs above
+        // (no reference timings on this machine).
+        "hemisphere-big" => (
+            "hemisphere-big.obj",
+            150.0,
+            0.1,
+            17152,
+            (f64::NAN, f64::NAN),
+        ),
+        "beetle-8448" => ("beetle.obj", 200.0, 0.0, 8448, (f64::NAN, f64::NAN)),
         "cap" => ("cap.obj", 100.0, 0.0, 1000, (f64::NAN, f64::NAN)),
         _ => return None,
     };

@@ -76,7 +76,8 @@ pub struct DesignOptions {
     /// Plate width: the largest extent of the flat plate (mm).
     #[arg(long, value_name = "MM", default_value_t = 100.0)]
     pub width: f64,
-    /// Smoothing weight wD of the path directions (paper eq. 12; 0.1 for hemisphere, face, hat).
+    /// Smoothing weight wD of the path directions (paper eq. 12, in the paper's units: against
+    /// the distortion weighed by ½·face area in mm²; 0.1 for hemisphere, face, hat).
     #[arg(long, value_name = "WD", default_value_t = 0.0)]
     pub smoothing: f64,
     /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01; our default is
