@@ -274,22 +274,11 @@ impl Anderson {
         if m == 0 {
             return false;
         }
-        // Least squares min |r − ΔR γ| by the normal equations, slightly regularized: the
-        // columns become nearly dependent as the iteration converges.
-        let gram =
-            nalgebra::DMatrix::from_fn(m, m, |i, j| dot(&self.history[i].0, &self.history[j].0));
-        let scale = (0..m).map(|i| gram[(i, i)]).fold(0.0, f64::max);
-        if !(scale > 0.0 && scale.is_finite()) {
-            return false;
-        }
-        let regularized = gram + nalgebra::DMatrix::identity(m, m) * (1e-10 * scale);
-        let right = nalgebra::DVector::from_fn(m, |i, _| dot(&self.history[i].0, &self.residual));
-        let Some(gamma) = regularized.cholesky().map(|c| c.solve(&right)) else {
+        let differences: Vec<&[f64]> = self.history.iter().map(|(d, _)| d.as_slice()).collect();
+        let Some(gamma) = crate::linalg::anderson_coefficients(&differences, &self.residual, None)
+        else {
             return false;
         };
-        if !gamma.iter().all(|g| g.is_finite()) {
-            return false;
-        }
         for (j, (_, delta_image)) in self.history.iter().enumerate() {
             let weight = gamma[j];
             for (v, p) in plate.iter_mut().enumerate() {
@@ -299,8 +288,4 @@ impl Anderson {
         }
         true
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

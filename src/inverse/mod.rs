@@ -619,26 +619,8 @@ impl GaussNewtonAnderson {
         let columns: Vec<Vec<f64>> = (0..k)
             .map(|i| diff(&self.entries[i + 1].dtheta, &self.entries[i].dtheta))
             .collect();
-        let weighted_dot = |a: &[f64], b: &[f64]| -> f64 {
-            a.iter()
-                .zip(b)
-                .zip(theta_mass)
-                .map(|((x, y), w)| x * y * w)
-                .sum()
-        };
-        let gram = nalgebra::DMatrix::from_fn(k, k, |i, j| weighted_dot(&columns[i], &columns[j]));
-        let rhs = nalgebra::DVector::from_fn(k, |i, _| weighted_dot(&columns[i], &last.dtheta));
-        // Tikhonov term relative to the Gram diagonal: nearly parallel residual differences
-        // must not produce huge coefficients.
-        let scale = (0..k).map(|i| gram[(i, i)]).fold(0.0, f64::max);
-        if !(scale > 0.0 && scale.is_finite()) {
-            return None;
-        }
-        let regularized = gram + nalgebra::DMatrix::identity(k, k) * (1e-10 * scale);
-        let gamma = regularized.cholesky()?.solve(&rhs);
-        if gamma.iter().any(|g| !g.is_finite()) {
-            return None;
-        }
+        let differences: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let gamma = linalg::anderson_coefficients(&differences, &last.dtheta, Some(theta_mass))?;
         // θ_acc = θ_k + Δθ_k − Σ γ_i ((θ_{i+1} + Δθ_{i+1}) − (θ_i + Δθ_i)), same for x.
         let sum =
             |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p + q).collect() };
