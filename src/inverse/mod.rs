@@ -719,7 +719,7 @@ pub fn optimize<M: EquilibriumModel>(
             // in older steps only slows it; extrapolate only once the decrement falls slowly.
             let converging_linearly = decrement > 0.1 * previous_decrement;
             previous_decrement = decrement;
-            let extrapolated = if damping == 0.0 {
+            let extrapolated = if damping == 0.0 && options.anderson_memory > 0 {
                 let entry = AndersonEntry {
                     theta: theta.clone(),
                     dtheta: dtheta.clone(),
