@@ -12,11 +12,16 @@ use shrink_morph::inverse::{
     StepSolvers,
 };
 use shrink_morph::mesh::{shapes, Topology, TriMesh};
-use shrink_morph::profiles::{load_material, DEFAULT_MATERIAL};
+use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
 use shrink_morph::simulate::{perturbed_flat_start, NewtonOptions, ShellModel};
 
 /// A 40 mm disc with circular paths (θ1 = azimuth + 90°), which domes when activated.
 fn dome_model() -> (ShellModel, TriMesh) {
+    dome_model_of(&load_material(DEFAULT_MATERIAL).unwrap())
+}
+
+/// [`dome_model`] of `material`.
+fn dome_model_of(material: &Material) -> (ShellModel, TriMesh) {
     let disc = shapes::disc(20.0, 5).unwrap();
     let plate: Vec<Vector2<f64>> = disc
         .positions
@@ -32,8 +37,7 @@ fn dome_model() -> (ShellModel, TriMesh) {
         })
         .collect();
     let topology = Topology::build(disc.vertex_count(), &disc.faces).unwrap();
-    let material = load_material(DEFAULT_MATERIAL).unwrap();
-    let model = ShellModel::new(&plate, &disc.faces, &topology, &theta1, &material).unwrap();
+    let model = ShellModel::new(&plate, &disc.faces, &topology, &theta1, material).unwrap();
     (model, disc)
 }
 
@@ -225,4 +229,33 @@ fn design_is_turned_to_the_side_that_curls_like_the_target() {
     for (a, b) in theta1_b.iter().zip(&theta1) {
         assert!((a - b).sin().abs() < 1e-12, "θ1 {a} vs {b}");
     }
+}
+
+#[test]
+fn line_search_trials_refuse_unstable_equilibria() {
+    // Without the layers' differential shrinkage, the exactly flat dome plate converges, by
+    // symmetry, to a strained flat saddle of the energy: a full solve reports it, a
+    // line-search trial must refuse it (no plate stays there), and accept the dome reached
+    // from the perturbed start.
+    let mut material = load_material(DEFAULT_MATERIAL).unwrap();
+    material.shrinkage.delta_lambda = 0.0;
+    let (model, disc) = dome_model_of(&material);
+    let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default()).unwrap();
+    let theta2 = vec![0.0; disc.vertex_count()];
+    let perturbed = perturbed_flat_start(&model);
+    let flat: Vec<f64> = to_coordinates(&perturbed)
+        .chunks(3)
+        .flat_map(|p| [p[0], p[1], 0.0])
+        .collect();
+    assert!(forward.equilibrium(&theta2, &flat).is_ok());
+    let refused = forward.trial_equilibrium(&theta2, &flat, 1000);
+    assert!(refused.is_err(), "the flat saddle was accepted as a trial");
+    let dome = forward
+        .trial_equilibrium(&theta2, &to_coordinates(&perturbed), 1000)
+        .unwrap();
+    let height = to_points(&dome)
+        .iter()
+        .map(|p| p.z.abs())
+        .fold(0.0, f64::max);
+    assert!(height > 1.0, "dome height {height}");
 }

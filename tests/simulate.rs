@@ -835,3 +835,52 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
     assert!(!dir.join("never.obj").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable() {
+    // Circular paths: the metric of a dome. Without the layers' differential shrinkage (no
+    // natural curl) the exactly flat plate is a stationary point by symmetry (no force leaves
+    // the plane), strained in-plane, and unstable: buckling out of the plane lowers the
+    // energy. The solver must say so, not call it an equilibrium like the dome that the
+    // slightly perturbed start reaches.
+    let mut mat = material();
+    mat.shrinkage.delta_lambda = 0.0;
+    let disc = shrink_morph::mesh::shapes::disc(20.0, 5).unwrap();
+    let pos: Vec<Vector2<f64>> = disc.positions.iter().map(|p| p.xy()).collect();
+    let faces = disc.faces;
+    let topo = Topology::build(pos.len(), &faces).unwrap();
+    let theta1: Vec<f64> = faces
+        .iter()
+        .map(|f| {
+            let c = centroid2(&pos, f);
+            c.y.atan2(c.x) + std::f64::consts::FRAC_PI_2
+        })
+        .collect();
+    let model = ShellModel::new(&pos, &faces, &topo, &theta1, &mat).unwrap();
+    let theta2 = vec![0.0; pos.len()];
+    let perturbed = perturbed_flat_start(&model);
+    let flat: Vec<Vector3<f64>> = perturbed
+        .iter()
+        .map(|p| Vector3::new(p.x, p.y, 0.0))
+        .collect();
+    let options = NewtonOptions::default();
+    let saddle = solve_equilibrium(&model, &theta2, &flat, &options).unwrap();
+    assert!(saddle.converged, "decrement {}", saddle.decrement);
+    let height = |x: &[Vector3<f64>]| x.iter().map(|p| p.z.abs()).fold(0.0, f64::max);
+    assert!(
+        height(&saddle.positions) < 1e-9,
+        "the flat solve left the plane"
+    );
+    assert!(!saddle.stable, "a strained flat plate is called stable");
+    let dome = solve_equilibrium(&model, &theta2, &perturbed, &options).unwrap();
+    assert!(
+        dome.converged && dome.stable,
+        "the dome: converged {}, stable {}, decrement {}",
+        dome.converged,
+        dome.stable,
+        dome.decrement
+    );
+    assert!(height(&dome.positions) > 1.0);
+    let energy = |x: &[Vector3<f64>]| model.energy(x, &theta2).unwrap();
+    assert!(energy(&dome.positions) < energy(&saddle.positions));
+}

@@ -53,10 +53,18 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<Equilibrium> {
         &args.output,
         &TriMesh::new(eq.positions.clone(), model.faces().to_vec()),
     )?;
+    if !eq.stable {
+        eprintln!(
+            "warning: {}: the equilibrium found is a saddle of the energy (unstable): a real \
+             plate would not stay in that shape; try another --init",
+            args.plate.display()
+        );
+    }
     if !quiet {
         eprintln!(
-        "simulate: {} Newton iterations ({} with a projected Hessian), decrement {:.2e}, {:.2} s",
-            eq.iterations, eq.projected_iterations, eq.decrement, eq.seconds
+            "simulate: {} Newton iterations ({} with a shifted, {} with a projected Hessian), \
+             decrement {:.2e}, {:.2} s",
+            eq.iterations, eq.shifted_iterations, eq.projected_iterations, eq.decrement, eq.seconds
         );
     }
     Ok(eq)

@@ -104,11 +104,6 @@ impl Objective {
 
     /// R = 2wM·Mθ + 2wL·L, the Hessian of the regularization (full symmetric storage).
     pub fn regularization_matrix(&self) -> SparseMatrix {
-        self.damped_regularization_matrix(0.0)
-    }
-
-    /// The regularization's Hessian plus the Levenberg–Marquardt damping `2μ·Mθ`.
-    fn damped_regularization_matrix(&self, damping: f64) -> SparseMatrix {
         let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
             .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
             .collect();
@@ -116,7 +111,7 @@ impl Objective {
             self.parameter_mass
                 .iter()
                 .enumerate()
-                .map(|(i, w)| (i, i, 2.0 * (self.w_mass + damping) * w)),
+                .map(|(i, w)| (i, i, 2.0 * self.w_mass * w)),
         );
         linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
@@ -162,10 +157,10 @@ pub struct InverseOptions {
     pub stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
-    /// Levenberg–Marquardt damping of the θ block, adapted to the accepted step length: a
-    /// step the line search had to shorten to s makes the next one damped as if the
-    /// regularization were 1/s times stronger; full steps relax it. Convergence is always
-    /// checked on the undamped step.
+    /// Levenberg–Marquardt damping of the shape (see [`damped_gauss_newton_step`]), adapted
+    /// to the accepted step length: a step the line search had to shorten to s makes the
+    /// next one s times as long along it; full steps relax it. Convergence is always checked
+    /// on the undamped step.
     pub adaptive_damping: bool,
     /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
     /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
@@ -193,7 +188,7 @@ impl Default for InverseOptions {
         InverseOptions {
             decrement_tolerance: 1e-6,
             max_iterations: 200,
-            max_line_search_steps: 30,
+            max_line_search_steps: 10,
             stall_fraction: 1e-3,
             stall_window: 5,
             adaptive_damping: true,
@@ -405,7 +400,7 @@ fn gradient_with<M: EquilibriumModel>(
 /// Assembles the Sparse Gauss-Newton KKT matrix over free coordinates.
 fn kkt_matrix(
     objective: &Objective,
-    damping: f64,
+    shape_damping: f64,
     free: &FreeMap,
     hxx_free: &SparseMatrix,
     hxt_free: &SparseMatrix,
@@ -416,17 +411,18 @@ fn kkt_matrix(
     let mut e: Vec<(usize, usize, f64)> =
         Vec::with_capacity(3 * hxx_free.compute_nnz() + 3 * hxt_free.compute_nnz());
     let mass_free = free.gather(&objective.position_mass);
-    e.extend(mass_free.iter().enumerate().map(|(i, w)| (i, i, 2.0 * w)));
+    e.extend(
+        mass_free
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (i, i, 2.0 * (1.0 + shape_damping) * w)),
+    );
     for (r, c, v) in linalg::entries(hxx_free) {
         e.push((r, mu0 + c, v));
         e.push((mu0 + r, c, v));
     }
     for (i, w) in objective.parameter_mass.iter().enumerate() {
-        e.push((
-            theta0 + i,
-            theta0 + i,
-            2.0 * (objective.w_mass + damping) * w,
-        ));
+        e.push((theta0 + i, theta0 + i, 2.0 * objective.w_mass * w));
     }
     for (r, c, v) in linalg::entries(&objective.laplacian) {
         e.push((theta0 + r, theta0 + c, 2.0 * objective.w_laplacian * v));
@@ -473,15 +469,19 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
     damped_gauss_newton_step(model, objective, x, theta, 0.0, solvers)
 }
 
-/// [`gauss_newton_step`] with Levenberg–Marquardt damping: `2μ·Mθ` added to the θ block of
-/// the KKT system (μ = `damping`, in the units of wM), which shortens the step and turns it
-/// towards −g where the linearized equilibrium is trusted only near the current point.
+/// [`gauss_newton_step`] with Levenberg–Marquardt damping of the shape: the distance term's
+/// block 2M of the KKT system weighted by 1 + ρ (ρ = `shape_damping`), so the step pays for
+/// the shape change it predicts, ρ·ΔxᵀMΔx. Damping θ instead (2μ·Mθ, tried first) shortens
+/// every direction alike. The linearized equilibrium is least trusted where a small Δθ moves
+/// the shape far (a soft mode, the hat's brim): there the shape damping cuts the step most.
+/// Measured on the hat, with trials limited to stable equilibria: objective 2.63 after
+/// 255 s with the θ damping, 2.14 after 53 s with the shape damping.
 pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     x: &[f64],
     theta: &[f64],
-    damping: f64,
+    shape_damping: f64,
     solvers: &mut StepSolvers,
 ) -> Result<GaussNewtonStep> {
     let n = model.position_count();
@@ -503,11 +503,11 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     let two_mass: Vec<f64> = free
         .gather(&objective.position_mass)
         .iter()
-        .map(|w| 2.0 * w)
+        .map(|w| 2.0 * (1.0 + shape_damping) * w)
         .collect();
     let (dx, dtheta) = match solvers.kkt.factorize(
         &two_mass,
-        &objective.damped_regularization_matrix(damping),
+        &objective.regularization_matrix(),
         &hxx_free,
         &hxt_free,
     ) {
@@ -518,7 +518,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
         Err(_) => {
             // Singular equilibrium Hessian: the reduced system is not quasi-definite; a
             // general LU of the full KKT matrix still solves it when it is nonsingular.
-            let kkt = kkt_matrix(objective, damping, &free, &hxx_free, &hxt_free);
+            let kkt = kkt_matrix(objective, shape_damping, &free, &hxx_free, &hxt_free);
             if !solvers.kkt_lu.factorize(&kkt) {
                 return Err(Error::computation(
                     "inverse design",
@@ -654,6 +654,30 @@ fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
         / theta_mass
 }
 
+/// Shape change per unit of θ change along a step, ΔxᵀMΔx / ΔθᵀMθΔθ: the curvature that
+/// the shape damping ρ multiplies.
+fn shape_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
+    let weighted = |v: &[f64], w: &[f64]| v.iter().zip(w).map(|(a, m)| a * a * m).sum::<f64>();
+    let theta_mass = weighted(dtheta, &objective.parameter_mass);
+    let shape = weighted(dx, &objective.position_mass) / theta_mass;
+    if shape.is_finite() {
+        shape
+    } else {
+        0.0
+    }
+}
+
+/// Shape damping ρ that adds `damping` (per unit of θ mass) to the curvature along a step
+/// whose [`shape_curvature`] is `shape_curvature`; none along a step that does not move
+/// the shape (a steepest-descent fallback), which no shape damping could shorten.
+fn shape_damping_for(damping: f64, shape_curvature: f64) -> f64 {
+    if shape_curvature > 0.0 {
+        damping / shape_curvature
+    } else {
+        0.0
+    }
+}
+
 /// Damping that shortens the last step by `factor`: along the step the model's curvature
 /// was `curvature` (undamped part plus `damping`, per unit of θ mass), so the step scales by
 /// curvature / (curvature − damping + new damping). The damping was previously measured
@@ -686,8 +710,8 @@ pub fn optimize<M: EquilibriumModel>(
     let mut iterations = 0;
 
     let mut target_restarts = 0;
-    // Damping μ (units of wM) and the scale it is measured against.
-    let mut damping = 0.0;
+    // Shape damping ρ: the distance term's curvature is weighted by 1 + ρ in the step.
+    let mut shape_damping = 0.0;
     let damping_unit = objective.w_mass.max(1e-12);
     let mut failed_searches = 0;
     let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
@@ -699,19 +723,29 @@ pub fn optimize<M: EquilibriumModel>(
         while iterations < options.max_iterations {
             let GaussNewtonStep {
                 dtheta, dx, slope, ..
-            } = damped_gauss_newton_step(model, objective, &x, &theta, damping, &mut solvers)?;
+            } = damped_gauss_newton_step(
+                model,
+                objective,
+                &x,
+                &theta,
+                shape_damping,
+                &mut solvers,
+            )?;
             decrement = 0.5 * slope.abs();
             if decrement < options.decrement_tolerance {
-                if damping > 0.0 {
+                if shape_damping > 0.0 {
                     // A damped step is short by construction: confirm with the true one.
-                    damping = 0.0;
+                    shape_damping = 0.0;
                     continue;
                 }
                 converged = true;
                 break;
             }
 
-            // Curvature of the damped model along this step, the scale of the damping update.
+            // Curvature of the model along this step: undamped, and what the damping adds
+            // (ρ·ΔxᵀMΔx per unit of θ mass), the scale of the damping update.
+            let shape_curvature = shape_curvature(objective, &dx, &dtheta);
+            let damping = shape_damping * shape_curvature;
             let step_curvature = model_curvature(objective, &dx, &dtheta) + damping;
             let mut s = 1.0;
             let mut accepted = None;
@@ -765,7 +799,8 @@ pub fn optimize<M: EquilibriumModel>(
                 if options.adaptive_damping && failed_searches < 3 {
                     // Retry from here with a much shorter, more gradient-like step.
                     failed_searches += 1;
-                    damping = damping_for_step_factor(step_curvature, damping, 1.0 / 1024.0);
+                    let shorter = damping_for_step_factor(step_curvature, damping, 1.0 / 1024.0);
+                    shape_damping = shape_damping_for(shorter, shape_curvature);
                     continue;
                 }
                 break;
@@ -775,7 +810,7 @@ pub fn optimize<M: EquilibriumModel>(
                 anderson.clear();
             }
             if options.adaptive_damping {
-                damping = if s == 1.0 {
+                let damping = if s == 1.0 {
                     let relaxed = damping / 4.0;
                     if relaxed < 1e-3 * step_curvature.max(damping_unit) {
                         0.0
@@ -785,6 +820,7 @@ pub fn optimize<M: EquilibriumModel>(
                 } else {
                     damping_for_step_factor(step_curvature, damping, s)
                 };
+                shape_damping = shape_damping_for(damping, shape_curvature);
             }
             theta = new_theta;
             x = new_x;

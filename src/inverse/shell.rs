@@ -4,7 +4,7 @@
 use super::{EquilibriumModel, Objective};
 use crate::linalg::SparseMatrix;
 use crate::mesh::{operators, TriMesh};
-use crate::simulate::{EquilibriumSolver, NewtonOptions, ShellModel};
+use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, ShellModel};
 use crate::{Error, Result};
 use nalgebra::Vector3;
 
@@ -45,6 +45,28 @@ pub fn to_points(x: &[f64]) -> Vec<Vector3<f64>> {
         .collect()
 }
 
+impl ShellEquilibrium<'_> {
+    /// Solves for the equilibrium of `theta` from `x_start`; an error when it does not
+    /// converge.
+    fn converged(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Equilibrium> {
+        let eq = self
+            .solver
+            .solve(self.model, theta, &to_points(x_start), &self.options)?;
+        self.newton_iterations += eq.iterations;
+        self.solves += 1;
+        if !eq.converged {
+            return Err(Error::computation(
+                "inverse design",
+                format!(
+                    "an equilibrium solve did not converge (decrement {:.2e})",
+                    eq.decrement
+                ),
+            ));
+        }
+        Ok(eq)
+    }
+}
+
 impl EquilibriumModel for ShellEquilibrium<'_> {
     fn position_count(&self) -> usize {
         3 * self.model.vertex_count()
@@ -66,21 +88,7 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     }
 
     fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
-        let eq = self
-            .solver
-            .solve(self.model, theta, &to_points(x_start), &self.options)?;
-        self.newton_iterations += eq.iterations;
-        self.solves += 1;
-        if !eq.converged {
-            return Err(Error::computation(
-                "inverse design",
-                format!(
-                    "an equilibrium solve did not converge (decrement {:.2e})",
-                    eq.decrement
-                ),
-            ));
-        }
-        Ok(to_coordinates(&eq.positions))
+        Ok(to_coordinates(&self.converged(theta, x_start)?.positions))
     }
 
     fn trial_equilibrium(
@@ -91,9 +99,20 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     ) -> Result<Vec<f64>> {
         let cap = self.options.max_iterations;
         self.options.max_iterations = cap.min(max_iterations);
-        let result = self.equilibrium(theta, x_start);
+        let result = self.converged(theta, x_start);
         self.options.max_iterations = cap;
-        result
+        let eq = result?;
+        // Warm-started near the last equilibrium, a trial can converge onto the unstable
+        // continuation of its branch past a fold (measured on the hat: from step 4 on, every
+        // accepted trial needed a shifted Hessian at its solution). No plate stays there, and
+        // the solve from the target lands elsewhere: the trial is refused.
+        if !eq.stable {
+            return Err(Error::computation(
+                "inverse design",
+                "a trial equilibrium is unstable (a saddle of the energy)",
+            ));
+        }
+        Ok(to_coordinates(&eq.positions))
     }
 
     fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)> {

@@ -1,6 +1,14 @@
 //! Projected Newton for the equilibrium ∂W/∂x = 0 (METHOD.md §3, "Solve by projected
-//! Newton"): exact Hessian first, then 0.9·H + 0.1·H_psd, then H_psd; backtracking line search;
-//! stop when the Newton decrement drops below the tolerance. The three vertices of the central
+//! Newton"): exact Hessian first, then the exact Hessian with a small diagonal shift, then
+//! 0.9·H + 0.1·H_psd, then H_psd; backtracking line search; stop when the Newton decrement
+//! drops below the tolerance.
+//!
+//! The shifted stage is ours, not METHOD.md's. Near an equilibrium of a nearly isometric mode
+//! (the hat's brim), the exact Hessian has an eigenvalue a little below zero. The blended and
+//! projected Hessians stiffen that mode a lot, so those steps crawl (measured on the hat:
+//! 60 iterations at a decrement ratio of 0.95) towards what may be a saddle of the energy.
+//! A shift of 1e-9 to 1e-4 of the largest diagonal entry keeps the exact curvature everywhere
+//! else: such a solve converges in a few steps, or leaves the saddle. The three vertices of the central
 //! face are removed from the system (not penalized) to take out rigid motions.
 //!
 //! [`EquilibriumSolver`] keeps the sparsity pattern and the symbolic Cholesky factorization,
@@ -60,6 +68,11 @@ pub struct Equilibrium {
     pub converged: bool,
     /// Iterations that could not use the exact Hessian (blended or projected instead).
     pub projected_iterations: usize,
+    /// Iterations that used the exact Hessian with a diagonal shift (it was indefinite).
+    pub shifted_iterations: usize,
+    /// The exact Hessian at `positions` is positive definite: a stable equilibrium (a strict
+    /// local minimum of the energy), not a saddle that no real plate would stay in.
+    pub stable: bool,
     /// Wall time spent on gradients and Hessians (s).
     pub seconds_derivatives: f64,
     /// Wall time spent on numeric factorizations and solves (s).
@@ -67,7 +80,7 @@ pub struct Equilibrium {
     /// Wall time spent in line searches (s).
     pub seconds_line_search: f64,
     /// Per iteration: Newton decrement, accepted step length, and whether the exact Hessian
-    /// was used.
+    /// was used (with or without a shift).
     pub history: Vec<(f64, f64, bool)>,
 }
 
@@ -232,6 +245,11 @@ impl EquilibriumSolver {
         };
         let (mut t_deriv, mut t_fact, mut t_line) = (0.0, 0.0, 0.0);
         let mut history = Vec::new();
+        // Last shift that made the exact Hessian definite: the next try starts just below it.
+        let mut shift_memory = 0.0f64;
+        let mut shifted_iterations = 0;
+        // Whether the last factorization, at `x`, was of the unshifted exact Hessian.
+        let mut exact_at_x = false;
         while iterations < options.max_iterations {
             let clock = Instant::now();
             let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
@@ -244,9 +262,16 @@ impl EquilibriumSolver {
             let shift = options.regularization;
             t_deriv += clock.elapsed().as_secs_f64();
             let mut clock = Instant::now();
-            let mut used_exact = true;
-            if !self.factorize(&exact, shift, par) {
-                used_exact = false;
+            let mut used_exact = self.factorize(&exact, shift, par);
+            exact_at_x = used_exact;
+            if !used_exact {
+                if let Some(tau) = self.factorize_shifted(&exact, shift_memory / 10.0, par) {
+                    shift_memory = tau;
+                    shifted_iterations += 1;
+                    used_exact = true;
+                }
+            }
+            if !used_exact {
                 projected_iterations += 1;
                 // The projection pass is derivative work; keep the timings honest.
                 t_fact += clock.elapsed().as_secs_f64();
@@ -305,6 +330,7 @@ impl EquilibriumSolver {
                 break;
             }
             std::mem::swap(&mut x, &mut trial);
+            exact_at_x = false;
         }
         Ok(Equilibrium {
             positions: x,
@@ -314,11 +340,34 @@ impl EquilibriumSolver {
             seconds: start.elapsed().as_secs_f64(),
             converged: decrement < options.tolerance,
             projected_iterations,
+            shifted_iterations,
+            stable: exact_at_x,
             seconds_derivatives: t_deriv,
             seconds_factorization: t_fact,
             seconds_line_search: t_line,
             history,
         })
+    }
+
+    /// Factorizes the exact Hessian `values` plus the smallest shift τ = 10ᵏ·`from` (at least
+    /// 1e-9 of the largest diagonal entry, at most 1e-4 of it) that makes it positive
+    /// definite; the shift used, or `None` when even the largest fails (then the mode is
+    /// not merely soft and the projected Hessians take over).
+    fn factorize_shifted(&mut self, values: &[f64], from: f64, par: Par) -> Option<f64> {
+        let scale = self
+            .pattern
+            .diagonal
+            .iter()
+            .map(|&d| values[d].abs())
+            .fold(0.0f64, f64::max);
+        let mut tau = from.max(1e-9 * scale);
+        while tau <= 1e-4 * scale {
+            if self.factorize(values, tau, par) {
+                return Some(tau);
+            }
+            tau *= 10.0;
+        }
+        None
     }
 
     /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
