@@ -235,8 +235,8 @@ fn design_is_turned_to_the_side_that_curls_like_the_target() {
 fn line_search_trials_refuse_unstable_equilibria() {
     // Without the layers' differential shrinkage, the exactly flat dome plate converges, by
     // symmetry, to a strained flat saddle of the energy: a full solve reports it, a
-    // line-search trial must refuse it (no plate stays there), and accept the dome reached
-    // from the perturbed start.
+    // line-search trial must refuse it (no plate stays there), and accept a start near the
+    // dome, the stable equilibrium reached from the perturbed flat plate.
     let mut material = load_material(DEFAULT_MATERIAL).unwrap();
     material.shrinkage.delta_lambda = 0.0;
     let (model, disc) = dome_model_of(&material);
@@ -251,7 +251,14 @@ fn line_search_trials_refuse_unstable_equilibria() {
     let refused = forward.trial_equilibrium(&theta2, &flat, 1000);
     assert!(refused.is_err(), "the flat saddle was accepted as a trial");
     let dome = forward
-        .trial_equilibrium(&theta2, &to_coordinates(&perturbed), 1000)
+        .equilibrium(&theta2, &to_coordinates(&perturbed))
+        .unwrap();
+    let near_dome: Vec<f64> = dome
+        .chunks(3)
+        .flat_map(|p| [p[0], p[1], 0.98 * p[2]])
+        .collect();
+    let dome = forward
+        .trial_equilibrium(&theta2, &near_dome, 1000)
         .unwrap();
     let height = to_points(&dome)
         .iter()

@@ -883,4 +883,34 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
     assert!(height(&dome.positions) > 1.0);
     let energy = |x: &[Vector3<f64>]| model.energy(x, &theta2).unwrap();
     assert!(energy(&dome.positions) < energy(&saddle.positions));
+
+    // Nudged off the saddle, a solve leaves it for the dome; a line-search trial's solve
+    // (`stop_when_snapping`) gives up instead, unconverged, within a few iterations.
+    let nudged: Vec<Vector3<f64>> = saddle
+        .positions
+        .iter()
+        .zip(&perturbed)
+        .map(|(s, p)| Vector3::new(s.x, s.y, p.z))
+        .collect();
+    let left = solve_equilibrium(&model, &theta2, &nudged, &options).unwrap();
+    assert!(
+        left.converged && left.stable && height(&left.positions) > 1.0,
+        "converged {} stable {} height {} after {} iterations",
+        left.converged,
+        left.stable,
+        height(&left.positions),
+        left.iterations
+    );
+    let trial = NewtonOptions {
+        stop_when_snapping: true,
+        ..NewtonOptions::default()
+    };
+    let snapping = solve_equilibrium(&model, &theta2, &nudged, &trial).unwrap();
+    assert!(!snapping.converged, "the trial solve followed the snap");
+    assert!(
+        snapping.iterations < left.iterations,
+        "{} iterations, {} for the full solve",
+        snapping.iterations,
+        left.iterations
+    );
 }

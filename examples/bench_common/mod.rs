@@ -48,7 +48,7 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
     } else {
         root.join("../shared/meshes").join(file)
     };
-    let argv = [
+    let mut argv = vec![
         "shrink-morph".to_string(),
         "design".into(),
         path.to_string_lossy().into_owned(),
@@ -59,6 +59,10 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
         "--min-faces".into(),
         min_faces.to_string(),
     ];
+    // BENCH_W=0.01 measures another θ2 regularization weight than the default.
+    if let Ok(w) = std::env::var("BENCH_W") {
+        argv.extend(["--theta2-regularization".to_string(), w]);
+    }
     let cli = <Cli as clap::Parser>::parse_from(argv);
     let Command::Design(args) = cli.command else {
         unreachable!("the argument list is a design command")

@@ -153,7 +153,10 @@ pub struct InverseOptions {
     /// Halvings of the step before the line search gives up.
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
-    /// less than this fraction of it (steps that cut it by 0.1 % are not worth minutes).
+    /// less than this fraction of it (steps that cut it by 0.1 % are not worth minutes). At
+    /// 0.5 % the top took 26 steps instead of 52 for the same distances, but the 100 × 8 mm
+    /// saddle stopped at 69 steps on a plate that, solved from the target, lands on another
+    /// shape (1.67 / 13.18 %), where 103 steps reach 0.72 / 3.23 %.
     pub stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,

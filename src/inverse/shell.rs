@@ -99,8 +99,10 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     ) -> Result<Vec<f64>> {
         let cap = self.options.max_iterations;
         self.options.max_iterations = cap.min(max_iterations);
+        self.options.stop_when_snapping = true;
         let result = self.converged(theta, x_start);
         self.options.max_iterations = cap;
+        self.options.stop_when_snapping = false;
         let eq = result?;
         // Warm-started near the last equilibrium, a trial can converge onto the unstable
         // continuation of its branch past a fold (measured on the hat: from step 4 on, every

@@ -38,6 +38,15 @@ pub struct NewtonOptions {
     /// sizes (a few thousand vertices) on 2 cores the sequential factorization measured less
     /// CPU time and no slower wall time; element assembly is parallel either way.
     pub parallel_factorization: bool,
+    /// Give up (unconverged) when the solve is snapping to another branch rather than
+    /// settling near its start: the decrement, once below 1e-3, grows tenfold (the start was
+    /// next to an unstable equilibrium, and the solve is leaving it), or a second iteration
+    /// needs the projected Hessian (no small shift makes the exact one definite). For
+    /// line-search trials, which such a snap fails anyway. Measured on the hat: trials reached
+    /// a decrement of 2e-6 and then spent 27 more iterations (7 s) leaving; others ran 30
+    /// projected iterations (10–16 s each). All 105 stable trials of the saddle, top, face and
+    /// beetle needed no projected Hessian.
+    pub stop_when_snapping: bool,
 }
 
 impl Default for NewtonOptions {
@@ -47,6 +56,7 @@ impl Default for NewtonOptions {
             max_iterations: 1000,
             regularization: 1e-10,
             parallel_factorization: false,
+            stop_when_snapping: false,
         }
     }
 }
@@ -250,6 +260,7 @@ impl EquilibriumSolver {
         let mut shifted_iterations = 0;
         // Whether the last factorization, at `x`, was of the unshifted exact Hessian.
         let mut exact_at_x = false;
+        let mut smallest_decrement = f64::INFINITY;
         while iterations < options.max_iterations {
             let clock = Instant::now();
             let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
@@ -301,6 +312,13 @@ impl EquilibriumSolver {
                 ));
             }
             if decrement < options.tolerance {
+                break;
+            }
+            smallest_decrement = smallest_decrement.min(decrement);
+            if options.stop_when_snapping
+                && ((smallest_decrement < 1e-3 && decrement > 10.0 * smallest_decrement)
+                    || projected_iterations >= 2)
+            {
                 break;
             }
             iterations += 1;
