@@ -1,15 +1,15 @@
 //! Projected Newton for the equilibrium ∂W/∂x = 0 (METHOD.md §3, "Solve by projected
 //! Newton"): exact Hessian first, then the exact Hessian with a small diagonal shift, then
 //! 0.9·H + 0.1·H_psd, then H_psd; backtracking line search; stop when the Newton decrement
-//! drops below the tolerance.
+//! drops below the tolerance. The three vertices of the central face are removed from the
+//! system (not penalized) to take out rigid motions.
 //!
 //! The shifted stage is ours, not METHOD.md's. Near an equilibrium of a nearly isometric mode
 //! (the hat's brim), the exact Hessian has an eigenvalue a little below zero. The blended and
 //! projected Hessians stiffen that mode a lot, so those steps crawl (measured on the hat:
 //! 60 iterations at a decrement ratio of 0.95) towards what may be a saddle of the energy.
 //! A shift of 1e-9 to 1e-4 of the largest diagonal entry keeps the exact curvature everywhere
-//! else: such a solve converges in a few steps, or leaves the saddle. The three vertices of the central
-//! face are removed from the system (not penalized) to take out rigid motions.
+//! else: such a solve converges in a few steps, or leaves the saddle.
 //!
 //! [`EquilibriumSolver`] keeps the sparsity pattern and the symbolic Cholesky factorization,
 //! so repeated solves on one model (the inverse design stage) pay for them once.
