@@ -42,13 +42,17 @@ fn main() {
                     Err(e) => format!("failed: {e}"),
                 };
                 println!(
-                    "{name}: {} faces | flatten {:.2} s ({:.1}× ref) | simulate {:.2} s ({} it, {:.1}× ref) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s{} | simulate {:.2} s ({} it{}) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
-                    reference_s.0 / r.timings_s.parameterization,
+                    speedup(reference_s.0, r.timings_s.parameterization)
+                        .map(|t| format!(" ({t})"))
+                        .unwrap_or_default(),
                     r.timings_s.simulation,
                     r.iterations.newton_initial,
-                    reference_s.1 / r.timings_s.simulation,
+                    speedup(reference_s.1, r.timings_s.simulation)
+                        .map(|t| format!(", {t}"))
+                        .unwrap_or_default(),
                     r.timings_s.optimization,
                     r.iterations.gauss_newton,
                     distances_text(r),
@@ -58,4 +62,11 @@ fn main() {
             Err(e) => println!("{name}: error: {e}"),
         }
     }
+}
+
+/// `N.N× ref` for a model with a reference time on this machine.
+fn speedup(reference_s: f64, ours_s: f64) -> Option<String> {
+    reference_s
+        .is_finite()
+        .then(|| format!("{:.1}× ref", reference_s / ours_s))
 }
