@@ -642,16 +642,20 @@ impl GaussNewtonAnderson {
     }
 }
 
+/// vᵀ diag(mass) v.
+fn mass_norm_squared(v: &[f64], mass: &[f64]) -> f64 {
+    v.iter().zip(mass).map(|(a, m)| a * a * m).sum()
+}
+
 /// Curvature of the undamped Gauss-Newton model along a step, per unit of θ mass:
 /// (ΔxᵀMΔx + wM·ΔθᵀMθΔθ + wL·ΔθᵀLΔθ) / ΔθᵀMθΔθ, with Δx = (dx/dθ)Δθ.
 fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
-    let weighted = |v: &[f64], w: &[f64]| v.iter().zip(w).map(|(a, m)| a * a * m).sum::<f64>();
-    let theta_mass = weighted(dtheta, &objective.parameter_mass);
+    let theta_mass = mass_norm_squared(dtheta, &objective.parameter_mass);
     if theta_mass.is_nan() || theta_mass <= 0.0 {
         return objective.w_mass;
     }
     let laplacian = linalg::dot(dtheta, &linalg::mul_vec(&objective.laplacian, dtheta));
-    (weighted(dx, &objective.position_mass)
+    (mass_norm_squared(dx, &objective.position_mass)
         + objective.w_mass * theta_mass
         + objective.w_laplacian * laplacian)
         / theta_mass
@@ -660,9 +664,8 @@ fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
 /// Shape change per unit of θ change along a step, ΔxᵀMΔx / ΔθᵀMθΔθ: the curvature that
 /// the shape damping ρ multiplies.
 fn shape_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
-    let weighted = |v: &[f64], w: &[f64]| v.iter().zip(w).map(|(a, m)| a * a * m).sum::<f64>();
-    let theta_mass = weighted(dtheta, &objective.parameter_mass);
-    let shape = weighted(dx, &objective.position_mass) / theta_mass;
+    let shape = mass_norm_squared(dx, &objective.position_mass)
+        / mass_norm_squared(dtheta, &objective.parameter_mass);
     if shape.is_finite() {
         shape
     } else {
