@@ -46,12 +46,17 @@ pub fn to_points(x: &[f64]) -> Vec<Vector3<f64>> {
 }
 
 impl ShellEquilibrium<'_> {
-    /// Solves for the equilibrium of `theta` from `x_start`; an error when it does not
-    /// converge.
-    fn converged(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Equilibrium> {
+    /// Solves for the equilibrium of `theta` from `x_start` with `options`; an error when it
+    /// does not converge.
+    fn converged(
+        &mut self,
+        theta: &[f64],
+        x_start: &[f64],
+        options: &NewtonOptions,
+    ) -> Result<Equilibrium> {
         let eq = self
             .solver
-            .solve(self.model, theta, &to_points(x_start), &self.options)?;
+            .solve(self.model, theta, &to_points(x_start), options)?;
         self.newton_iterations += eq.iterations;
         self.solves += 1;
         if !eq.converged {
@@ -88,7 +93,10 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     }
 
     fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
-        Ok(to_coordinates(&self.converged(theta, x_start)?.positions))
+        let options = self.options.clone();
+        Ok(to_coordinates(
+            &self.converged(theta, x_start, &options)?.positions,
+        ))
     }
 
     fn trial_equilibrium(
@@ -97,13 +105,12 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         x_start: &[f64],
         max_iterations: usize,
     ) -> Result<Vec<f64>> {
-        let cap = self.options.max_iterations;
-        self.options.max_iterations = cap.min(max_iterations);
-        self.options.stop_when_snapping = true;
-        let result = self.converged(theta, x_start);
-        self.options.max_iterations = cap;
-        self.options.stop_when_snapping = false;
-        let eq = result?;
+        let options = NewtonOptions {
+            max_iterations: self.options.max_iterations.min(max_iterations),
+            stop_when_snapping: true,
+            ..self.options.clone()
+        };
+        let eq = self.converged(theta, x_start, &options)?;
         // Warm-started near the last equilibrium, a trial can converge onto the unstable
         // continuation of its branch past a fold (measured on the hat: from step 4 on, every
         // accepted trial needed a shifted Hessian at its solution). No plate stays there, and

@@ -367,17 +367,22 @@ impl EquilibriumSolver {
         })
     }
 
+    /// Largest magnitude on the diagonal of the reduced Hessian `values`: the scale of the
+    /// shifts.
+    fn largest_diagonal(&self, values: &[f64]) -> f64 {
+        self.pattern
+            .diagonal
+            .iter()
+            .map(|&d| values[d].abs())
+            .fold(0.0f64, f64::max)
+    }
+
     /// Factorizes the exact Hessian `values` plus the smallest shift τ = 10ᵏ·`from` (at least
     /// 1e-9 of the largest diagonal entry, at most 1e-4 of it) that makes it positive
     /// definite; the shift used, or `None` when even the largest fails (then the mode is
     /// not merely soft and the projected Hessians take over).
     fn factorize_shifted(&mut self, values: &[f64], from: f64, par: Par) -> Option<f64> {
-        let scale = self
-            .pattern
-            .diagonal
-            .iter()
-            .map(|&d| values[d].abs())
-            .fold(0.0f64, f64::max);
+        let scale = self.largest_diagonal(values);
         let mut tau = from.max(1e-9 * scale);
         while tau <= 1e-4 * scale {
             if self.factorize(values, tau, par) {
@@ -390,13 +395,7 @@ impl EquilibriumSolver {
 
     /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
     fn factorize_projected(&mut self, psd: &[f64], shift: f64, par: Par) -> Result<()> {
-        let scale = self
-            .pattern
-            .diagonal
-            .iter()
-            .map(|&d| psd[d].abs())
-            .fold(0.0f64, f64::max)
-            .max(f64::MIN_POSITIVE);
+        let scale = self.largest_diagonal(psd).max(f64::MIN_POSITIVE);
         let mut s = shift;
         for _ in 0..12 {
             if self.factorize(psd, s, par) {
