@@ -41,8 +41,9 @@ fn main() {
                     Ok(dist) => format!("{:.3}/{:.3} %", dist.avg_pct, dist.max_pct),
                     Err(e) => format!("failed: {e}"),
                 };
+                let theta2_max = d.plate.theta2.iter().fold(0.0f64, |m, t| m.max(t.abs()));
                 println!(
-                    "{name}: {} faces | flatten {:.2} s{} | simulate {:.2} s ({} it{}) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s{} | simulate {:.2} s ({} it{}) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | max |θ2| {theta2_max:.2} rad | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
                     speedup(reference_s.0, r.timings_s.parameterization)

@@ -49,12 +49,18 @@ fn main() {
         }
         let path = dir.join(format!("{name}.obj"));
         write_obj(&path, &mesh).expect("write the target");
-        let argv = ["shrink-morph", "design", path.to_str().expect("UTF-8 path")];
+        let mut argv = vec!["shrink-morph", "design", path.to_str().expect("UTF-8 path")];
+        // BENCH_LAYERS=20 (or auto) measures another plate thickness than the material's.
+        let layers = std::env::var("BENCH_LAYERS").unwrap_or_default();
+        if !layers.is_empty() {
+            argv.extend(["--layers", layers.as_str()]);
+        }
         let Command::Design(args) = <Cli as clap::Parser>::parse_from(argv).command else {
             unreachable!("the argument list is a design command")
         };
-        let material = material_with_layers(&args.options.profiles.material, None)
-            .expect("the default material loads");
+        let material =
+            material_with_layers(&args.options.profiles.material, args.options.fixed_layers())
+                .expect("the default material loads");
         match compute(&path, &args, &material, Progress::new(false)) {
             Ok(d) => {
                 let r = &d.report;
@@ -72,8 +78,9 @@ fn main() {
                     }
                     Err(e) => format!("failed: {e}"),
                 };
+                let layers = d.plate.material.as_ref().map_or(0, |m| m.print.layers);
                 println!(
-                    "{name:14} {:5} faces | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | re-simulated {verdict}",
+                    "{name:14} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | re-simulated {verdict}",
                     r.faces,
                     r.timings_s.parameterization,
                     r.timings_s.simulation,

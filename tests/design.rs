@@ -16,13 +16,21 @@ fn run(args: &[&str]) -> (i32, String) {
 /// Designs a small cap (40 mm, 100+ faces) in a scratch folder named `name`, with `extra`
 /// options; returns the output folder.
 fn design_small_cap(name: &str, out_name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let cap = shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap();
+    design_40mm(name, &cap, out_name, extra)
+}
+
+/// Designs `target` (40 mm wide, 100+ faces) in a scratch folder named `name`, with `extra`
+/// options; returns the output folder.
+fn design_40mm(
+    name: &str,
+    target_mesh: &mesh::TriMesh,
+    out_name: &str,
+    extra: &[&str],
+) -> std::path::PathBuf {
     let dir = temp_dir(name);
     let target = dir.join("cap.obj");
-    mesh::write_obj(
-        &target,
-        &shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap(),
-    )
-    .unwrap();
+    mesh::write_obj(&target, target_mesh).unwrap();
     let out = dir.join(out_name);
     let mut args = vec![
         "design",
@@ -111,6 +119,67 @@ fn theta2_regularization_trades_distance_for_smaller_theta2() {
         weak_distance < strong_distance,
         "distance {weak_distance} (W = 0.001) vs {strong_distance} (W = 1)"
     );
+}
+
+#[test]
+fn theta2_limit_bounds_the_plate_and_the_report_says_so() {
+    let design = |name: &str, extra: &[&str]| {
+        let out = design_small_cap(name, "out", extra);
+        let plate = PlateFile::read(&out.join("plate.json")).unwrap();
+        let report: Report =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        let largest = plate.theta2.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+        assert_eq!(report.theta2_max_rad, largest);
+        (largest, report)
+    };
+    let (free, report) = design("limit-default", &[]);
+    assert_eq!(report.theta2_limit_rad, 1.0);
+    assert!(
+        free > 0.1,
+        "the default design has |θ2| ≤ {free}: the limit below would not bind"
+    );
+    let (limited, report) = design("limit-tight", &["--theta2-limit", "0.05"]);
+    assert_eq!(report.theta2_limit_rad, 0.05);
+    // A stiff penalty, not a hard bound: a little excess is allowed.
+    assert!(
+        limited < 0.055,
+        "|θ2| up to {limited} with a 0.05 rad limit"
+    );
+    let (code, err) = run(&["design", "x.obj", "--theta2-limit", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--theta2-limit"), "{err}");
+}
+
+#[test]
+fn layers_auto_prints_a_shallow_target_thicker() {
+    // 40 mm wide, 1.5 mm deep: radius 134 mm, against the 10-layer plate's curl of 31 mm.
+    let shallow = shapes::spherical_cap_with_width(40.0, 1.5, 5).unwrap();
+    let out = design_40mm("layers-auto", &shallow, "out", &["--layers", "auto"]);
+    let report: Report =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let tried: Vec<u32> = report.layer_candidates.iter().map(|c| c.layers).collect();
+    assert_eq!(tried, [10, 15, 20, 30]);
+    let plate = PlateFile::read(&out.join("plate.json")).unwrap();
+    let chosen = plate.material.as_ref().unwrap().print.layers;
+    assert!(
+        chosen > 10,
+        "a shallow cap kept {chosen} layers: {report:?}"
+    );
+    // The chosen count is the closest with θ2 = 0, and it is what is printed.
+    let best = report
+        .layer_candidates
+        .iter()
+        .find(|c| c.layers == chosen)
+        .unwrap();
+    assert_eq!(best.distance_initial, report.distance_initial);
+    let ten = &report.layer_candidates[0].distance_initial;
+    assert!(best.distance_initial.avg_pct < ten.avg_pct, "{report:?}");
+    assert_eq!(report.layers.len(), chosen as usize);
+    // The slicer sets the layers of a post-processed print.
+    let (code, err) = run(&["post-process", "--layers", "auto", "x.gcode"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--layers auto"), "{err}");
 }
 
 #[test]

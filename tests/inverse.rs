@@ -68,7 +68,7 @@ fn dome_problem(
         .equilibrium(&smooth_theta2(disc, 0.4), &start)
         .unwrap();
     let target = TriMesh::new(to_points(&target_x), disc.faces.clone());
-    let objective = objective_for_target(&target, 0.01, 0.01);
+    let objective = objective_for_target(&target, 0.01, 0.01, f64::INFINITY);
     let theta = smooth_theta2(disc, -0.2);
     let x = forward.equilibrium(&theta, &target_x).unwrap();
     (objective, theta, x)
@@ -114,7 +114,7 @@ fn optimization_approaches_a_reachable_target() {
         .unwrap();
     let target = TriMesh::new(to_points(&target_x), disc.faces.clone());
     // Light regularization so that the target is (almost) reachable.
-    let objective = objective_for_target(&target, 1e-6, 1e-6);
+    let objective = objective_for_target(&target, 1e-6, 1e-6, f64::INFINITY);
     let zero = vec![0.0; disc.vertex_count()];
     let initial = objective.distance_term(&forward.equilibrium(&zero, &target_x).unwrap());
     let result = optimize(

@@ -15,7 +15,8 @@ use shrink_morph::formats::PlateFile;
 use shrink_morph::mesh::Topology;
 use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
 use shrink_morph::simulate::{
-    perturbed_flat_start, solve_equilibrium, Equilibrium, NewtonOptions, ShellModel,
+    perturbed_flat_start, solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions,
+    ShellModel,
 };
 use std::collections::HashMap;
 
@@ -913,4 +914,37 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
         snapping.iterations,
         left.iterations
     );
+
+    // The adjoint at the saddle: no Cholesky, but the solver's LDLᵀ solves with the exact
+    // Hessian (checked against a product with the assembled matrix over free coordinates).
+    let mut solver = EquilibriumSolver::new(&model).unwrap();
+    let x = &saddle.positions;
+    assert!(!solver.factorize_hessian_at(&model, x, &theta2, 1e-10));
+    assert!(solver.factorize_hessian_indefinite_at(&model, x, &theta2, 1e-10));
+    let fixed = model.fixed_vertices();
+    let free: Vec<usize> = (0..3 * x.len())
+        .filter(|i| !fixed.contains(&(i / 3)))
+        .collect();
+    let mut slot = vec![usize::MAX; 3 * x.len()];
+    for (k, &i) in free.iter().enumerate() {
+        slot[i] = k;
+    }
+    let v: Vec<f64> = (0..free.len())
+        .map(|k| ((k * 7) % 11) as f64 - 5.0)
+        .collect();
+    let mut hv = vec![0.0; free.len()];
+    for (r, c, a) in shrink_morph::linalg::entries(&model.hessian_xx(x, &theta2).unwrap()) {
+        if slot[r] != usize::MAX && slot[c] != usize::MAX {
+            hv[slot[r]] += (a + if r == c { 1e-10 } else { 0.0 }) * v[slot[c]];
+        }
+    }
+    let d = solver.solve_free(&hv);
+    let error = d
+        .iter()
+        .zip(&v)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+    assert!(error < 1e-6 * norm, "relative error {}", error / norm);
 }

@@ -63,6 +63,10 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
     if let Ok(w) = std::env::var("BENCH_W") {
         argv.extend(["--theta2-regularization".to_string(), w]);
     }
+    // BENCH_LIMIT=1.5 measures another θ2 limit (radians).
+    if let Ok(limit) = std::env::var("BENCH_LIMIT") {
+        argv.extend(["--theta2-limit".to_string(), limit]);
+    }
     let cli = <Cli as clap::Parser>::parse_from(argv);
     let Command::Design(args) = cli.command else {
         unreachable!("the argument list is a design command")
@@ -96,6 +100,8 @@ pub fn resimulated_distance(
     path: &std::path::Path,
 ) -> shrink_morph::Result<shrink_morph::formats::report::Distance> {
     use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
+    // The plate's own material: `--layers auto` may have chosen another layer count.
+    let material = design.plate.material.as_ref().unwrap_or(material);
     let model = ShellModel::from_plate(&design.plate, material, path)?;
     let eq = solve_equilibrium(
         &model,

@@ -67,6 +67,36 @@ pub struct PathArgs {
     pub copies: u32,
 }
 
+/// `--layers`: a layer count, or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LayerCount {
+    /// This many layers.
+    Fixed(u32),
+    /// `design` picks the count (see [`DesignOptions::layers`]).
+    Auto,
+}
+
+impl std::str::FromStr for LayerCount {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(LayerCount::Auto);
+        }
+        s.parse()
+            .map(LayerCount::Fixed)
+            .map_err(|_| format!("expected a number of layers or 'auto', got '{s}'"))
+    }
+}
+
+impl std::fmt::Display for LayerCount {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LayerCount::Fixed(n) => write!(f, "{n}"),
+            LayerCount::Auto => f.write_str("auto"),
+        }
+    }
+}
+
 /// Options of the design pipeline (shared by `design` and `post-process`).
 #[derive(Debug, Clone, Args)]
 pub struct DesignOptions {
@@ -81,18 +111,36 @@ pub struct DesignOptions {
     #[arg(long, value_name = "WD", default_value_t = 0.0)]
     pub smoothing: f64,
     /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01; our default is
-    /// 0.001): smaller follows the target more closely, larger gives a smoother θ2.
+    /// 0.00001, and `--theta2-limit` bounds θ2): smaller follows the target more closely,
+    /// larger gives a smoother θ2.
     #[arg(long = "theta2-regularization", value_name = "W", default_value_t = crate::inverse::DEFAULT_REGULARIZATION)]
     pub theta2_regularization: f64,
+    /// Largest |θ2| (radians) the optimization may use: the layers' directions then span
+    /// θ1 ± θ2/2. Beyond about 1 rad the rest curvature, linear in θ2, overstates the twist
+    /// of a real print.
+    #[arg(long = "theta2-limit", value_name = "RAD", default_value_t = crate::inverse::DEFAULT_THETA2_LIMIT)]
+    pub theta2_limit: f64,
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,
-    /// Number of printed layers (default: the material's).
-    #[arg(long, value_name = "N")]
-    pub layers: Option<u32>,
+    /// Number of printed layers (default: the material's), or `auto` (design only): the count,
+    /// among the material's ×1, ×1.5, ×2 and ×3, whose plate with θ2 = 0 lands closest to the
+    /// target. Thicker plates curl less, which shallow targets need.
+    #[arg(long, value_name = "N|auto")]
+    pub layers: Option<LayerCount>,
     #[command(flatten)]
     /// Toolpath strategies.
     pub paths: PathArgs,
+}
+
+impl DesignOptions {
+    /// The layer count `--layers` fixes, if it fixes one (`None` for the material's or auto).
+    pub fn fixed_layers(&self) -> Option<u32> {
+        match self.layers {
+            Some(LayerCount::Fixed(n)) => Some(n),
+            _ => None,
+        }
+    }
 }
 
 /// `shrink-morph design`.

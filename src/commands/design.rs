@@ -4,7 +4,7 @@
 //! Everything is computed before anything is written, and every file is written atomically,
 //! so a failing run leaves no half-written output.
 
-use super::args::DesignArgs;
+use super::args::{DesignArgs, LayerCount};
 use crate::flatten::{self, FlattenOptions};
 use crate::formats::{ply, report, PlateFile, Report};
 use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
@@ -72,10 +72,16 @@ pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
             o.theta2_regularization
         )));
     }
+    if o.theta2_limit.is_nan() || o.theta2_limit <= 0.0 {
+        return Err(Error::usage(format!(
+            "--theta2-limit must be a positive number of radians, got {}",
+            o.theta2_limit
+        )));
+    }
     if o.min_faces == 0 {
         return Err(Error::usage("--min-faces must be at least 1"));
     }
-    if let Some(layers) = o.layers {
+    if let Some(layers) = o.fixed_layers() {
         if layers < 2 {
             return Err(Error::usage(format!(
                 "--layers must be at least 2, got {layers}"
@@ -87,16 +93,11 @@ pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
 
 /// The material with `--layers` applied.
 pub fn material_with_layers(name: &str, layers: Option<u32>) -> Result<Material> {
-    let mut material = load_material(name)?;
-    if let Some(layers) = layers {
-        // Keep the simulation thickness consistent with the printed one.
-        let ratio = f64::from(layers) / f64::from(material.print.layers);
-        if let Some(h) = material.print.simulation_thickness_mm.as_mut() {
-            *h *= ratio;
-        }
-        material.print.layers = layers;
-    }
-    Ok(material)
+    let material = load_material(name)?;
+    Ok(match layers {
+        Some(layers) => material.with_layers(layers),
+        None => material,
+    })
 }
 
 /// The flat plate of a target, ready to simulate (METHOD.md §1–2 and the print side).
@@ -146,16 +147,11 @@ pub fn prepare_plate(
     let mut plate_positions = flat.plate_positions;
     let mut theta1 = flat.theta1;
 
-    let build_model = |target: &TriMesh, plate: &[nalgebra::Vector2<f64>], theta1: &[f64]| {
-        let topology = Topology::build(target.vertex_count(), &target.faces)
-            .map_err(|e| Error::computation("flatten", e.to_string()))?;
-        ShellModel::new(plate, &target.faces, &topology, theta1, material)
-    };
-    let mut model = build_model(&target, &plate_positions, &theta1)?;
+    let mut model = shell_model(&target, &plate_positions, &theta1, material)?;
     // The plate curls one way only: print it the side up that bends like the target.
     if orientation::bends_against_curl(&model, &target) {
         orientation::flip_side(&mut plate_positions, &mut theta1, &mut target);
-        model = build_model(&target, &plate_positions, &theta1)?;
+        model = shell_model(&target, &plate_positions, &theta1, material)?;
     }
     Ok(PreparedPlate {
         target,
@@ -165,6 +161,36 @@ pub fn prepare_plate(
         distortion: flat.distortion,
         parameterization_s,
     })
+}
+
+/// The shell model of a plate whose faces are the target's.
+fn shell_model(
+    target: &TriMesh,
+    plate: &[nalgebra::Vector2<f64>],
+    theta1: &[f64],
+    material: &Material,
+) -> Result<ShellModel> {
+    let topology = Topology::build(target.vertex_count(), &target.faces)
+        .map_err(|e| Error::computation("flatten", e.to_string()))?;
+    ShellModel::new(plate, &target.faces, &topology, theta1, material)
+}
+
+/// How many of the layer counts `--layers auto` tries are θ2-optimized (the closest with
+/// θ2 = 0). Measured on a 100 × 20 mm cap: closest with θ2 = 0 at 15 layers (0.55 / 1.96 %),
+/// optimized there 0.474 / 1.965 %, at 10 layers 0.141 / 1.449 %.
+const AUTO_LAYERS_OPTIMIZED: usize = 2;
+
+/// Layer counts `--layers auto` tries: the material's ×1, ×1.5, ×2 and ×3. The plate's natural
+/// curl along its paths, Δλ·λ1/h, falls as 1/h: measured with 10, 15, 20, 30 and 40 layers, a
+/// 100 × 10 mm cap or bump came closest at 20 (0.23 / 2.40 % and 0.41 / 1.87 % against
+/// 0.39 / 3.83 % and 0.53 / 3.44 % at 10), a 100 × 8 mm saddle at 30, deeper targets at 10.
+pub fn layer_candidates(material_layers: u32) -> Vec<u32> {
+    let mut counts: Vec<u32> = [2, 3, 4, 6]
+        .iter()
+        .map(|k| (material_layers * k).div_ceil(2))
+        .collect();
+    counts.dedup();
+    counts
 }
 
 /// Runs the pipeline up to the optimized plate.
@@ -192,42 +218,95 @@ pub fn compute(
     report.faces = target.face_count();
     report.vertices = target.vertex_count();
 
-    // Initial simulation from the target shape (selects the branch near it).
+    // Initial simulation from the target shape (selects the branch near it); with
+    // `--layers auto`, one per candidate layer count, keeping the closest.
     let spinner = progress.spinner("simulate");
     let t = Instant::now();
-    let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default())?;
     let zero = vec![0.0; target.vertex_count()];
     let target_x = to_coordinates(&target.positions);
-    let x0 = inverse::EquilibriumModel::equilibrium(&mut forward, &zero, &target_x)?;
-    report.iterations.newton_initial = forward.newton_iterations;
+    let auto_layers = args.options.layers == Some(LayerCount::Auto);
+    let mut candidates = vec![(material.clone(), model)];
+    if auto_layers {
+        for layers in layer_candidates(material.print.layers).into_iter().skip(1) {
+            let thicker = material.with_layers(layers);
+            let model = shell_model(&target, &plate_positions, &theta1, &thicker)?;
+            candidates.push((thicker, model));
+        }
+    }
+    let mut initial = Vec::with_capacity(candidates.len());
+    let mut newton_initial = 0;
+    for (candidate, model) in &candidates {
+        let mut forward = ShellEquilibrium::new(model, NewtonOptions::default())?;
+        let x0 = inverse::EquilibriumModel::equilibrium(&mut forward, &zero, &target_x)?;
+        newton_initial += forward.newton_iterations;
+        let distance = distances(&target, &to_points(&x0)).1;
+        if auto_layers {
+            report.layer_candidates.push(report::LayerCandidate {
+                layers: candidate.print.layers,
+                distance_initial: distance.clone(),
+                distance_optimized: None,
+            });
+        }
+        initial.push((x0, distance));
+    }
+    let w = args.options.theta2_regularization;
+    let objective = objective_for_target(&target, w, w, args.options.theta2_limit);
+    // Closest by the objective's own measure, the mass-weighted squared distance.
+    // The closest candidates by the objective's own measure, the mass-weighted squared
+    // distance; with `--layers auto` the best two are optimized (the closest with θ2 = 0 is
+    // not always the closest after: a thicker plate needs a larger θ2 for the same twist).
+    let mut order: Vec<usize> = (0..initial.len()).collect();
+    order.sort_by(|&a, &b| {
+        let d = |i: usize| objective.distance_term(&initial[i].0);
+        d(a).total_cmp(&d(b))
+    });
+    order.truncate(if auto_layers {
+        AUTO_LAYERS_OPTIMIZED
+    } else {
+        1
+    });
+    report.iterations.newton_initial = newton_initial;
     report.timings_s.simulation = t.elapsed().as_secs_f64();
     spinner.finish_and_clear();
-    let simulated_initial = to_points(&x0);
-    report.distance_initial = distances(&target, &simulated_initial).1;
 
     let spinner = progress.spinner("optimize θ2");
     let t = Instant::now();
-    let w = args.options.theta2_regularization;
     report.theta2_regularization = w;
-    let objective = objective_for_target(&target, w, w);
+    report.theta2_limit_rad = args.options.theta2_limit;
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
-    let optimization_started = Instant::now();
-    let result = inverse::optimize(
-        &mut forward,
-        &objective,
-        &zero,
-        &x0,
-        &InverseOptions::default(),
-        |i, f, dec, step| {
-            if verbose {
-                eprintln!(
-                    "gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",
-                    optimization_started.elapsed().as_secs_f64()
-                );
-            }
-            spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
-        },
-    )?;
+    let mut best: Option<(usize, inverse::InverseResult)> = None;
+    let mut gauss_newton = 0;
+    for &candidate in &order {
+        let mut forward =
+            ShellEquilibrium::new(&candidates[candidate].1, NewtonOptions::default())?;
+        let optimization_started = Instant::now();
+        let result = inverse::optimize(
+            &mut forward,
+            &objective,
+            &zero,
+            &initial[candidate].0,
+            &InverseOptions::default(),
+            |i, f, dec, step| {
+                if verbose {
+                    eprintln!(
+                        "gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",
+                        optimization_started.elapsed().as_secs_f64()
+                    );
+                }
+                spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
+            },
+        )?;
+        gauss_newton += result.iterations;
+        if auto_layers {
+            report.layer_candidates[candidate].distance_optimized =
+                Some(distances(&target, &to_points(&result.positions)).1);
+        }
+        let value = |r: &inverse::InverseResult| objective.value(&r.positions, &r.theta);
+        if best.as_ref().is_none_or(|(_, b)| value(&result) < value(b)) {
+            best = Some((candidate, result));
+        }
+    }
+    let (chosen, result) = best.expect("at least one candidate is optimized");
     if result.kept_start {
         eprintln!(
             "warning: {}: the θ2 optimization ended on a shape farther from the target than θ2 = 0 \
@@ -235,9 +314,14 @@ pub fn compute(
             target_path.display()
         );
     }
+    let material = &candidates[chosen].0;
+    let (x0, distance_initial) = initial.swap_remove(chosen);
+    let simulated_initial = to_points(&x0);
+    report.distance_initial = distance_initial;
     report.timings_s.optimization = t.elapsed().as_secs_f64();
-    report.iterations.gauss_newton = result.iterations;
+    report.iterations.gauss_newton = gauss_newton;
     spinner.finish_and_clear();
+    report.theta2_max_rad = result.theta.iter().fold(0.0, |m: f64, t| m.max(t.abs()));
     let simulated = to_points(&result.positions);
     report.distance_optimized = distances(&target, &simulated).1;
     report.timings_s.total = started.elapsed().as_secs_f64();
@@ -321,6 +405,28 @@ pub fn print_summary(report: &Report, dir: &Path) {
         report.distance_initial.max_pct,
         report.iterations.newton_initial
     );
+    if !report.layer_candidates.is_empty() {
+        let tried: Vec<String> = report
+            .layer_candidates
+            .iter()
+            .map(|c| {
+                let optimized = c
+                    .distance_optimized
+                    .as_ref()
+                    .map(|d| format!(" → {:.2} / {:.2}", d.avg_pct, d.max_pct))
+                    .unwrap_or_default();
+                let chosen = c.distance_optimized.as_ref() == Some(&report.distance_optimized);
+                format!(
+                    "{} layers {:.2} / {:.2}{optimized}{}",
+                    c.layers,
+                    c.distance_initial.avg_pct,
+                    c.distance_initial.max_pct,
+                    if chosen { " (chosen)" } else { "" }
+                )
+            })
+            .collect();
+        eprintln!("  --layers auto (θ2 = 0 → optimized): {}", tried.join(", "));
+    }
     eprintln!(
         "  optimize θ2     {:>10.2}   {:.2} / {:.2}   ({} Gauss-Newton steps)",
         t.optimization,
@@ -346,7 +452,8 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     // Profiles and plugins first: a broken profile or an unknown plugin must fail before
     // minutes of computation.
     let printer = load_printer(&args.options.profiles.printer)?;
-    let material = material_with_layers(&args.options.profiles.material, args.options.layers)?;
+    let material =
+        material_with_layers(&args.options.profiles.material, args.options.fixed_layers())?;
     let registry = crate::plugin_host::PluginRegistry::discover(&args.options.paths.plugin_dirs)?;
     registry.trajectory(&args.options.paths.trajectory)?;
     registry.ordering(&args.options.paths.ordering)?;
@@ -357,6 +464,8 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     let progress = Progress::new(quiet);
     let started = Instant::now();
     let mut design = compute(&args.target, args, &material, progress)?;
+    // `--layers auto` may have chosen another layer count: the plate carries its material.
+    let material = design.plate.material.clone().unwrap_or(material);
     let model = args
         .target
         .file_stem()

@@ -3,7 +3,7 @@
 //! for the target, and rewrites the file in place with the plate's layers — atomically, and
 //! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
 
-use super::args::{DesignArgs, PostProcessArgs};
+use super::args::{DesignArgs, LayerCount, PostProcessArgs};
 use super::cache::DesignCache;
 use super::design;
 use crate::formats::Report;
@@ -17,6 +17,11 @@ use std::time::Instant;
 
 /// Runs `post-process`.
 pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
+    if args.options.layers == Some(LayerCount::Auto) {
+        return Err(Error::usage(
+            "--layers auto is for `design`; in post-process the slicer's settings give the layers",
+        ));
+    }
     let started = Instant::now();
     let gcode_path = &args.gcode;
     let bytes = std::fs::read(gcode_path).map_err(|e| Error::io(gcode_path, &e))?;
@@ -24,7 +29,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         .map_err(|_| Error::input(gcode_path, "not a G-code text file (not UTF-8)"))?;
     let printer = load_printer(&args.options.profiles.printer)?;
     let material =
-        design::material_with_layers(&args.options.profiles.material, args.options.layers)?;
+        design::material_with_layers(&args.options.profiles.material, args.options.fixed_layers())?;
     let env: Vec<(String, String)> = std::env::vars()
         .filter(|(k, _)| k.starts_with("SLIC3R_"))
         .collect();

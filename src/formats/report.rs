@@ -33,6 +33,27 @@ pub struct Report {
     /// Weight wM = wL of the θ2 regularization the optimization used.
     #[serde(default)]
     pub theta2_regularization: f64,
+    /// Largest |θ2| the optimization was allowed (radians).
+    #[serde(default)]
+    pub theta2_limit_rad: f64,
+    /// Largest |θ2| of the written plate (radians).
+    #[serde(default)]
+    pub theta2_max_rad: f64,
+    /// With `--layers auto`: each layer count tried and its distance with θ2 = 0.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub layer_candidates: Vec<LayerCandidate>,
+}
+
+/// A layer count `--layers auto` tried.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LayerCandidate {
+    /// Number of layers.
+    pub layers: u32,
+    /// Distance of the plate with θ2 = 0, simulated from the target.
+    pub distance_initial: Distance,
+    /// Distance after the θ2 optimization, for the counts that were optimized.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_optimized: Option<Distance>,
 }
 
 /// Wall seconds per phase.

@@ -57,6 +57,13 @@ pub trait EquilibriumModel {
         false
     }
 
+    /// Like [`EquilibriumModel::factorize_hessian`] for an exact Hessian that is not positive
+    /// definite (an equilibrium that is not a strict minimum), as a symmetric indefinite
+    /// factorization in the model's own memory; false when the model has none or it fails.
+    fn factorize_hessian_indefinite(&mut self, _x: &[f64], _theta: &[f64]) -> bool {
+        false
+    }
+
     /// Solves with the factorization of the last successful
     /// [`EquilibriumModel::factorize_hessian`], over the free coordinates in increasing order.
     fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
@@ -79,7 +86,22 @@ pub struct Objective {
     pub w_mass: f64,
     /// wL.
     pub w_laplacian: f64,
+    /// Largest |θ| (radians) the parameters should take; beyond it a stiff penalty
+    /// [`LIMIT_WEIGHT`]·Σ Mθ (|θ| − limit)² applies. `f64::INFINITY`: no limit.
+    pub theta_limit: f64,
 }
+
+/// Weight of the penalty on |θ| beyond [`Objective::theta_limit`], a thousand times the
+/// default regularization: an excess of 0.05 rad over the whole plate costs as much as the
+/// θ2 = 0 distance term of the hat.
+pub const LIMIT_WEIGHT: f64 = 1.0;
+
+/// Default [`Objective::theta_limit`] for θ2 (radians). METHOD.md §3's rest curvature is
+/// linear in θ2, while the layers' directions, θ1 ± θ2/2 at the faces, make the real twist
+/// follow sin(2·angle): the through-thickness moment of the layers' metrics is 0.90 of the
+/// linear model's at θ2 = 1 rad, 0.65 at 2 rad and 0.19 at 3.57 rad, where the θ2 optimization
+/// of the hat goes when it is barely regularized (wM = wL = 1e-5).
+pub const DEFAULT_THETA2_LIMIT: f64 = 1.0;
 
 impl Objective {
     /// Distance term (x − x_T)ᵀ M (x − x_T).
@@ -99,19 +121,39 @@ impl Objective {
             .map(|(t, m)| m * t * t)
             .sum();
         let lap = linalg::dot(theta, &linalg::mul_vec(&self.laplacian, theta));
-        self.w_mass * mass + self.w_laplacian * lap
+        let beyond: f64 = theta
+            .iter()
+            .zip(&self.parameter_mass)
+            .map(|(t, m)| m * self.excess(*t).powi(2))
+            .sum();
+        self.w_mass * mass + self.w_laplacian * lap + LIMIT_WEIGHT * beyond
     }
 
-    /// R = 2wM·Mθ + 2wL·L, the Hessian of the regularization (full symmetric storage).
-    pub fn regularization_matrix(&self) -> SparseMatrix {
+    /// How far |θ| is beyond the limit, with θ's sign (0 within it).
+    fn excess(&self, theta: f64) -> f64 {
+        theta.signum() * (theta.abs() - self.theta_limit).max(0.0)
+    }
+
+    /// R = 2wM·Mθ + 2wL·L (+ the limit penalty's curvature where |θ| is beyond it), the
+    /// Hessian of the regularization at `theta` (full symmetric storage; the same pattern for
+    /// every θ).
+    pub fn regularization_matrix(&self, theta: &[f64]) -> SparseMatrix {
         let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
             .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
             .collect();
         e.extend(
             self.parameter_mass
                 .iter()
+                .zip(theta)
                 .enumerate()
-                .map(|(i, w)| (i, i, 2.0 * self.w_mass * w)),
+                .map(|(i, (w, t))| {
+                    let beyond = if self.excess(*t) != 0.0 {
+                        LIMIT_WEIGHT
+                    } else {
+                        0.0
+                    };
+                    (i, i, 2.0 * (self.w_mass + beyond) * w)
+                }),
         );
         linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
@@ -123,7 +165,11 @@ impl Objective {
             .iter()
             .zip(&self.parameter_mass)
             .zip(&lap)
-            .map(|((t, m), l)| 2.0 * self.w_mass * m * t + 2.0 * self.w_laplacian * l)
+            .map(|((t, m), l)| {
+                2.0 * self.w_mass * m * t
+                    + 2.0 * self.w_laplacian * l
+                    + 2.0 * LIMIT_WEIGHT * m * self.excess(*t)
+            })
             .collect()
     }
 
@@ -135,9 +181,17 @@ impl Objective {
 
 /// Default weight of the θ2 regularization, wM = wL. METHOD.md §4 uses 0.01; with it the
 /// regularization, not the solver, limits the accuracy (on the saddle the θ2 mass term ends as
-/// large as the distance term). At 0.001, with the adaptive damping, every model measured
-/// came closer to its target, most of them faster (README, "Where we depart from METHOD.md").
-pub const DEFAULT_REGULARIZATION: f64 = 0.001;
+/// large as the distance term). What keeps θ2 where the model holds is the limit
+/// [`DEFAULT_THETA2_LIMIT`]; the regularization only smooths it. At 0.001 the hat stopped at
+/// a fold of its equilibrium branch (0.967 / 6.43 %, |θ2| ≤ 0.36 rad); at 1e-5 with the
+/// limit it reaches 0.226 / 1.068 % (README, "Where we depart from METHOD.md").
+pub const DEFAULT_REGULARIZATION: f64 = 1e-5;
+
+/// Largest system (unknowns) the generic sparse LU fallbacks may factorize, for equilibria
+/// whose Hessian is singular or indefinite. Its fill grows far faster than the Cholesky's: on
+/// the hat (16.5k free coordinates, 38.5k KKT unknowns) the two LUs peaked at 4.4 GB and took
+/// a minute. Larger systems take the projected Hessian and steepest descent instead.
+const GENERIC_LU_MAX_UNKNOWNS: usize = 12_000;
 
 /// Relative objective increase up to which the equilibrium re-solved from the target counts as
 /// the same one as the warm-started chain's.
@@ -153,10 +207,10 @@ pub struct InverseOptions {
     /// Halvings of the step before the line search gives up.
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
-    /// less than this fraction of it (steps that cut it by 0.1 % are not worth minutes). At
-    /// 0.5 % the top took 26 steps instead of 52 for the same distances, but the 100 × 8 mm
-    /// saddle stopped at 69 steps on a plate that, solved from the target, lands on another
-    /// shape (1.67 / 13.18 %), where 103 steps reach 0.72 / 3.23 %.
+    /// less than this fraction of it. With the weak default regularization the last steps
+    /// creep along the θ2 limit: at 0.1 % the hat took 76 steps (98 s) for 0.223 / 1.048 %
+    /// and the saddle 103 (10 s) for 0.245 / 1.482 %; at 1 %, 44 steps (52 s) for
+    /// 0.226 / 1.068 % and 31 (3.0 s) for 0.265 / 1.996 %.
     pub stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
@@ -167,7 +221,8 @@ pub struct InverseOptions {
     pub adaptive_damping: bool,
     /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
     /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
-    /// of hundreds of iterations were mostly rejected afterwards).
+    /// of hundreds of iterations were mostly rejected afterwards; on the hat, 15 instead of
+    /// 30 gave the same steps 5 s sooner).
     pub trial_iterations: usize,
     /// After convergence, re-solve the equilibrium from the target positions (what
     /// `simulate --init target.obj` does on the written plate) and, when that lands on
@@ -192,10 +247,10 @@ impl Default for InverseOptions {
             decrement_tolerance: 1e-6,
             max_iterations: 200,
             max_line_search_steps: 10,
-            stall_fraction: 1e-3,
+            stall_fraction: 1e-2,
             stall_window: 5,
             adaptive_damping: true,
-            trial_iterations: 30,
+            trial_iterations: 15,
             target_restarts: 1,
             anderson_memory: 4,
         }
@@ -316,7 +371,8 @@ impl HessianSolver {
 /// Factorizes the free block of ∂²W/∂x² (+1e-10 on the diagonal). Cholesky first (the
 /// model's own, with its symbolic analysis, when it has one: on the saddle the generic
 /// factorization took 50 ms per Gauss-Newton step, a third of the step); when the
-/// equilibrium is not a strict minimum, an LU of the same exact matrix, which keeps the
+/// equilibrium is not a strict minimum, the model's LDLᵀ of the same exact matrix, then an LU
+/// of it (on the hat the LU peaked at 4.4 GB), which keeps the
 /// gradient exact (the reference switches to a blended or PSD-projected Hessian there, which
 /// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(
@@ -328,7 +384,7 @@ fn factorize_hessian<M: EquilibriumModel>(
     solver: &mut HessianSolver,
 ) -> Result<()> {
     solver.factor = HessianFactor::Model;
-    if model.factorize_hessian(x, theta) {
+    if model.factorize_hessian(x, theta) || model.factorize_hessian_indefinite(x, theta) {
         return Ok(());
     }
     let shifted = |m: &SparseMatrix| {
@@ -342,7 +398,7 @@ fn factorize_hessian<M: EquilibriumModel>(
         return Ok(());
     }
     solver.factor = HessianFactor::Lu;
-    if solver.lu.factorize(&exact) {
+    if exact.nrows() <= GENERIC_LU_MAX_UNKNOWNS && solver.lu.factorize(&exact) {
         return Ok(());
     }
     let projected = shifted(&free.restrict(&model.projected_hessian(x, theta)?, true));
@@ -403,6 +459,7 @@ fn gradient_with<M: EquilibriumModel>(
 /// Assembles the Sparse Gauss-Newton KKT matrix over free coordinates.
 fn kkt_matrix(
     objective: &Objective,
+    theta: &[f64],
     shape_damping: f64,
     free: &FreeMap,
     hxx_free: &SparseMatrix,
@@ -424,11 +481,8 @@ fn kkt_matrix(
         e.push((r, mu0 + c, v));
         e.push((mu0 + r, c, v));
     }
-    for (i, w) in objective.parameter_mass.iter().enumerate() {
-        e.push((theta0 + i, theta0 + i, 2.0 * objective.w_mass * w));
-    }
-    for (r, c, v) in linalg::entries(&objective.laplacian) {
-        e.push((theta0 + r, theta0 + c, 2.0 * objective.w_laplacian * v));
+    for (r, c, v) in linalg::entries(&objective.regularization_matrix(theta)) {
+        e.push((theta0 + r, theta0 + c, v));
     }
     for (r, c, v) in linalg::entries(hxt_free) {
         e.push((mu0 + r, theta0 + c, v));
@@ -510,7 +564,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
         .collect();
     let (dx, dtheta) = match solvers.kkt.factorize(
         &two_mass,
-        &objective.regularization_matrix(),
+        &objective.regularization_matrix(theta),
         &hxx_free,
         &hxt_free,
     ) {
@@ -518,10 +572,14 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
             let solution = solvers.kkt.solve(&g);
             (free.scatter(&solution.dx_free, n), solution.dtheta)
         }
+        Err(_) if 2 * free.count + theta.len() > GENERIC_LU_MAX_UNKNOWNS => {
+            // Too large for a general LU: the steepest-descent fallback below.
+            (vec![0.0; n], vec![f64::NAN; theta.len()])
+        }
         Err(_) => {
             // Singular equilibrium Hessian: the reduced system is not quasi-definite; a
             // general LU of the full KKT matrix still solves it when it is nonsingular.
-            let kkt = kkt_matrix(objective, shape_damping, &free, &hxx_free, &hxt_free);
+            let kkt = kkt_matrix(objective, theta, shape_damping, &free, &hxx_free, &hxt_free);
             if !solvers.kkt_lu.factorize(&kkt) {
                 return Err(Error::computation(
                     "inverse design",
@@ -540,6 +598,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
             )
         }
     };
+    // A NaN slope (no step was computed) also takes the steepest-descent fallback.
     let slope = linalg::dot(&g, &dtheta);
     if !slope.is_finite() || slope >= 0.0 {
         // Not a descent direction (indefinite model): fall back to steepest descent.
@@ -642,6 +701,57 @@ impl GaussNewtonAnderson {
     }
 }
 
+/// A plate whose equilibrium solved from the target is known: (θ, x, E).
+type VerifiedPlate = (Vec<f64>, Vec<f64>, f64);
+
+/// Solves from the target at most this many plates along a chain, looking for the last one
+/// the solve from the target agrees with.
+const CHAIN_SEARCH_SOLVES: usize = 4;
+
+/// When the solve from the target, at the end of a warm-started chain, lands on another
+/// equilibrium than the chain's (a multistable plate), the last plate along the chain that the
+/// solve from the target still agrees with: a bisection over the chain's path, its steps
+/// joined by straight segments in θ, whose start is known to agree (θ2 = 0 or a previous solve
+/// from the target). Returns (θ, its equilibrium from the target, E). Measured on a
+/// 100 × 15 mm saddle at wM = wL = 1e-5: the chain reached E = 0.138, where the solve from the
+/// target landed at E = 1.09, and the optimization continued from there to a plate
+/// 1.21 % / 7.88 % from the target.
+fn last_verified_on_chain<M: EquilibriumModel>(
+    model: &mut M,
+    objective: &Objective,
+    chain: &[(Vec<f64>, f64)],
+) -> Result<Option<VerifiedPlate>> {
+    // Point s ∈ [0, steps] of the path: θ and the chain's objective, interpolated.
+    let at = |s: f64| {
+        let i = (s.floor() as usize).min(chain.len() - 2);
+        let t = s - i as f64;
+        let ((a, fa), (b, fb)) = (&chain[i], &chain[i + 1]);
+        let theta: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+        (theta, fa + t * (fb - fa))
+    };
+    if chain.len() < 2 {
+        return Ok(None);
+    }
+    let (mut agrees, mut disagrees) = (0.0, (chain.len() - 1) as f64);
+    let mut best = None;
+    for _ in 0..CHAIN_SEARCH_SOLVES {
+        let mid = 0.5 * (agrees + disagrees);
+        let (theta, chain_f) = at(mid);
+        let landed = model
+            .equilibrium(&theta, &objective.target)
+            .ok()
+            .map(|x| (objective.value(&x, &theta), x));
+        match landed {
+            Some((f, x)) if f <= chain_f * (1.0 + TARGET_RESTART_TOLERANCE) => {
+                agrees = mid;
+                best = Some((theta, x, f));
+            }
+            _ => disagrees = mid,
+        }
+    }
+    Ok(best)
+}
+
 /// vᵀ diag(mass) v.
 fn mass_norm_squared(v: &[f64], mass: &[f64]) -> f64 {
     v.iter().zip(mass).map(|(a, m)| a * a * m).sum()
@@ -722,10 +832,15 @@ pub fn optimize<M: EquilibriumModel>(
     let mut failed_searches = 0;
     let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
     let mut previous_decrement = f64::INFINITY;
+    // Best plate so far whose equilibrium solved from the target is known: (θ, x, E).
+    let mut verified: Option<VerifiedPlate> = None;
     loop {
         anderson.clear();
         // Objectives since the last (re)start, for the stall test.
         let mut recent = vec![f];
+        // The chain since the last (re)start, (θ, E), for the search back along it when the
+        // solve from the target lands elsewhere.
+        let mut chain = vec![(theta.clone(), f)];
         while iterations < options.max_iterations {
             let GaussNewtonStep {
                 dtheta, dx, slope, ..
@@ -835,6 +950,7 @@ pub fn optimize<M: EquilibriumModel>(
             iterations += 1;
             on_step(iterations, f, decrement, s);
             recent.push(f);
+            chain.push((theta.clone(), f));
             if recent.len() > options.stall_window {
                 let before = recent[recent.len() - 1 - options.stall_window];
                 if before - f < options.stall_fraction * f.abs() {
@@ -850,6 +966,13 @@ pub fn optimize<M: EquilibriumModel>(
         let check = model.equilibrium(&theta, &objective.target)?;
         let check_f = objective.value(&check, &theta);
         let same = check_f <= f * (1.0 + TARGET_RESTART_TOLERANCE);
+        if !same {
+            if let Some(found) = last_verified_on_chain(model, objective, &chain)? {
+                if verified.as_ref().is_none_or(|v| found.2 < v.2) {
+                    verified = Some(found);
+                }
+            }
+        }
         x = check;
         f = check_f;
         if same
@@ -862,6 +985,12 @@ pub fn optimize<M: EquilibriumModel>(
         converged = false;
     }
 
+    if let Some((v_theta, v_x, v_f)) = verified {
+        if v_f < f {
+            (theta, x, f) = (v_theta, v_x, v_f);
+            converged = false;
+        }
+    }
     let kept_start = f > start.2;
     if kept_start {
         (theta, x) = (start.0, start.1);
@@ -891,8 +1020,10 @@ mod tests {
         cubic: f64,
         coupling: SparseMatrix,
         fixed: Vec<usize>,
-        /// Solves started here with θ ≠ 0 end 10 away on every free coordinate.
+        /// Solves started here with max |θ| > `far_beyond` end 10 away on every free
+        /// coordinate.
         far_branch_from: Option<Vec<f64>>,
+        far_beyond: f64,
     }
 
     impl ToyModel {
@@ -908,6 +1039,7 @@ mod tests {
                 coupling: linalg::from_triplets(n, m, &e),
                 fixed: vec![0],
                 far_branch_from: None,
+                far_beyond: 0.0,
             }
         }
     }
@@ -939,7 +1071,7 @@ mod tests {
                 }
             }
             let far = self.far_branch_from.as_deref() == Some(x_start);
-            if far && theta.iter().any(|t| *t != 0.0) {
+            if far && theta.iter().any(|t| t.abs() > self.far_beyond) {
                 for (i, xi) in x.iter_mut().enumerate() {
                     if !self.fixed.contains(&i) {
                         *xi += 10.0;
@@ -990,6 +1122,7 @@ mod tests {
             laplacian: linalg::from_triplets(m, m, &lap),
             w_mass: w,
             w_laplacian: w,
+            theta_limit: f64::INFINITY,
         }
     }
 
@@ -997,10 +1130,65 @@ mod tests {
     fn adjoint_gradient_matches_finite_differences_through_the_solve() {
         let mut model = ToyModel::new(12, 4);
         let objective = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1], 0.01);
+        assert_adjoint_gradient_matches_finite_differences(&mut model, &objective);
+    }
+
+    #[test]
+    fn theta_limit_penalty_has_exact_derivatives_and_only_acts_beyond_the_limit() {
+        let mut model = ToyModel::new(12, 4);
+        let unlimited = objective_for(&mut model, &[0.5, -0.3, 0.8, 0.1], 0.01);
+        // Two of the test point's four parameters (0.2, 0.1, −0.4, 0.3) are beyond 0.25.
+        let limited = Objective {
+            theta_limit: 0.25,
+            ..unlimited.clone()
+        };
+        assert_adjoint_gradient_matches_finite_differences(&mut model, &limited);
+        let theta = [0.2, 0.1, -0.4, 0.3];
+        let expected = LIMIT_WEIGHT * (0.15f64.powi(2) + 0.05f64.powi(2));
+        let added = limited.regularization(&theta) - unlimited.regularization(&theta);
+        assert!((added - expected).abs() < 1e-12, "{added} vs {expected}");
+        // Within the limit nothing changes, and the Hessian adds 2·LIMIT_WEIGHT·Mθ only on
+        // the parameters beyond it.
+        let inside = [0.2, 0.1, -0.24, 0.0];
+        assert_eq!(
+            limited.regularization(&inside),
+            unlimited.regularization(&inside)
+        );
+        let dense = |m: &SparseMatrix| {
+            let mut d = nalgebra::DMatrix::<f64>::zeros(4, 4);
+            for (r, c, v) in linalg::entries(m) {
+                d[(r, c)] += v;
+            }
+            d
+        };
+        let extra = dense(&limited.regularization_matrix(&theta))
+            - dense(&unlimited.regularization_matrix(&theta));
+        for i in 0..4 {
+            for j in 0..4 {
+                let want = if i == j && (i == 2 || i == 3) {
+                    2.0 * LIMIT_WEIGHT
+                } else {
+                    0.0
+                };
+                assert!(
+                    (extra[(i, j)] - want).abs() < 1e-12,
+                    "({i}, {j}): {}",
+                    extra[(i, j)]
+                );
+            }
+        }
+    }
+
+    /// The adjoint gradient of `objective` at a fixed test point against central differences
+    /// of the objective through the equilibrium solve.
+    fn assert_adjoint_gradient_matches_finite_differences(
+        model: &mut ToyModel,
+        objective: &Objective,
+    ) {
         let theta = vec![0.2, 0.1, -0.4, 0.3];
         let x0 = vec![0.0; 12];
         let x = model.equilibrium(&theta, &x0).unwrap();
-        let g = adjoint_gradient(&mut model, &objective, &x, &theta).unwrap();
+        let g = adjoint_gradient(model, objective, &x, &theta).unwrap();
         let h = 1e-6;
         for k in 0..theta.len() {
             let mut tp = theta.clone();
@@ -1041,6 +1229,7 @@ mod tests {
             let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
             let kkt = kkt_matrix(
                 &objective,
+                &theta,
                 damping,
                 &free,
                 &free.restrict(&hxx, true),
@@ -1137,6 +1326,38 @@ mod tests {
         let result = from_start(&mut ToyModel::new(20, 5));
         assert!(!result.kept_start);
         assert!(result.theta.iter().any(|t| t.abs() > 0.1));
+    }
+
+    #[test]
+    fn a_chain_that_ends_on_a_multistable_plate_falls_back_to_its_last_verified_plate() {
+        let mut toy = ToyModel::new(20, 5);
+        let objective = objective_for(&mut toy, &[0.7, -0.4, 0.2, 0.9, -0.6], 1e-6);
+        // From the target, plates with some |θ| beyond 0.45 land on a far branch: the chain
+        // (warm-started) walks past that on its way to the true θ.
+        let mut model = ToyModel {
+            far_branch_from: Some(objective.target.clone()),
+            far_beyond: 0.45,
+            ..toy
+        };
+        let start_x = model.equilibrium(&[0.0; 5], &[0.0; 20]).unwrap();
+        let start_f = objective.value(&start_x, &[0.0; 5]);
+        let result = optimize(
+            &mut model,
+            &objective,
+            &[0.0; 5],
+            &start_x,
+            &InverseOptions::default(),
+            |_, _, _, _| {},
+        )
+        .unwrap();
+        assert!(!result.kept_start);
+        let largest = result.theta.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+        assert!(largest > 0.0 && largest <= 0.45, "θ {:?}", result.theta);
+        // The positions are the plate's equilibrium from the target, and better than θ = 0.
+        let from_target = model.equilibrium(&result.theta, &objective.target).unwrap();
+        assert_eq!(result.positions, from_target);
+        let f = objective.value(&result.positions, &result.theta);
+        assert!(f < 0.5 * start_f, "objective {f}, start {start_f}");
     }
 
     #[test]

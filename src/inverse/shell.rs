@@ -18,7 +18,14 @@ pub struct ShellEquilibrium<'a> {
     pub newton_iterations: usize,
     /// Equilibrium solves so far.
     pub solves: usize,
+    /// (x, θ) whose exact Hessian (+1e-10 on the diagonal) the solver holds factorized: the
+    /// last solve ended on a stable equilibrium, where Newton's last factorization is the
+    /// one the adjoint needs (saves a Hessian assembly and a Cholesky per Gauss-Newton step).
+    factorized_at: Option<(Vec<f64>, Vec<f64>)>,
 }
+
+/// The diagonal shift of the adjoint's Hessian factorization.
+const ADJOINT_SHIFT: f64 = 1e-10;
 
 impl<'a> ShellEquilibrium<'a> {
     /// Prepares the solver for `model`.
@@ -29,6 +36,7 @@ impl<'a> ShellEquilibrium<'a> {
             options,
             newton_iterations: 0,
             solves: 0,
+            factorized_at: None,
         })
     }
 }
@@ -54,11 +62,15 @@ impl ShellEquilibrium<'_> {
         x_start: &[f64],
         options: &NewtonOptions,
     ) -> Result<Equilibrium> {
+        // Any solve overwrites the solver's factorization.
+        self.factorized_at = None;
         let eq = self
             .solver
             .solve(self.model, theta, &to_points(x_start), options)?;
         self.newton_iterations += eq.iterations;
         self.solves += 1;
+        self.factorized_at = (eq.stable && options.regularization == ADJOINT_SHIFT)
+            .then(|| (to_coordinates(&eq.positions), theta.to_vec()));
         if !eq.converged {
             return Err(Error::computation(
                 "inverse design",
@@ -133,8 +145,20 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     }
 
     fn factorize_hessian(&mut self, x: &[f64], theta: &[f64]) -> bool {
+        if matches!(&self.factorized_at, Some((fx, ft)) if fx == x && ft == theta) {
+            return true;
+        }
+        let factorized =
+            self.solver
+                .factorize_hessian_at(self.model, &to_points(x), theta, ADJOINT_SHIFT);
+        self.factorized_at = factorized.then(|| (x.to_vec(), theta.to_vec()));
+        factorized
+    }
+
+    fn factorize_hessian_indefinite(&mut self, x: &[f64], theta: &[f64]) -> bool {
+        self.factorized_at = None;
         self.solver
-            .factorize_hessian_at(self.model, &to_points(x), theta, 1e-10)
+            .factorize_hessian_indefinite_at(self.model, &to_points(x), theta, ADJOINT_SHIFT)
     }
 
     fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
@@ -148,8 +172,13 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
 
 /// The objective of METHOD.md §4 for `target` (same vertices as the plate): M = lumped
 /// target vertex areas over the total area (per coordinate), Mθ = lumped vertex areas,
-/// L = the target's cotangent Laplacian.
-pub fn objective_for_target(target: &TriMesh, w_mass: f64, w_laplacian: f64) -> Objective {
+/// L = the target's cotangent Laplacian, |θ| limited to `theta_limit` (radians).
+pub fn objective_for_target(
+    target: &TriMesh,
+    w_mass: f64,
+    w_laplacian: f64,
+    theta_limit: f64,
+) -> Objective {
     let areas = operators::face_areas(&target.positions, &target.faces);
     let total: f64 = areas.iter().sum();
     let vertex_area =
@@ -161,5 +190,6 @@ pub fn objective_for_target(target: &TriMesh, w_mass: f64, w_laplacian: f64) -> 
         laplacian: operators::cotangent_laplacian(&target.positions, &target.faces),
         w_mass,
         w_laplacian,
+        theta_limit,
     }
 }

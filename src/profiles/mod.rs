@@ -226,6 +226,18 @@ pub struct PrintSettings {
 }
 
 impl Material {
+    /// The same material printed with `layers` layers; a simulation thickness given by the
+    /// profile scales with the layer count, so that it stays consistent with the printed one.
+    pub fn with_layers(&self, layers: u32) -> Material {
+        let mut material = self.clone();
+        let ratio = f64::from(layers) / f64::from(self.print.layers);
+        if let Some(h) = material.print.simulation_thickness_mm.as_mut() {
+            *h *= ratio;
+        }
+        material.print.layers = layers;
+        material
+    }
+
     /// Printed plate thickness (mm): layers × layer height.
     pub fn printed_thickness_mm(&self) -> f64 {
         f64::from(self.print.layers) * self.print.layer_height_mm

@@ -19,7 +19,10 @@ use super::model::ShellModel;
 use super::pattern::Pattern;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymbolicCholesky};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LdltRef, LltRef, SymbolicCholesky,
+};
 use faer::sparse::SparseColMatRef;
 use faer::{Conj, Par, Side};
 use nalgebra::Vector3;
@@ -107,8 +110,13 @@ pub struct EquilibriumSolver {
     scratch: MemBuffer,
     /// Shifted copy of the Hessian values handed to the factorization, reused.
     shifted: Vec<f64>,
+    /// Whether `factor_values` holds an LDLᵀ (indefinite Hessian) rather than an LLᵀ.
+    factor_is_ldlt: bool,
     vertex_count: usize,
 }
+
+/// Iterative refinement steps of solves with an unpivoted LDLᵀ of an indefinite Hessian.
+const LDLT_REFINEMENT_STEPS: usize = 3;
 
 impl EquilibriumSolver {
     /// Prepares the solver for `model`: numbering, pattern, symbolic factorization.
@@ -140,6 +148,7 @@ impl EquilibriumSolver {
         let par = Par::rayon(0);
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, par),
         ]);
         let scratch = MemBuffer::try_new(req)
@@ -151,6 +160,7 @@ impl EquilibriumSolver {
             factor_values,
             scratch,
             shifted,
+            factor_is_ldlt: false,
             vertex_count: n,
         })
     }
@@ -168,10 +178,8 @@ impl EquilibriumSolver {
     /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal into
     /// the solver's factor buffer; false when it is not positive definite.
     fn factorize(&mut self, values: &[f64], shift: f64, par: Par) -> bool {
-        self.shifted.copy_from_slice(values);
-        for &d in &self.pattern.diagonal {
-            self.shifted[d] += shift;
-        }
+        self.load_shifted(values, shift);
+        self.factor_is_ldlt = false;
         let mat = SparseColMatRef::new(self.pattern.symbolic(), &self.shifted);
         self.symbolic
             .factorize_numeric_llt(
@@ -186,15 +194,49 @@ impl EquilibriumSolver {
             .is_ok()
     }
 
+    /// Copies the reduced Hessian `values` plus `shift` on the diagonal into `shifted`, the
+    /// matrix the next factorization reads.
+    fn load_shifted(&mut self, values: &[f64], shift: f64) {
+        self.shifted.copy_from_slice(values);
+        for &d in &self.pattern.diagonal {
+            self.shifted[d] += shift;
+        }
+    }
+
     /// Solves `H d = rhs` in place with the last successful factorization.
     fn solve_factored(&mut self, rhs: &mut faer::Mat<f64>, par: Par) {
-        faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.factor_values)
-            .solve_in_place_with_conj(
+        let stack = MemStack::new(&mut self.scratch);
+        if self.factor_is_ldlt {
+            LdltRef::new(&self.symbolic, &self.factor_values).solve_in_place_with_conj(
                 Conj::No,
                 rhs.as_mut(),
                 par,
-                MemStack::new(&mut self.scratch),
+                stack,
             );
+        } else {
+            LltRef::new(&self.symbolic, &self.factor_values).solve_in_place_with_conj(
+                Conj::No,
+                rhs.as_mut(),
+                par,
+                stack,
+            );
+        }
+    }
+
+    /// y = H·v with H the last factorized matrix (`shifted`, stored as its lower triangle).
+    fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
+        let p = &self.pattern;
+        let mut y = vec![0.0; p.dim];
+        for j in 0..p.dim {
+            for k in p.col_ptr[j]..p.col_ptr[j + 1] {
+                let (i, a) = (p.row_idx[k], self.shifted[k]);
+                y[i] += a * v[j];
+                if i != j {
+                    y[j] += a * v[i];
+                }
+            }
+        }
+        y
     }
 
     /// Factorizes the exact reduced Hessian of `model` at `x` plus `shift` on the diagonal,
@@ -211,12 +253,75 @@ impl EquilibriumSolver {
         self.factorize(&exact, shift, Par::Seq)
     }
 
+    /// Factorizes the exact reduced Hessian of `model` at `x` plus `shift` on the diagonal as
+    /// LDLᵀ, without pivoting, with the solver's symbolic analysis: for adjoint solves at an
+    /// equilibrium that is not a strict minimum. It needs no more memory than the Cholesky
+    /// (a general sparse LU of the hat's Hessian peaked at 4.4 GB and took a minute). False
+    /// when a pivot vanishes or the factor is not finite.
+    pub fn factorize_hessian_indefinite_at(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        shift: f64,
+    ) -> bool {
+        let exact = model.assemble_hessian(&self.pattern, x, theta2, |h| h);
+        self.load_shifted(&exact, shift);
+        let mat = SparseColMatRef::new(self.pattern.symbolic(), &self.shifted);
+        let factorized = self
+            .symbolic
+            .factorize_numeric_ldlt(
+                &mut self.factor_values,
+                mat,
+                Side::Lower,
+                LdltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.scratch),
+                Default::default(),
+            )
+            .is_ok();
+        self.factor_is_ldlt = factorized;
+        if !factorized || !self.factor_values.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        // Without pivoting the factor can be unstable: accept it only if it solves a known
+        // system (after refinement) to a small relative error.
+        let probe: Vec<f64> = (0..self.pattern.dim)
+            .map(|i| 1.0 + 0.5 * ((i as f64) * 0.618_034).fract())
+            .collect();
+        let rhs = self.multiply_factorized(&probe);
+        let solved = self.solve_free(&rhs);
+        let error = solved
+            .iter()
+            .zip(&probe)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let norm = probe.iter().map(|v| v * v).sum::<f64>().sqrt();
+        error <= 1e-6 * norm
+    }
+
     /// Solves H·d = rhs over the free unknowns (numbered in increasing coordinate order) with
-    /// the last successful factorization.
+    /// the last successful factorization. An indefinite (LDLᵀ) factor, unpivoted, is polished
+    /// by iterative refinement against the matrix.
     pub fn solve_free(&mut self, rhs: &[f64]) -> Vec<f64> {
-        let mut m = faer::Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-        self.solve_factored(&mut m, Par::Seq);
-        (0..rhs.len()).map(|i| m[(i, 0)]).collect()
+        let solve = |solver: &mut Self, b: &[f64]| {
+            let mut m = faer::Mat::<f64>::from_fn(b.len(), 1, |i, _| b[i]);
+            solver.solve_factored(&mut m, Par::Seq);
+            (0..b.len()).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
+        };
+        let mut d = solve(self, rhs);
+        if self.factor_is_ldlt {
+            for _ in 0..LDLT_REFINEMENT_STEPS {
+                let hd = self.multiply_factorized(&d);
+                let residual: Vec<f64> = rhs.iter().zip(&hd).map(|(b, y)| b - y).collect();
+                let correction = solve(self, &residual);
+                for (di, ci) in d.iter_mut().zip(&correction) {
+                    *di += ci;
+                }
+            }
+        }
+        d
     }
 
     /// Finds the equilibrium of `model` for `theta2` (per vertex, radians), starting at `x0`.
