@@ -181,9 +181,9 @@ fn shell_model(
 const AUTO_LAYERS_OPTIMIZED: usize = 2;
 
 /// Layer counts `--layers auto` tries: the material's ×1, ×1.5, ×2 and ×3. The plate's natural
-/// curl along its paths, Δλ·λ1/h, falls as 1/h: measured with 10, 15, 20, 30 and 40 layers, a
-/// 100 × 10 mm cap or bump came closest at 20 (0.23 / 2.40 % and 0.41 / 1.87 % against
-/// 0.39 / 3.83 % and 0.53 / 3.44 % at 10), a 100 × 8 mm saddle at 30, deeper targets at 10.
+/// curl along its paths, Δλ·λ1/h, falls as 1/h. Measured (`bench_unseen`): a 100 × 10 mm cap
+/// and bump come out at 0.142 / 1.318 % and 0.193 / 1.417 % with 20 layers, against
+/// 0.303 / 4.080 % and 0.397 / 2.140 % with 10; 100 × 30 mm caps keep 10.
 pub fn layer_candidates(material_layers: u32) -> Vec<u32> {
     let mut counts: Vec<u32> = [2, 3, 4, 6]
         .iter()
@@ -251,7 +251,6 @@ pub fn compute(
     }
     let w = args.options.theta2_regularization;
     let objective = objective_for_target(&target, w, w, args.options.theta2_limit);
-    // Closest by the objective's own measure, the mass-weighted squared distance.
     // The closest candidates by the objective's own measure, the mass-weighted squared
     // distance; with `--layers auto` the best two are optimized (the closest with θ2 = 0 is
     // not always the closest after: a thicker plate needs a larger θ2 for the same twist).
