@@ -123,9 +123,10 @@ pub struct DesignOptions {
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,
-    /// Number of printed layers (default: the material's), or `auto` (design only): the count,
-    /// among the material's ×1, ×1.5, ×2 and ×3, whose plate with θ2 = 0 lands closest to the
-    /// target. Thicker plates curl less, which shallow targets need.
+    /// Number of printed layers (default: the material's), or `auto` (design only): of the
+    /// material's count ×1, ×1.5, ×2 and ×3, the two whose plates with θ2 = 0 land closest to
+    /// the target are optimized and the better one is kept. Thicker plates curl less, which
+    /// shallow targets need.
     #[arg(long, value_name = "N|auto")]
     pub layers: Option<LayerCount>,
     #[command(flatten)]
