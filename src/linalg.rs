@@ -34,6 +34,27 @@ pub fn mul_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
     y
 }
 
+/// y = S·v for a symmetric S stored as its lower triangle in compressed columns
+/// (`col_ptr`, `row_idx`, `values`), as the sparse LDLᵀ/LLᵀ factorizations read it.
+pub fn mul_symmetric_lower(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    values: &[f64],
+    v: &[f64],
+) -> Vec<f64> {
+    let mut y = vec![0.0; v.len()];
+    for j in 0..col_ptr.len() - 1 {
+        for p in col_ptr[j]..col_ptr[j + 1] {
+            let (i, a) = (row_idx[p], values[p]);
+            y[i] += a * v[j];
+            if i != j {
+                y[j] += a * v[i];
+            }
+        }
+    }
+    y
+}
+
 /// y = Aᵀ·x.
 pub fn mul_transpose_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
     let mut y = vec![0.0; a.ncols()];

@@ -220,17 +220,7 @@ impl KktSolver {
 
     /// y = S·v with S the (unscaled) reduced matrix, stored as its lower triangle.
     fn multiply(&self, v: &[f64]) -> Vec<f64> {
-        let mut y = vec![0.0; self.dim];
-        for j in 0..self.dim {
-            for p in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let (i, a) = (self.row_idx[p], self.values[p]);
-                y[i] += a * v[j];
-                if i != j {
-                    y[j] += a * v[i];
-                }
-            }
-        }
-        y
+        crate::linalg::mul_symmetric_lower(&self.col_ptr, &self.row_idx, &self.values, v)
     }
 
     /// Solves S·z = b with the scaled factorization: z = D·(DSD)⁻¹·D·b.

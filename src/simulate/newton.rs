@@ -226,17 +226,7 @@ impl EquilibriumSolver {
     /// y = H·v with H the last factorized matrix (`shifted`, stored as its lower triangle).
     fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
         let p = &self.pattern;
-        let mut y = vec![0.0; p.dim];
-        for j in 0..p.dim {
-            for k in p.col_ptr[j]..p.col_ptr[j + 1] {
-                let (i, a) = (p.row_idx[k], self.shifted[k]);
-                y[i] += a * v[j];
-                if i != j {
-                    y[j] += a * v[i];
-                }
-            }
-        }
-        y
+        crate::linalg::mul_symmetric_lower(&p.col_ptr, &p.row_idx, &self.shifted, v)
     }
 
     /// Factorizes the exact reduced Hessian of `model` at `x` plus `shift` on the diagonal,
