@@ -55,6 +55,9 @@ fn main() {
         if !layers.is_empty() {
             argv.extend(["--layers", layers.as_str()]);
         }
+        // BENCH_ARGS="--theta2-limit 1.5 ..." passes further design options.
+        let extra = std::env::var("BENCH_ARGS").unwrap_or_default();
+        argv.extend(extra.split_whitespace());
         let Command::Design(args) = <Cli as clap::Parser>::parse_from(argv).command else {
             unreachable!("the argument list is a design command")
         };
@@ -80,13 +83,14 @@ fn main() {
                 };
                 let layers = d.plate.material.as_ref().map_or(0, |m| m.print.layers);
                 println!(
-                    "{name:14} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | re-simulated {verdict}",
+                    "{name:14} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | max |θ2| {:.2} rad | re-simulated {verdict}",
                     r.faces,
                     r.timings_s.parameterization,
                     r.timings_s.simulation,
                     r.timings_s.optimization,
                     r.iterations.gauss_newton,
                     distances_text(r),
+                    r.theta2_max_rad,
                 );
             }
             Err(e) => println!("{name:14} error: {e}"),

@@ -227,3 +227,41 @@ fn bad_target_is_exit_2_and_writes_nothing() {
     assert!(err.contains("spiral"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn accuracy_goal_keeps_a_far_plate_going_and_the_report_says_so() {
+    // The shallow cap of `layers_auto_prints_a_shallow_target_thicker`, with 10 layers: it
+    // stays far from the target, where the 1 % stall rule stops early.
+    let shallow = shapes::spherical_cap_with_width(40.0, 1.5, 5).unwrap();
+    let design = |name: &str, goal: &str| {
+        let out = design_40mm(name, &shallow, "out", &["--accuracy-goal", goal]);
+        let report: Report =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report.accuracy_goal_pct, goal.parse::<f64>().unwrap());
+        report
+    };
+    let lenient = design("goal-lenient", "100");
+    let strict = design("goal-strict", "0");
+    eprintln!(
+        "lenient: {} steps, {:?}; strict: {} steps, {:?}",
+        lenient.iterations.gauss_newton,
+        lenient.distance_optimized,
+        strict.iterations.gauss_newton,
+        strict.distance_optimized
+    );
+    assert!(strict.distance_optimized.avg_pct > 0.0);
+    assert!(
+        strict.iterations.gauss_newton > lenient.iterations.gauss_newton,
+        "{} vs {} steps",
+        strict.iterations.gauss_newton,
+        lenient.iterations.gauss_newton
+    );
+    assert!(strict.distance_optimized.avg_pct < lenient.distance_optimized.avg_pct);
+    for bad in ["-1", "nan", "inf"] {
+        let option = format!("--accuracy-goal={bad}");
+        let (code, err) = run(&["design", "x.obj", &option]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("--accuracy-goal"), "{err}");
+    }
+}

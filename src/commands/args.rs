@@ -120,6 +120,11 @@ pub struct DesignOptions {
     /// of a real print.
     #[arg(long = "theta2-limit", value_name = "RAD", default_value_t = crate::inverse::DEFAULT_THETA2_LIMIT)]
     pub theta2_limit: f64,
+    /// Accuracy goal (average distance to the target, % of its bounding-box diagonal): while
+    /// the simulated plate is farther, the θ2 optimization keeps going until progress nearly
+    /// stops (0.1 % over 5 steps instead of 1 %). 0: always go on that long.
+    #[arg(long = "accuracy-goal", value_name = "PCT", default_value_t = crate::inverse::DEFAULT_ACCURACY_GOAL_PCT)]
+    pub accuracy_goal: f64,
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,

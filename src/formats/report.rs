@@ -36,6 +36,10 @@ pub struct Report {
     /// Largest |θ2| the optimization was allowed (radians).
     #[serde(default)]
     pub theta2_limit_rad: f64,
+    /// Accuracy goal of the θ2 optimization (average distance, % of the bbox diagonal): above
+    /// it the optimization stopped only on very slow progress.
+    #[serde(default)]
+    pub accuracy_goal_pct: f64,
     /// Largest |θ2| of the written plate (radians).
     #[serde(default)]
     pub theta2_max_rad: f64,

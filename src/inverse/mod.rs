@@ -103,6 +103,12 @@ pub const LIMIT_WEIGHT: f64 = 1.0;
 /// of the hat goes when it is barely regularized (wM = wL = 1e-5).
 pub const DEFAULT_THETA2_LIMIT: f64 = 1.0;
 
+/// Default accuracy goal of `design` (average vertex distance, % of the target's bounding-box
+/// diagonal): while the plate is farther, the θ2 optimization stops only on very slow progress
+/// ([`InverseOptions::far_stall_fraction`]). Every Table 1 model ends below it at the 1 % stall
+/// rule (0.05–0.27 %), so it only lets targets that are still far keep going.
+pub const DEFAULT_ACCURACY_GOAL_PCT: f64 = 0.3;
+
 impl Objective {
     /// Distance term (x − x_T)ᵀ M (x − x_T).
     pub fn distance_term(&self, x: &[f64]) -> f64 {
@@ -111,6 +117,21 @@ impl Objective {
             .zip(&self.position_mass)
             .map(|((xi, ti), mi)| mi * (xi - ti) * (xi - ti))
             .sum()
+    }
+
+    /// Average Euclidean distance between `x` and the target over vertices (three coordinates
+    /// each), unweighted: the average that report.json gives (in % of the bbox diagonal).
+    pub fn average_vertex_distance(&self, x: &[f64]) -> f64 {
+        let vertices = x.len() / 3;
+        let total: f64 = x
+            .chunks_exact(3)
+            .zip(self.target.chunks_exact(3))
+            .map(|(p, q)| {
+                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            })
+            .sum();
+        total / vertices.max(1) as f64
     }
 
     /// Regularization wM θᵀMθθ + wL θᵀLθ.
@@ -212,6 +233,16 @@ pub struct InverseOptions {
     /// and the saddle 103 (10 s) for 0.245 / 1.482 %; at 1 %, 44 steps (52 s) for
     /// 0.226 / 1.068 % and 31 (3.0 s) for 0.265 / 1.996 %.
     pub stall_fraction: f64,
+    /// While the average vertex distance to the target
+    /// ([`Objective::average_vertex_distance`], in the positions' unit) is above this, the
+    /// stall test uses `far_stall_fraction` instead of `stall_fraction`: a plate still far
+    /// from the target keeps improving slowly but usefully, one close to it only creeps
+    /// along the θ2 limit. `f64::INFINITY`: always `stall_fraction`.
+    pub far_distance: f64,
+    /// Stall fraction while farther than `far_distance`. Measured on a 100 × 8 mm saddle
+    /// (10 layers): the 1 % rule stopped it after 113 steps at 0.517 % average distance,
+    /// 0.1 % after 183 steps (15 s) at 0.475 %.
+    pub far_stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
     /// Levenberg–Marquardt damping of the shape (see [`damped_gauss_newton_step`]), adapted
@@ -248,6 +279,8 @@ impl Default for InverseOptions {
             max_iterations: 200,
             max_line_search_steps: 10,
             stall_fraction: 1e-2,
+            far_distance: f64::INFINITY,
+            far_stall_fraction: 1e-3,
             stall_window: 5,
             adaptive_damping: true,
             trial_iterations: 15,
@@ -803,6 +836,17 @@ fn damping_for_step_factor(curvature: f64, damping: f64, factor: f64) -> f64 {
     (curvature / factor - (curvature - damping)).max(0.0)
 }
 
+/// The stall fraction that applies at positions `x`: [`InverseOptions::far_stall_fraction`]
+/// while farther from the target than [`InverseOptions::far_distance`], else
+/// [`InverseOptions::stall_fraction`].
+fn stall_fraction_at(options: &InverseOptions, objective: &Objective, x: &[f64]) -> f64 {
+    if objective.average_vertex_distance(x) > options.far_distance {
+        options.far_stall_fraction
+    } else {
+        options.stall_fraction
+    }
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
 pub fn optimize<M: EquilibriumModel>(
     model: &mut M,
@@ -953,7 +997,7 @@ pub fn optimize<M: EquilibriumModel>(
             chain.push((theta.clone(), f));
             if recent.len() > options.stall_window {
                 let before = recent[recent.len() - 1 - options.stall_window];
-                if before - f < options.stall_fraction * f.abs() {
+                if before - f < stall_fraction_at(options, objective, &x) * f.abs() {
                     break;
                 }
             }
@@ -1360,17 +1404,24 @@ mod tests {
         assert!(f < 0.5 * start_f, "objective {f}, start {start_f}");
     }
 
-    #[test]
-    fn anderson_acceleration_reaches_the_same_optimum_of_an_unreachable_target_sooner() {
+    /// A stiff toy with `n` coordinates whose target is moved off the reachable set by up to
+    /// `offset` per coordinate.
+    fn unreachable_problem(n: usize, offset: f64) -> (ToyModel, Objective) {
         let mut model = ToyModel {
             cubic: 2.0,
-            ..ToyModel::new(20, 5)
+            ..ToyModel::new(n, 5)
         };
         let mut objective = objective_for(&mut model, &[0.7, -0.4, 0.2, 0.9, -0.6], 1e-4);
-        // Off the reachable set: a large-residual problem, where Gauss-Newton is linear.
         for (i, t) in objective.target.iter_mut().enumerate().skip(1) {
-            *t += 4.0 * (1.3 * i as f64).sin();
+            *t += offset * (1.3 * i as f64).sin();
         }
+        (model, objective)
+    }
+
+    #[test]
+    fn anderson_acceleration_reaches_the_same_optimum_of_an_unreachable_target_sooner() {
+        // A large-residual problem, where Gauss-Newton is linear.
+        let (mut model, objective) = unreachable_problem(20, 4.0);
         let run = |model: &mut ToyModel, anderson_memory: usize| {
             let options = InverseOptions {
                 anderson_memory,
@@ -1405,6 +1456,48 @@ mod tests {
             "{} vs {}",
             accelerated.iterations,
             plain.iterations
+        );
+    }
+
+    #[test]
+    fn a_plate_far_from_the_target_stops_only_on_the_far_stall_rule() {
+        // 7 "vertices" of 3 coordinates, an unreachable target.
+        let (mut model, objective) = unreachable_problem(21, 1.0);
+        let options = |far_distance: f64| InverseOptions {
+            stall_fraction: 0.5,
+            stall_window: 1,
+            far_stall_fraction: 0.0,
+            far_distance,
+            decrement_tolerance: 1e-12,
+            anderson_memory: 0,
+            ..InverseOptions::default()
+        };
+        // The rule itself: the far fraction exactly while farther than the goal.
+        let x = model.equilibrium(&[0.0; 5], &[0.0; 21]).unwrap();
+        let d = objective.average_vertex_distance(&x);
+        assert!(d > 0.1);
+        assert_eq!(stall_fraction_at(&options(0.99 * d), &objective, &x), 0.0);
+        assert_eq!(stall_fraction_at(&options(1.01 * d), &objective, &x), 0.5);
+        assert_eq!(
+            stall_fraction_at(&options(f64::INFINITY), &objective, &x),
+            0.5
+        );
+
+        let run = |model: &mut ToyModel, far_distance: f64| {
+            let zero = [0.0; 21];
+            let o = options(far_distance);
+            optimize(model, &objective, &[0.0; 5], &zero, &o, |_, _, _, _| {}).unwrap()
+        };
+        let value = |r: &InverseResult| objective.value(&r.positions, &r.theta);
+        let lenient = run(&mut model, f64::INFINITY);
+        let strict = run(&mut model, 0.0);
+        assert!(strict.converged && !lenient.converged);
+        assert!(lenient.iterations < strict.iterations);
+        assert!(
+            value(&strict) < value(&lenient),
+            "{} vs {}",
+            value(&strict),
+            value(&lenient)
         );
     }
 
