@@ -228,7 +228,8 @@ pub struct InverseOptions {
     /// Halvings of the step before the line search gives up.
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
-    /// less than this fraction of it. With the weak default regularization the last steps
+    /// less than this fraction of it (within `far_distance` of the target; farther,
+    /// `far_stall_fraction` applies). With the weak default regularization the last steps
     /// creep along the θ2 limit: at 0.1 % the hat took 76 steps (98 s) for 0.223 / 1.048 %
     /// and the saddle 103 (10 s) for 0.245 / 1.482 %; at 1 %, 44 steps (52 s) for
     /// 0.226 / 1.068 % and 31 (3.0 s) for 0.265 / 1.996 %.
