@@ -16,6 +16,11 @@ use shrink_morph::commands::design::{compute, material_with_layers};
 use shrink_morph::progress::Progress;
 
 fn main() {
+    // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
+    shrink_morph::commands::on_pool_thread(run);
+}
+
+fn run() {
     let models: Vec<String> = std::env::args().skip(1).collect();
     let models = if models.is_empty() {
         vec!["saddle".to_string()]

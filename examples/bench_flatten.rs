@@ -118,6 +118,11 @@ fn selected(name: &str) -> bool {
 }
 
 fn main() {
+    // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
+    shrink_morph::commands::on_pool_thread(run_all);
+}
+
+fn run_all() {
     let dir = std::env::args()
         .nth(1)
         .map(PathBuf::from)

@@ -17,6 +17,11 @@ use shrink_morph::simulate::{EquilibriumSolver, NewtonOptions};
 use std::time::Instant;
 
 fn main() {
+    // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
+    shrink_morph::commands::on_pool_thread(run);
+}
+
+fn run() {
     let models: Vec<String> = std::env::args().skip(1).collect();
     let models = if models.is_empty() {
         vec!["saddle".into(), "beetle".into(), "face".into()]

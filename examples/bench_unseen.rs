@@ -39,6 +39,11 @@ fn surfaces() -> Vec<(&'static str, TriMesh)> {
 }
 
 fn main() {
+    // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
+    shrink_morph::commands::on_pool_thread(run);
+}
+
+fn run() {
     let wanted: Vec<String> = std::env::args().skip(1).collect();
     let dir = std::env::temp_dir().join(format!("shrink-morph-unseen-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temporary directory");

@@ -25,7 +25,7 @@ pub fn run(cli: &Cli) -> Result<()> {
             .num_threads(threads)
             .build_global();
     }
-    match &cli.command {
+    on_pool_thread(|| match &cli.command {
         Command::Design(a) => design::run(a, cli.quiet),
         Command::Simulate(a) => simulate::run(a, cli.quiet).map(|_| ()),
         Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),
@@ -33,5 +33,17 @@ pub fn run(cli: &Cli) -> Result<()> {
         Command::Calibrate(CalibrateCommand::Print(a)) => calibrate::print(a, cli.quiet),
         Command::Calibrate(CalibrateCommand::Fit(a)) => calibrate::fit(a, cli.quiet),
         Command::Plugins(a) => plugins::run(&a.plugin_dirs),
-    }
+    })
+}
+
+/// Runs `work` on a worker thread of rayon's global pool and returns its result (a panic in
+/// it resumes on the caller). Every stage splits its per-element loops with rayon, thousands
+/// of loops per design. Called from outside the pool, each loop hands its work to the pool
+/// and sleeps until it is done (a futex wake and wait, tens of µs on this VM); from a worker
+/// it starts at once on the calling thread. Measured on the saddle, alternating runs:
+/// flattening 0.0169–0.0195 s → 0.0144–0.0157 s, θ2 optimization 4.30–4.47 s → 3.67–3.78 s.
+pub fn on_pool_thread<R: Send>(work: impl FnOnce() -> R + Send) -> R {
+    // `scope` runs its closure on a worker, injecting it into the global pool when the
+    // calling thread is not one.
+    rayon::scope(|_| work())
 }
