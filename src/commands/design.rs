@@ -306,6 +306,20 @@ pub fn compute(
             },
         )?;
         gauss_newton += result.iterations;
+        if verbose {
+            let t = &result.timings;
+            eprintln!(
+                "θ2 optimization: {:.2} s = steps {:.2} s (KKT {:.2} s) + {} trials {:.2} s + other {:.2} s; {} equilibrium solves, {} Newton iterations",
+                result.seconds,
+                t.steps_s,
+                t.kkt_s,
+                t.trials,
+                t.trials_s,
+                result.seconds - t.steps_s - t.trials_s,
+                forward.solves,
+                forward.newton_iterations
+            );
+        }
         if auto_layers {
             report.layer_candidates[candidate].distance_optimized =
                 Some(distances(&target, &to_points(&result.positions)).1);

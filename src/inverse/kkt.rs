@@ -16,27 +16,53 @@ use crate::linalg::SparseMatrix;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LdltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+
 use faer::{Conj, Par, Side};
 
 /// Iterative refinement steps at most (each one solve and one product).
 const REFINEMENT_STEPS: usize = 3;
 
+/// Sparsity structure of the reduced system, fixed while the input patterns stay the same.
+struct Structure {
+    /// The inputs' patterns (H, C, R: column pointers and row indices) it was built for.
+    inputs: [(Vec<usize>, Vec<usize>); 3],
+    /// Lower triangle in the original order (θ first, then the free coordinates).
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Position of each column's diagonal entry in `row_idx`.
+    diagonal: Vec<Option<usize>>,
+    /// Fill-reducing order: `old_of_new[k]` is the unknown placed k-th, `new_of_old` its
+    /// inverse.
+    old_of_new: Vec<usize>,
+    new_of_old: Vec<usize>,
+    /// Position in the permuted lower triangle of each original entry.
+    slot: Vec<usize>,
+    permuted_col_ptr: Vec<usize>,
+    permuted_row_idx: Vec<usize>,
+    /// Symbolic factorization of the permuted matrix in its own (identity) order: faer then
+    /// factorizes the values as they are assembled, without permuting them every step.
+    symbolic: SymbolicCholesky<usize>,
+    /// Dynamic-regularization signs in the permuted order (+ for θ, − for μ).
+    signs: Vec<i8>,
+    scratch: MemBuffer,
+}
+
 /// Reduced KKT matrix in lower-triangular compressed columns with its factorization state.
 #[derive(Default)]
 pub struct KktSolver {
     dim: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    structure: Option<Structure>,
+    /// Unscaled values of the lower triangle in the original order.
     values: Vec<f64>,
     /// Symmetric scaling to unit diagonal.
     scale: Vec<f64>,
-    scaled: Vec<f64>,
-    symbolic: Option<(SymbolicCholesky<usize>, Vec<usize>, Vec<usize>)>,
+    /// Scaled values in the permuted order (what is factorized).
+    permuted: Vec<f64>,
     factor: Vec<f64>,
-    scratch: Option<MemBuffer>,
-    signs: Vec<i8>,
     /// Inverse of 2M over the free coordinates (for recovering Δx).
     inv_mass: Vec<f64>,
     /// H over the free coordinates (for recovering Δx).
@@ -62,6 +88,180 @@ fn column(m: &SparseMatrix, j: usize) -> impl Iterator<Item = (usize, f64)> + '_
         .zip(m.val()[range].iter().copied())
 }
 
+/// A matrix's pattern, to compare with the one a structure was built for.
+fn pattern_of(m: &SparseMatrix) -> (Vec<usize>, Vec<usize>) {
+    (
+        m.symbolic().col_ptr().to_vec(),
+        m.symbolic().row_idx().to_vec(),
+    )
+}
+
+fn same_pattern(m: &SparseMatrix, pattern: &(Vec<usize>, Vec<usize>)) -> bool {
+    m.symbolic().col_ptr() == pattern.0.as_slice() && m.symbolic().row_idx() == pattern.1.as_slice()
+}
+
+fn analysis_error(what: impl std::fmt::Debug) -> Error {
+    Error::computation(
+        "inverse design",
+        format!("symbolic analysis of the Gauss-Newton system failed: {what:?}"),
+    )
+}
+
+impl Structure {
+    /// Pattern of the reduced matrix, its fill-reducing order and symbolic factorization.
+    fn new(
+        regularization: &SparseMatrix,
+        hessian_free: &SparseMatrix,
+        mixed_free: &SparseMatrix,
+    ) -> Result<Self> {
+        let m = regularization.nrows();
+        let nf = hessian_free.nrows();
+        let dim = m + nf;
+        let mut col_ptr = Vec::with_capacity(dim + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for c in 0..m {
+            row_idx.extend(
+                column(regularization, c)
+                    .map(|(r, _)| r)
+                    .filter(|&r| r >= c),
+            );
+            row_idx.extend(column(mixed_free, c).map(|(r, _)| m + r));
+            col_ptr.push(row_idx.len());
+        }
+        // Rows i ≥ j of column j of H·H: those reached through some k of H's column j.
+        let mut seen = vec![false; nf];
+        let mut touched: Vec<usize> = Vec::new();
+        for j in 0..nf {
+            seen[j] = true;
+            touched.push(j);
+            for (k, _) in column(hessian_free, j) {
+                for (i, _) in column(hessian_free, k) {
+                    if i > j && !seen[i] {
+                        seen[i] = true;
+                        touched.push(i);
+                    }
+                }
+            }
+            touched.sort_unstable();
+            for &i in &touched {
+                row_idx.push(m + i);
+                seen[i] = false;
+            }
+            touched.clear();
+            col_ptr.push(row_idx.len());
+        }
+        let diagonal = (0..dim)
+            .map(|j| (col_ptr[j]..col_ptr[j + 1]).find(|&p| row_idx[p] == j))
+            .collect();
+
+        let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &col_ptr, None, &row_idx);
+        let ordering = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            Default::default(),
+            Default::default(),
+        )
+        .map_err(analysis_error)?;
+        let (old_of_new, new_of_old) = match ordering.perm() {
+            Some(perm) => (perm.arrays().0.to_vec(), perm.arrays().1.to_vec()),
+            None => ((0..dim).collect(), (0..dim).collect()),
+        };
+        // The permuted lower triangle: entry (i, j) moves to (max, min) of its new indices.
+        let mut counts = vec![0usize; dim + 1];
+        let mut moved = Vec::with_capacity(row_idx.len());
+        for j in 0..dim {
+            for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+                let (a, b) = (new_of_old[i], new_of_old[j]);
+                let (row, col) = (a.max(b), a.min(b));
+                moved.push((row, col));
+                counts[col + 1] += 1;
+            }
+        }
+        let mut permuted_col_ptr = counts;
+        for j in 0..dim {
+            permuted_col_ptr[j + 1] += permuted_col_ptr[j];
+        }
+        let mut order: Vec<usize> = (0..moved.len()).collect();
+        order.sort_unstable_by_key(|&p| (moved[p].1, moved[p].0));
+        let mut slot = vec![0; moved.len()];
+        let mut permuted_row_idx = vec![0; moved.len()];
+        for (q, &p) in order.iter().enumerate() {
+            slot[p] = q;
+            permuted_row_idx[q] = moved[p].0;
+        }
+        // faer's symbolic analysis in the identity order reads the pattern as the upper
+        // triangle whatever side it is told: give it the transpose.
+        let mut upper_col_ptr = vec![0usize; dim + 1];
+        for &row in &permuted_row_idx {
+            upper_col_ptr[row + 1] += 1;
+        }
+        for j in 0..dim {
+            upper_col_ptr[j + 1] += upper_col_ptr[j];
+        }
+        let mut next = upper_col_ptr.clone();
+        let mut upper_row_idx = vec![0; permuted_row_idx.len()];
+        for col in 0..dim {
+            for &row in &permuted_row_idx[permuted_col_ptr[col]..permuted_col_ptr[col + 1]] {
+                upper_row_idx[next[row]] = col;
+                next[row] += 1;
+            }
+        }
+        let upper_pattern =
+            SymbolicSparseColMatRef::new_checked(dim, dim, &upper_col_ptr, None, &upper_row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            upper_pattern,
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            Default::default(),
+        )
+        .map_err(analysis_error)?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::rayon(0), Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let scratch = MemBuffer::try_new(req).map_err(|_| {
+            Error::computation(
+                "inverse design",
+                "out of memory for the Gauss-Newton system",
+            )
+        })?;
+        let signs = old_of_new
+            .iter()
+            .map(|&old| if old < m { 1 } else { -1 })
+            .collect();
+        Ok(Structure {
+            inputs: [
+                pattern_of(hessian_free),
+                pattern_of(mixed_free),
+                pattern_of(regularization),
+            ],
+            col_ptr,
+            row_idx,
+            diagonal,
+            old_of_new,
+            new_of_old,
+            slot,
+            permuted_col_ptr,
+            permuted_row_idx,
+            symbolic,
+            signs,
+            scratch,
+        })
+    }
+
+    fn fits(
+        &self,
+        regularization: &SparseMatrix,
+        hessian_free: &SparseMatrix,
+        mixed_free: &SparseMatrix,
+    ) -> bool {
+        same_pattern(hessian_free, &self.inputs[0])
+            && same_pattern(mixed_free, &self.inputs[1])
+            && same_pattern(regularization, &self.inputs[2])
+    }
+}
+
 impl KktSolver {
     /// Assembles and factorizes the reduced system for masses `two_mass_free` (the diagonal
     /// of 2M over free coordinates), regularization matrix `regularization` (R, parameters
@@ -78,94 +278,60 @@ impl KktSolver {
         let nf = hessian_free.nrows();
         let dim = m + nf;
         self.inv_mass = two_mass_free.iter().map(|w| 1.0 / w).collect();
-        // Rows of C per free coordinate, to fill the Cᵀ-free lower block column by column:
-        // column c (< m) holds R's lower part and then C's column c shifted by m.
-        let mut col_ptr = Vec::with_capacity(dim + 1);
-        let mut row_idx = Vec::new();
-        let mut values = Vec::new();
-        col_ptr.push(0);
-        for c in 0..m {
-            for (r, v) in column(regularization, c) {
-                if r >= c {
-                    row_idx.push(r);
-                    values.push(v);
-                }
-            }
-            for (r, v) in column(mixed_free, c) {
-                row_idx.push(m + r);
-                values.push(v);
-            }
-            col_ptr.push(row_idx.len());
+        if !self
+            .structure
+            .as_ref()
+            .is_some_and(|st| st.fits(regularization, hessian_free, mixed_free))
+        {
+            self.structure = None;
+            let structure = Structure::new(regularization, hessian_free, mixed_free)?;
+            self.factor = vec![0.0; structure.symbolic.len_val()];
+            self.structure = Some(structure);
         }
-        // −H(2M)⁻¹H, lower part, column by column with a dense accumulator.
+        let st = self.structure.as_mut().expect("built above");
+
+        // Values in the structure's order: θ columns are R's lower part, then C's column;
+        // the others −H(2M)⁻¹H, column by column with a dense accumulator (every row it
+        // touches is in the column's pattern, which also clears it).
+        self.values.clear();
+        self.values.reserve(st.row_idx.len());
+        for c in 0..m {
+            self.values.extend(
+                column(regularization, c)
+                    .filter(|&(r, _)| r >= c)
+                    .map(|(_, v)| v),
+            );
+            self.values.extend(column(mixed_free, c).map(|(_, v)| v));
+        }
         let mut acc = vec![0.0; nf];
-        let mut touched: Vec<usize> = Vec::new();
-        let mut seen = vec![false; nf];
+        let (h_col_ptr, h_row_idx, h_values) = (
+            hessian_free.symbolic().col_ptr(),
+            hessian_free.symbolic().row_idx(),
+            hessian_free.val(),
+        );
         for j in 0..nf {
-            for (k, hkj) in column(hessian_free, j) {
-                let w = hkj * self.inv_mass[k];
-                // H is symmetric: column k holds row k.
-                for (i, hik) in column(hessian_free, k) {
-                    if i < j {
-                        continue;
-                    }
-                    if !seen[i] {
-                        seen[i] = true;
-                        touched.push(i);
-                    }
-                    acc[i] -= hik * w;
+            for p in h_col_ptr[j]..h_col_ptr[j + 1] {
+                let k = h_row_idx[p];
+                let w = h_values[p] * self.inv_mass[k];
+                // H is symmetric: column k holds row k. Its rows are sorted, so the lower
+                // part (i ≥ j) is a suffix.
+                let rows = &h_row_idx[h_col_ptr[k]..h_col_ptr[k + 1]];
+                let first = h_col_ptr[k] + rows.partition_point(|&i| i < j);
+                for q in first..h_col_ptr[k + 1] {
+                    acc[h_row_idx[q]] -= h_values[q] * w;
                 }
             }
-            if !seen[j] {
-                touched.push(j);
+            for &i in &st.row_idx[st.col_ptr[m + j]..st.col_ptr[m + j + 1]] {
+                self.values.push(acc[i - m]);
+                acc[i - m] = 0.0;
             }
-            touched.sort_unstable();
-            for &i in &touched {
-                row_idx.push(m + i);
-                values.push(acc[i]);
-                acc[i] = 0.0;
-                seen[i] = false;
-            }
-            touched.clear();
-            col_ptr.push(row_idx.len());
         }
 
-        let same_pattern =
-            matches!(&self.symbolic, Some((_, c, r)) if *c == col_ptr && *r == row_idx);
-        if !same_pattern {
-            let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &col_ptr, None, &row_idx);
-            let symbolic = factorize_symbolic_cholesky(
-                pattern,
-                Side::Lower,
-                Default::default(),
-                Default::default(),
-            )
-            .map_err(|e| {
-                Error::computation(
-                    "inverse design",
-                    format!("symbolic analysis of the Gauss-Newton system failed: {e:?}"),
-                )
-            })?;
-            let req = StackReq::any_of(&[
-                symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
-                symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-            ]);
-            self.scratch = Some(MemBuffer::try_new(req).map_err(|_| {
-                Error::computation(
-                    "inverse design",
-                    "out of memory for the Gauss-Newton system",
-                )
-            })?);
-            self.factor = vec![0.0; symbolic.len_val()];
-            self.symbolic = Some((symbolic, col_ptr.clone(), row_idx.clone()));
-        }
-        self.signs = (0..dim).map(|i| if i < m { 1 } else { -1 }).collect();
-        // Diagonal of each column is its first stored entry at or after the column index.
-        self.scale = (0..dim)
-            .map(|j| {
-                let d = (col_ptr[j]..col_ptr[j + 1])
-                    .find(|&p| row_idx[p] == j)
-                    .map_or(0.0, |p| values[p].abs());
+        self.scale = st
+            .diagonal
+            .iter()
+            .map(|position| {
+                let d = position.map_or(0.0, |p| self.values[p].abs());
                 if d > 0.0 && d.is_finite() {
                     1.0 / d.sqrt()
                 } else {
@@ -173,40 +339,43 @@ impl KktSolver {
                 }
             })
             .collect();
-        self.scaled = values.clone();
-        for (j, bounds) in col_ptr.windows(2).enumerate() {
-            for (v, &i) in self.scaled[bounds[0]..bounds[1]]
-                .iter_mut()
-                .zip(&row_idx[bounds[0]..bounds[1]])
-            {
-                *v *= self.scale[i] * self.scale[j];
+        self.permuted.resize(self.values.len(), 0.0);
+        for j in 0..dim {
+            for p in st.col_ptr[j]..st.col_ptr[j + 1] {
+                self.permuted[st.slot[p]] =
+                    self.values[p] * self.scale[st.row_idx[p]] * self.scale[j];
             }
         }
         self.dim = dim;
         self.parameters = m;
-        self.col_ptr = col_ptr;
-        self.row_idx = row_idx;
-        self.values = values;
         self.hessian = Some(hessian_free.clone());
 
-        let (symbolic, _, _) = self.symbolic.as_ref().expect("analysed above");
-        let scratch = self.scratch.as_mut().expect("allocated with the analysis");
         let mat = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(dim, dim, &self.col_ptr, None, &self.row_idx),
-            &self.scaled,
+            SymbolicSparseColMatRef::new_checked(
+                dim,
+                dim,
+                &st.permuted_col_ptr,
+                None,
+                &st.permuted_row_idx,
+            ),
+            &self.permuted,
         );
-        symbolic
+        st.symbolic
             .factorize_numeric_ldlt(
                 &mut self.factor,
                 mat,
                 Side::Lower,
                 LdltRegularization {
-                    dynamic_regularization_signs: Some(&self.signs),
+                    dynamic_regularization_signs: Some(&st.signs),
                     dynamic_regularization_delta: 1e-10,
                     dynamic_regularization_epsilon: 1e-14,
                 },
-                Par::Seq,
-                MemStack::new(scratch),
+                if std::env::var("SM_KKT_PAR").is_ok() {
+                    Par::rayon(0)
+                } else {
+                    Par::Seq
+                },
+                MemStack::new(&mut st.scratch),
                 Default::default(),
             )
             .map_err(|e| {
@@ -220,21 +389,26 @@ impl KktSolver {
 
     /// y = S·v with S the (unscaled) reduced matrix, stored as its lower triangle.
     fn multiply(&self, v: &[f64]) -> Vec<f64> {
-        crate::linalg::mul_symmetric_lower(&self.col_ptr, &self.row_idx, &self.values, v)
+        let st = self.structure.as_ref().expect("factorized before solving");
+        crate::linalg::mul_symmetric_lower(&st.col_ptr, &st.row_idx, &self.values, v)
     }
 
-    /// Solves S·z = b with the scaled factorization: z = D·(DSD)⁻¹·D·b.
+    /// Solves S·z = b with the scaled, permuted factorization: z = D·(DSD)⁻¹·D·b.
     fn solve_reduced(&mut self, b: &[f64]) -> Vec<f64> {
-        let (symbolic, _, _) = self.symbolic.as_ref().expect("factorized before solving");
-        let scratch = self.scratch.as_mut().expect("allocated with the analysis");
-        let mut rhs = faer::Mat::<f64>::from_fn(self.dim, 1, |i, _| b[i] * self.scale[i]);
-        LdltRef::new(symbolic, &self.factor).solve_in_place_with_conj(
+        let st = self.structure.as_mut().expect("factorized before solving");
+        let mut rhs = faer::Mat::<f64>::from_fn(self.dim, 1, |k, _| {
+            let old = st.old_of_new[k];
+            b[old] * self.scale[old]
+        });
+        LdltRef::new(&st.symbolic, &self.factor).solve_in_place_with_conj(
             Conj::No,
             rhs.as_mut(),
             Par::Seq,
-            MemStack::new(scratch),
+            MemStack::new(&mut st.scratch),
         );
-        (0..self.dim).map(|i| rhs[(i, 0)] * self.scale[i]).collect()
+        (0..self.dim)
+            .map(|i| rhs[(st.new_of_old[i], 0)] * self.scale[i])
+            .collect()
     }
 
     /// Solves the KKT system for the right-hand side `[0; −g; 0]`.
@@ -275,5 +449,107 @@ impl KktSolver {
                 .collect(),
             dtheta: z[..m].to_vec(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::from_triplets;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A symmetric positive definite H coupling each coordinate to those `band` apart and to
+    /// a far one (so the fill-reducing order is not the identity), C coupling coordinate
+    /// pairs to parameters, R a tridiagonal SPD matrix; `scale` varies the values only.
+    fn system(nf: usize, m: usize, band: usize, scale: f64) -> [SparseMatrix; 3] {
+        let mut h = Vec::new();
+        for i in 0..nf {
+            h.push((i, i, 4.0 * scale + i as f64 * 0.01));
+            for j in [i + band, (i * 7 + 3) % nf] {
+                if j < nf && j != i {
+                    let v = -0.3 * scale / (1.0 + (i + j) as f64 * 0.05);
+                    h.push((i, j, v));
+                    h.push((j, i, v));
+                }
+            }
+        }
+        let mut c = Vec::new();
+        for p in 0..m {
+            c.push(((3 * p) % nf, p, 0.7 * scale));
+            c.push(((3 * p + 5) % nf, p, -0.4));
+        }
+        let mut r = Vec::new();
+        for p in 0..m {
+            r.push((p, p, 2.0 + 0.1 * p as f64));
+            if p + 1 < m {
+                r.push((p, p + 1, -0.5));
+                r.push((p + 1, p, -0.5));
+            }
+        }
+        [
+            from_triplets(nf, nf, &h),
+            from_triplets(nf, m, &c),
+            from_triplets(m, m, &r),
+        ]
+    }
+
+    /// Dense solution of `[[2M, 0, H], [0, R, Cᵀ], [H, C, 0]] [Δx; Δθ; μ] = [0; −g; 0]`.
+    fn dense_reference(
+        two_mass: &[f64],
+        [h, c, r]: &[SparseMatrix; 3],
+        g: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let (nf, m) = (h.nrows(), r.nrows());
+        let mut k = DMatrix::<f64>::zeros(2 * nf + m, 2 * nf + m);
+        for (i, w) in two_mass.iter().enumerate() {
+            k[(i, i)] = *w;
+        }
+        for (i, j, v) in crate::linalg::entries(h) {
+            k[(i, nf + m + j)] += v;
+            k[(nf + m + i, j)] += v;
+        }
+        for (i, j, v) in crate::linalg::entries(r) {
+            k[(nf + i, nf + j)] += v;
+        }
+        for (i, p, v) in crate::linalg::entries(c) {
+            k[(nf + m + i, nf + p)] += v;
+            k[(nf + p, nf + m + i)] += v;
+        }
+        let mut rhs = DVector::<f64>::zeros(2 * nf + m);
+        for (p, gp) in g.iter().enumerate() {
+            rhs[nf + p] = -gp;
+        }
+        let z = k.lu().solve(&rhs).expect("nonsingular reference");
+        (
+            z.rows(0, nf).iter().copied().collect(),
+            z.rows(nf, m).iter().copied().collect(),
+        )
+    }
+
+    #[test]
+    fn reused_and_rebuilt_structures_solve_the_full_kkt_system() {
+        let (nf, m) = (40, 9);
+        let two_mass: Vec<f64> = (0..nf).map(|i| 0.5 + 0.02 * i as f64).collect();
+        let g: Vec<f64> = (0..m).map(|p| (p as f64 * 0.9).sin() + 0.2).collect();
+        let mut solver = KktSolver::default();
+        // Same pattern with new values (the structure is reused), then a new pattern.
+        for (band, scale) in [(1, 1.0), (1, 2.5), (3, 1.0)] {
+            let sys = system(nf, m, band, scale);
+            let [h, c, r] = &sys;
+            solver.factorize(&two_mass, r, h, c).unwrap();
+            let solution = solver.solve(&g);
+            let (dx, dtheta) = dense_reference(&two_mass, &sys, &g);
+            for (a, b) in solution.dtheta.iter().zip(&dtheta) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
+            }
+            for (a, b) in solution.dx_free.iter().zip(&dx) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
+            }
+        }
+        let order = &solver.structure.as_ref().unwrap().old_of_new;
+        assert!(
+            order.iter().enumerate().any(|(k, &old)| k != old),
+            "the test system should not be in its fill-reducing order already"
+        );
     }
 }

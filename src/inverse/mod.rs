@@ -315,6 +315,22 @@ pub struct InverseResult {
     pub target_restarts: usize,
     /// Wall seconds.
     pub seconds: f64,
+    /// Where those seconds went.
+    pub timings: InverseTimings,
+}
+
+/// Time spent per part of [`optimize`] (wall seconds), for `SHRINK_MORPH_VERBOSE` and the
+/// benchmarks.
+#[derive(Debug, Clone, Default)]
+pub struct InverseTimings {
+    /// Gauss-Newton steps: second derivatives, adjoint gradient and the KKT solve.
+    pub steps_s: f64,
+    /// Part of `steps_s` spent assembling, factorizing and solving the KKT system.
+    pub kkt_s: f64,
+    /// Line-search trials (and Anderson trials): equilibria solved warm-started.
+    pub trials: usize,
+    /// Seconds spent in those trials.
+    pub trials_s: f64,
 }
 
 /// Free-coordinate bookkeeping: position in the reduced system of each coordinate.
@@ -547,6 +563,8 @@ pub struct StepSolvers {
     hessian: HessianSolver,
     kkt: kkt::KktSolver,
     kkt_lu: LuSolver,
+    /// Seconds spent on the KKT system so far.
+    kkt_seconds: f64,
 }
 
 /// Computes the Sparse Gauss-Newton step at the equilibrium `x` of `theta`.
@@ -596,6 +614,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
         .iter()
         .map(|w| 2.0 * (1.0 + shape_damping) * w)
         .collect();
+    let kkt_started = Instant::now();
     let (dx, dtheta) = match solvers.kkt.factorize(
         &two_mass,
         &objective.regularization_matrix(theta),
@@ -632,6 +651,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
             )
         }
     };
+    solvers.kkt_seconds += kkt_started.elapsed().as_secs_f64();
     // A NaN slope (no step was computed) also takes the steepest-descent fallback.
     let slope = linalg::dot(&g, &dtheta);
     if !slope.is_finite() || slope >= 0.0 {
@@ -879,6 +899,16 @@ pub fn optimize<M: EquilibriumModel>(
     let mut previous_decrement = f64::INFINITY;
     // Best plate so far whose equilibrium solved from the target is known: (θ, x, E).
     let mut verified: Option<VerifiedPlate> = None;
+    let mut timings = InverseTimings::default();
+    let mut steps_s = 0.0;
+    // A line-search (or Anderson) trial: the equilibrium warm-started at `warm`, timed.
+    let mut trial = |model: &mut M, trial_theta: &[f64], warm: &[f64]| {
+        let trial_started = Instant::now();
+        let solved = model.trial_equilibrium(trial_theta, warm, options.trial_iterations);
+        timings.trials += 1;
+        timings.trials_s += trial_started.elapsed().as_secs_f64();
+        solved
+    };
     loop {
         anderson.clear();
         // Objectives since the last (re)start, for the stall test.
@@ -887,6 +917,7 @@ pub fn optimize<M: EquilibriumModel>(
         // solve from the target lands elsewhere.
         let mut chain = vec![(theta.clone(), f)];
         while iterations < options.max_iterations {
+            let step_started = Instant::now();
             let GaussNewtonStep {
                 dtheta, dx, slope, ..
             } = damped_gauss_newton_step(
@@ -897,6 +928,7 @@ pub fn optimize<M: EquilibriumModel>(
                 shape_damping,
                 &mut solvers,
             )?;
+            steps_s += step_started.elapsed().as_secs_f64();
             decrement = 0.5 * slope.abs();
             if decrement < options.decrement_tolerance {
                 if shape_damping > 0.0 {
@@ -932,8 +964,7 @@ pub fn optimize<M: EquilibriumModel>(
                 None
             };
             if let Some((trial_theta, warm)) = extrapolated {
-                let solved = model.trial_equilibrium(&trial_theta, &warm, options.trial_iterations);
-                if let Ok(trial_x) = solved {
+                if let Ok(trial_x) = trial(model, &trial_theta, &warm) {
                     let trial_f = objective.value(&trial_x, &trial_theta);
                     // At least the decrease the plain step's Armijo test asks for.
                     if trial_f.is_finite() && trial_f <= f + 1e-4 * slope {
@@ -951,8 +982,7 @@ pub fn optimize<M: EquilibriumModel>(
                 let trial_theta: Vec<f64> =
                     theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
                 let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-                let solved = model.trial_equilibrium(&trial_theta, &warm, options.trial_iterations);
-                if let Ok(trial_x) = solved {
+                if let Ok(trial_x) = trial(model, &trial_theta, &warm) {
                     let trial_f = objective.value(&trial_x, &trial_theta);
                     if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
                         accepted = Some((trial_theta, trial_x, trial_f));
@@ -1051,6 +1081,11 @@ pub fn optimize<M: EquilibriumModel>(
         converged,
         target_restarts,
         seconds: started.elapsed().as_secs_f64(),
+        timings: InverseTimings {
+            steps_s,
+            kkt_s: solvers.kkt_seconds,
+            ..timings
+        },
     })
 }
 
