@@ -857,6 +857,33 @@ fn damping_for_step_factor(curvature: f64, damping: f64, factor: f64) -> f64 {
     (curvature / factor - (curvature - damping)).max(0.0)
 }
 
+/// Largest predicted shape change of a line search's first trial, as a fraction of the
+/// current distance to the target (both in the M norm).
+const SHAPE_TRUST: f64 = 0.5;
+
+/// Length of a line search's first trial along a step whose linearized shape change is
+/// `dx`: 1, or shorter when the step predicts a shape change beyond [`SHAPE_TRUST`] times
+/// the distance `x` still is from the target. An undamped Gauss-Newton step predicts
+/// removing nearly all of that distance (0.86–0.99 of it on the first steps of the saddle,
+/// hat, top, face and beetle), and those first steps were accepted only at 1/8 to 1/2 of
+/// their length: each longer trial was an equilibrium solve thrown away (on the hat, two of
+/// 2 s each). Later steps, shortened by the shape damping, predict 0.5 of it or less, and
+/// start at full length; so only the first step of a run is shortened.
+fn first_trial_length(objective: &Objective, x: &[f64], dx: &[f64]) -> f64 {
+    let residual: Vec<f64> = x
+        .iter()
+        .zip(&objective.target)
+        .map(|(a, b)| a - b)
+        .collect();
+    let distance = mass_norm_squared(&residual, &objective.position_mass).sqrt();
+    let change = mass_norm_squared(dx, &objective.position_mass).sqrt();
+    if change > SHAPE_TRUST * distance && change.is_finite() {
+        SHAPE_TRUST * distance / change
+    } else {
+        1.0
+    }
+}
+
 /// The stall fraction that applies at positions `x`: [`InverseOptions::far_stall_fraction`]
 /// while farther from the target than [`InverseOptions::far_distance`], else
 /// [`InverseOptions::stall_fraction`].
@@ -945,7 +972,13 @@ pub fn optimize<M: EquilibriumModel>(
             let shape_curvature = shape_curvature(objective, &dx, &dtheta);
             let damping = shape_damping * shape_curvature;
             let step_curvature = model_curvature(objective, &dx, &dtheta) + damping;
-            let mut s = 1.0;
+            // Only the first step has no damping learnt from earlier steps to shorten it.
+            let first_length = if iterations == 0 {
+                first_trial_length(objective, &x, &dx)
+            } else {
+                1.0
+            };
+            let mut s = first_length;
             let mut accepted = None;
             // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing
             // in older steps only slows it; extrapolate only once the decrement falls slowly.
@@ -1006,7 +1039,14 @@ pub fn optimize<M: EquilibriumModel>(
                 anderson.clear();
             }
             if options.adaptive_damping {
-                let damping = if s == 1.0 {
+                // A first trial shortened by the shape trust and accepted where the model
+                // predicted its decrease well says nothing against the model: no damping.
+                let model_decrease = -(s * slope
+                    + s * s
+                        * (step_curvature - damping)
+                        * mass_norm_squared(&dtheta, &objective.parameter_mass));
+                let trusted_first = s == first_length && f - new_f >= 0.75 * model_decrease;
+                let damping = if s == 1.0 || trusted_first {
                     let relaxed = damping / 4.0;
                     if relaxed < 1e-3 * step_curvature.max(damping_unit) {
                         0.0
@@ -1284,6 +1324,22 @@ mod tests {
                 g[k]
             );
         }
+    }
+
+    #[test]
+    fn first_trials_are_shortened_only_beyond_the_shape_trust() {
+        let mut model = ToyModel::new(8, 3);
+        let objective = objective_for(&mut model, &[0.5, -0.3, 0.8], 0.01);
+        // x is 0.1 from the target on every coordinate.
+        let x: Vec<f64> = objective.target.iter().map(|t| t + 0.1).collect();
+        let along = |size: f64| vec![size; 8];
+        // Predicting a shape change of 4 times the distance: a quarter of SHAPE_TRUST.
+        let s = first_trial_length(&objective, &x, &along(0.4));
+        assert!((s - SHAPE_TRUST / 4.0).abs() < 1e-12, "{s}");
+        // Within the trust, and a step that does not move the shape: full length.
+        assert_eq!(first_trial_length(&objective, &x, &along(0.03)), 1.0);
+        assert_eq!(first_trial_length(&objective, &x, &along(0.0)), 1.0);
+        assert_eq!(first_trial_length(&objective, &x, &along(f64::NAN)), 1.0);
     }
 
     #[test]
