@@ -370,11 +370,10 @@ impl KktSolver {
                     dynamic_regularization_delta: 1e-10,
                     dynamic_regularization_epsilon: 1e-14,
                 },
-                if std::env::var("SM_KKT_PAR").is_ok() {
-                    Par::rayon(0)
-                } else {
-                    Par::Seq
-                },
+                // Measured on the hat's system (21 M factor entries), on a pool thread: 0.39 s
+                // on both cores against 0.52 s on one (synthetic values, same structure). The
+                // solves stay sequential: in parallel they were slower.
+                Par::rayon(0),
                 MemStack::new(&mut st.scratch),
                 Default::default(),
             )
