@@ -16,6 +16,7 @@ use crate::linalg::SparseMatrix;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
 };
@@ -156,17 +157,25 @@ impl Structure {
             .collect();
 
         let pattern = SymbolicSparseColMatRef::new_checked(dim, dim, &col_ptr, None, &row_idx);
-        let ordering = factorize_symbolic_cholesky(
+        // The fill-reducing order alone (faer's symbolic analysis would compute it the same
+        // way, on this same pattern, and then analyse a factorization not used here).
+        let mut old_of_new = vec![0usize; dim];
+        let mut new_of_old = vec![0usize; dim];
+        let amd_scratch = amd::order_maybe_unsorted_scratch::<usize>(dim, row_idx.len());
+        let mut amd_memory = MemBuffer::try_new(amd_scratch).map_err(|_| {
+            Error::computation(
+                "inverse design",
+                "out of memory for the Gauss-Newton system",
+            )
+        })?;
+        amd::order_maybe_unsorted(
+            &mut old_of_new,
+            &mut new_of_old,
             pattern,
-            Side::Lower,
             Default::default(),
-            Default::default(),
+            MemStack::new(&mut amd_memory),
         )
         .map_err(analysis_error)?;
-        let (old_of_new, new_of_old) = match ordering.perm() {
-            Some(perm) => (perm.arrays().0.to_vec(), perm.arrays().1.to_vec()),
-            None => ((0..dim).collect(), (0..dim).collect()),
-        };
         // The permuted lower triangle: entry (i, j) moves to (max, min) of its new indices.
         let mut counts = vec![0usize; dim + 1];
         let mut moved = Vec::with_capacity(row_idx.len());

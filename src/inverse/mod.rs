@@ -1041,11 +1041,12 @@ pub fn optimize<M: EquilibriumModel>(
             if options.adaptive_damping {
                 // A first trial shortened by the shape trust and accepted where the model
                 // predicted its decrease well says nothing against the model: no damping.
-                let model_decrease = -(s * slope
-                    + s * s
-                        * (step_curvature - damping)
-                        * mass_norm_squared(&dtheta, &objective.parameter_mass));
-                let trusted_first = s == first_length && f - new_f >= 0.75 * model_decrease;
+                let trusted_first = s < 1.0 && s == first_length && {
+                    let theta_mass = mass_norm_squared(&dtheta, &objective.parameter_mass);
+                    let model_decrease =
+                        -(s * slope + s * s * (step_curvature - damping) * theta_mass);
+                    f - new_f >= 0.75 * model_decrease
+                };
                 let damping = if s == 1.0 || trusted_first {
                     let relaxed = damping / 4.0;
                     if relaxed < 1e-3 * step_curvature.max(damping_unit) {
