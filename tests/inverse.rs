@@ -104,6 +104,65 @@ fn adjoint_gradient_matches_finite_differences_of_the_full_objective() {
     }
 }
 
+/// The free block of a full matrix (rows, and with `square` columns, of free coordinates) as
+/// dense rows.
+fn free_block(
+    m: &shrink_morph::linalg::SparseMatrix,
+    fixed: &[usize],
+    square: bool,
+) -> Vec<Vec<f64>> {
+    let free: Vec<usize> = (0..m.nrows()).filter(|i| !fixed.contains(i)).collect();
+    let cols: Vec<usize> = if square {
+        free.clone()
+    } else {
+        (0..m.ncols()).collect()
+    };
+    let dense = m.to_dense();
+    free.iter()
+        .map(|&r| cols.iter().map(|&c| dense[(r, c)]).collect())
+        .collect()
+}
+
+fn assert_same_dense(a: &[Vec<f64>], b: &shrink_morph::linalg::SparseMatrix, what: &str) {
+    let dense = b.to_dense();
+    assert_eq!(
+        (a.len(), a[0].len()),
+        (dense.nrows(), dense.ncols()),
+        "{what}"
+    );
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (r, row) in a.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            assert!(
+                (v - dense[(r, c)]).abs() <= 1e-12 * scale,
+                "{what} ({r}, {c}): {v:e} against {:e}",
+                dense[(r, c)]
+            );
+        }
+    }
+}
+
+#[test]
+fn free_second_derivatives_are_the_free_blocks_of_the_full_ones() {
+    let (model, disc) = dome_model();
+    let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default()).unwrap();
+    let (_, theta, x) = dome_problem(&model, &disc, &mut forward);
+    let fixed = forward.fixed_coordinates();
+    // Right after the solve (the solver's own last Hessian), then at a point it has not
+    // factorized (assembled anew).
+    let moved: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v + 0.01 * ((i as f64) * 0.37).sin())
+        .collect();
+    for (at, label) in [(&x, "at the equilibrium"), (&moved, "elsewhere")] {
+        let (hxx, hxt) = forward.second_derivatives(at, &theta).unwrap();
+        let (hxx_free, hxt_free) = forward.free_second_derivatives(at, &theta).unwrap();
+        assert_same_dense(&free_block(&hxx, &fixed, true), &hxx_free, label);
+        assert_same_dense(&free_block(&hxt, &fixed, false), &hxt_free, label);
+    }
+}
+
 #[test]
 fn optimization_approaches_a_reachable_target() {
     let (model, disc) = dome_model();
@@ -248,7 +307,7 @@ fn line_search_trials_refuse_unstable_equilibria() {
         .flat_map(|p| [p[0], p[1], 0.0])
         .collect();
     assert!(forward.equilibrium(&theta2, &flat).is_ok());
-    let refused = forward.trial_equilibrium(&theta2, &flat, 1000);
+    let refused = forward.trial_equilibrium(&theta2, &flat, 1000, &|_| false);
     assert!(refused.is_err(), "the flat saddle was accepted as a trial");
     let dome = forward
         .equilibrium(&theta2, &to_coordinates(&perturbed))
@@ -258,7 +317,7 @@ fn line_search_trials_refuse_unstable_equilibria() {
         .flat_map(|p| [p[0], p[1], 0.98 * p[2]])
         .collect();
     let dome = forward
-        .trial_equilibrium(&theta2, &near_dome, 1000)
+        .trial_equilibrium(&theta2, &near_dome, 1000, &|_| false)
         .unwrap();
     let height = to_points(&dome)
         .iter()

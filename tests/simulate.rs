@@ -837,6 +837,22 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A 40 mm disc with circular paths (θ1 = azimuth + 90°): the metric of a dome.
+fn circular_path_disc(mat: &Material) -> ShellModel {
+    let disc = shrink_morph::mesh::shapes::disc(20.0, 5).unwrap();
+    let pos: Vec<Vector2<f64>> = disc.positions.iter().map(|p| p.xy()).collect();
+    let topo = Topology::build(pos.len(), &disc.faces).unwrap();
+    let theta1: Vec<f64> = disc
+        .faces
+        .iter()
+        .map(|f| {
+            let c = centroid2(&pos, f);
+            c.y.atan2(c.x) + std::f64::consts::FRAC_PI_2
+        })
+        .collect();
+    ShellModel::new(&pos, &disc.faces, &topo, &theta1, mat).unwrap()
+}
+
 #[test]
 fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable() {
     // Circular paths: the metric of a dome. Without the layers' differential shrinkage (no
@@ -846,18 +862,8 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
     // slightly perturbed start reaches.
     let mut mat = material();
     mat.shrinkage.delta_lambda = 0.0;
-    let disc = shrink_morph::mesh::shapes::disc(20.0, 5).unwrap();
-    let pos: Vec<Vector2<f64>> = disc.positions.iter().map(|p| p.xy()).collect();
-    let faces = disc.faces;
-    let topo = Topology::build(pos.len(), &faces).unwrap();
-    let theta1: Vec<f64> = faces
-        .iter()
-        .map(|f| {
-            let c = centroid2(&pos, f);
-            c.y.atan2(c.x) + std::f64::consts::FRAC_PI_2
-        })
-        .collect();
-    let model = ShellModel::new(&pos, &faces, &topo, &theta1, &mat).unwrap();
+    let model = circular_path_disc(&mat);
+    let pos = model.plate_positions();
     let theta2 = vec![0.0; pos.len()];
     let perturbed = perturbed_flat_start(&model);
     let flat: Vec<Vector3<f64>> = perturbed
@@ -947,4 +953,64 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
         .sqrt();
     let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
     assert!(error < 1e-6 * norm, "relative error {}", error / norm);
+}
+
+#[test]
+fn a_refused_solve_stops_before_its_last_iteration_and_an_accepted_one_is_unchanged() {
+    use shrink_morph::simulate::newton::REFUSAL_DECREMENT;
+    let model = circular_path_disc(&material());
+    let pos = model.plate_positions();
+    let theta2 = vec![0.1; pos.len()];
+    let start = perturbed_flat_start(&model);
+    let options = NewtonOptions::default();
+    let mut solver = EquilibriumSolver::new(&model).unwrap();
+    let full = solver.solve(&model, &theta2, &start, &options).unwrap();
+    assert!(full.converged && !full.gave_up && full.iterations > 2);
+
+    // Never refused: the very same solve.
+    let offered = std::cell::Cell::new(0);
+    let never = |_: &[Vector3<f64>]| {
+        offered.set(offered.get() + 1);
+        false
+    };
+    let kept = solver
+        .solve_unless(&model, &theta2, &start, &options, Some(&never))
+        .unwrap();
+    assert!(kept.converged && !kept.gave_up);
+    assert_eq!(kept.iterations, full.iterations);
+    assert_eq!(kept.positions, full.positions);
+    // Offered only after full steps from small decrements: not on the way from the flat start.
+    let late = full
+        .history
+        .iter()
+        .filter(|(decrement, t, _)| *decrement < REFUSAL_DECREMENT && *t == 1.0)
+        .count();
+    assert_eq!(offered.get(), late);
+    assert!(late >= 1 && late < full.iterations);
+
+    // Always refused: it stops at the first offer, without the Hessian that would confirm
+    // convergence there: where the same solve capped at as many iterations stops.
+    let always = |_: &[Vector3<f64>]| true;
+    let refused = solver
+        .solve_unless(&model, &theta2, &start, &options, Some(&always))
+        .unwrap();
+    assert!(refused.gave_up && !refused.converged);
+    assert!(refused.iterations < full.iterations);
+    let (last_decrement, last_step, _) = *refused.history.last().unwrap();
+    assert!(last_decrement < REFUSAL_DECREMENT && last_step == 1.0);
+    let capped = NewtonOptions {
+        max_iterations: refused.iterations,
+        ..NewtonOptions::default()
+    };
+    let same = solver.solve(&model, &theta2, &start, &capped).unwrap();
+    assert_eq!(same.positions, refused.positions);
+    // Measured 0.002 mm from the equilibrium on this 40 mm disc (its last decrement 2.1e-3,
+    // the next 4.3e-6).
+    let apart = refused
+        .positions
+        .iter()
+        .zip(&full.positions)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(apart < 0.01, "{apart} mm from the converged equilibrium");
 }

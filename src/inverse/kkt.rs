@@ -23,6 +23,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 
 use faer::{Conj, Par, Side};
+use rayon::prelude::*;
 
 /// Iterative refinement steps at most (each one solve and one product).
 const REFINEMENT_STEPS: usize = 3;
@@ -300,8 +301,7 @@ impl KktSolver {
         let st = self.structure.as_mut().expect("built above");
 
         // Values in the structure's order: θ columns are R's lower part, then C's column;
-        // the others −H(2M)⁻¹H, column by column with a dense accumulator (every row it
-        // touches is in the column's pattern, which also clears it).
+        // the others −H(2M)⁻¹H, column by column.
         self.values.clear();
         self.values.reserve(st.row_idx.len());
         for c in 0..m {
@@ -312,29 +312,50 @@ impl KktSolver {
             );
             self.values.extend(column(mixed_free, c).map(|(_, v)| v));
         }
-        let mut acc = vec![0.0; nf];
+        // In parallel over blocks of columns: each block owns a contiguous run of values.
+        let mu_start = self.values.len();
+        self.values.resize(st.row_idx.len(), 0.0);
+        let blocks = (4 * rayon::current_num_threads()).clamp(1, nf.max(1));
+        let mut runs = Vec::with_capacity(blocks);
+        let mut rest = &mut self.values[mu_start..];
+        let mut taken = mu_start;
+        for b in 0..blocks {
+            let (first, last) = (b * nf / blocks, (b + 1) * nf / blocks);
+            let end = st.col_ptr[m + last];
+            let (run, tail) = rest.split_at_mut(end - taken);
+            runs.push((first..last, run));
+            rest = tail;
+            taken = end;
+        }
+        let (col_ptr, row_idx, inv_mass) = (&st.col_ptr, &st.row_idx, &self.inv_mass);
         let (h_col_ptr, h_row_idx, h_values) = (
             hessian_free.symbolic().col_ptr(),
             hessian_free.symbolic().row_idx(),
             hessian_free.val(),
         );
-        for j in 0..nf {
-            for p in h_col_ptr[j]..h_col_ptr[j + 1] {
-                let k = h_row_idx[p];
-                let w = h_values[p] * self.inv_mass[k];
-                // H is symmetric: column k holds row k. Its rows are sorted, so the lower
-                // part (i ≥ j) is a suffix.
-                let rows = &h_row_idx[h_col_ptr[k]..h_col_ptr[k + 1]];
-                let first = h_col_ptr[k] + rows.partition_point(|&i| i < j);
-                for q in first..h_col_ptr[k + 1] {
-                    acc[h_row_idx[q]] -= h_values[q] * w;
+        runs.into_par_iter().for_each(|(columns, run)| {
+            // A dense accumulator per block: every row a column touches is in the column's
+            // pattern, which also clears it.
+            let mut acc = vec![0.0; nf];
+            let mut out = run.iter_mut();
+            for j in columns {
+                for p in h_col_ptr[j]..h_col_ptr[j + 1] {
+                    let k = h_row_idx[p];
+                    let w = h_values[p] * inv_mass[k];
+                    // H is symmetric: column k holds row k. Its rows are sorted, so the
+                    // lower part (i ≥ j) is a suffix.
+                    let rows = &h_row_idx[h_col_ptr[k]..h_col_ptr[k + 1]];
+                    let first = h_col_ptr[k] + rows.partition_point(|&i| i < j);
+                    for q in first..h_col_ptr[k + 1] {
+                        acc[h_row_idx[q]] -= h_values[q] * w;
+                    }
+                }
+                for &i in &row_idx[col_ptr[m + j]..col_ptr[m + j + 1]] {
+                    *out.next().expect("one value per pattern entry") = acc[i - m];
+                    acc[i - m] = 0.0;
                 }
             }
-            for &i in &st.row_idx[st.col_ptr[m + j]..st.col_ptr[m + j + 1]] {
-                self.values.push(acc[i - m]);
-                acc[i - m] = 0.0;
-            }
-        }
+        });
 
         self.scale = st
             .diagonal

@@ -33,18 +33,33 @@ pub trait EquilibriumModel {
     /// [`EquilibriumModel::equilibrium`] for a line-search trial: may give up with an error
     /// after `max_iterations` solver iterations. A trial whose warm start x + s·Δx is that far
     /// from its equilibrium lies where the linearization is poor, and is rejected anyway.
+    /// `refuse` tells, from positions, that the trial will be rejected: the model may offer
+    /// it nearly converged positions and give up (an error) when it refuses them.
     fn trial_equilibrium(
         &mut self,
         theta: &[f64],
         x_start: &[f64],
         max_iterations: usize,
+        refuse: &dyn Fn(&[f64]) -> bool,
     ) -> Result<Vec<f64>> {
-        let _ = max_iterations;
+        let _ = (max_iterations, refuse);
         self.equilibrium(theta, x_start)
     }
     /// ∂²W/∂x² (full symmetric storage, `position_count` square) and ∂²W/∂x∂θ
     /// (`position_count × parameter_count`) at (x, θ).
     fn second_derivatives(&self, x: &[f64], theta: &[f64]) -> Result<(SparseMatrix, SparseMatrix)>;
+    /// [`EquilibriumModel::second_derivatives`] over the free coordinates only (increasing
+    /// order; rows and columns of fixed coordinates removed). The default restricts the full
+    /// matrices; a model may reuse what its last equilibrium solve assembled.
+    fn free_second_derivatives(
+        &mut self,
+        x: &[f64],
+        theta: &[f64],
+    ) -> Result<(SparseMatrix, SparseMatrix)> {
+        let free = FreeMap::new(self.position_count(), &self.fixed_coordinates());
+        let (hxx, hxt) = self.second_derivatives(x, theta)?;
+        Ok((free.restrict(&hxx, true), free.restrict(&hxt, false)))
+    }
     /// ∂²W/∂x² with every element Hessian projected onto the PSD cone, for when the exact
     /// Hessian cannot be factorized.
     fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix>;
@@ -428,7 +443,7 @@ impl HessianSolver {
 fn factorize_hessian<M: EquilibriumModel>(
     model: &mut M,
     free: &FreeMap,
-    hxx: &SparseMatrix,
+    hxx_free: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
     solver: &mut HessianSolver,
@@ -442,7 +457,7 @@ fn factorize_hessian<M: EquilibriumModel>(
         e.extend((0..m.nrows()).map(|i| (i, i, 1e-10)));
         linalg::from_triplets(m.nrows(), m.ncols(), &e)
     };
-    let exact = shifted(&free.restrict(hxx, true));
+    let exact = shifted(hxx_free);
     solver.factor = HessianFactor::Cholesky;
     if solver.cholesky.factorize(&exact) {
         return Ok(());
@@ -471,10 +486,9 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
     theta: &[f64],
 ) -> Result<Vec<f64>> {
     let free = FreeMap::new(model.position_count(), &model.fixed_coordinates());
-    let (hxx, hxt) = model.second_derivatives(x, theta)?;
+    let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
     let mut solver = HessianSolver::default();
-    factorize_hessian(model, &free, &hxx, x, theta, &mut solver)?;
-    let hxt_free = free.restrict(&hxt, false);
+    factorize_hessian(model, &free, &hxx_free, x, theta, &mut solver)?;
     Ok(gradient_with(
         objective, &free, &solver, model, &hxt_free, x, theta,
     ))
@@ -595,9 +609,8 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
 ) -> Result<GaussNewtonStep> {
     let n = model.position_count();
     let free = FreeMap::new(n, &model.fixed_coordinates());
-    let (hxx, hxt) = model.second_derivatives(x, theta)?;
-    factorize_hessian(model, &free, &hxx, x, theta, &mut solvers.hessian)?;
-    let hxt_free = free.restrict(&hxt, false);
+    let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
+    factorize_hessian(model, &free, &hxx_free, x, theta, &mut solvers.hessian)?;
     let g = gradient_with(
         objective,
         &free,
@@ -608,7 +621,6 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
         theta,
     );
 
-    let hxx_free = free.restrict(&hxx, true);
     let two_mass: Vec<f64> = free
         .gather(&objective.position_mass)
         .iter()
@@ -929,9 +941,18 @@ pub fn optimize<M: EquilibriumModel>(
     let mut timings = InverseTimings::default();
     let mut steps_s = 0.0;
     // A line-search (or Anderson) trial: the equilibrium warm-started at `warm`, timed.
-    let mut trial = |model: &mut M, trial_theta: &[f64], warm: &[f64]| {
+    // `bound`: the objective the trial must not exceed to be accepted.
+    let mut trial = |model: &mut M, trial_theta: &[f64], warm: &[f64], bound: f64| {
         let trial_started = Instant::now();
-        let solved = model.trial_equilibrium(trial_theta, warm, options.trial_iterations);
+        // Refused unless at most the bound (so also when the objective is NaN).
+        let refuse = |x: &[f64]| {
+            let value = objective.value(x, trial_theta);
+            !matches!(
+                value.partial_cmp(&bound),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            )
+        };
+        let solved = model.trial_equilibrium(trial_theta, warm, options.trial_iterations, &refuse);
         timings.trials += 1;
         timings.trials_s += trial_started.elapsed().as_secs_f64();
         solved
@@ -997,10 +1018,11 @@ pub fn optimize<M: EquilibriumModel>(
                 None
             };
             if let Some((trial_theta, warm)) = extrapolated {
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm) {
+                // At least the decrease the plain step's Armijo test asks for.
+                let bound = f + 1e-4 * slope;
+                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
                     let trial_f = objective.value(&trial_x, &trial_theta);
-                    // At least the decrease the plain step's Armijo test asks for.
-                    if trial_f.is_finite() && trial_f <= f + 1e-4 * slope {
+                    if trial_f.is_finite() && trial_f <= bound {
                         accepted = Some((trial_theta, trial_x, trial_f));
                     }
                 }
@@ -1015,9 +1037,10 @@ pub fn optimize<M: EquilibriumModel>(
                 let trial_theta: Vec<f64> =
                     theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
                 let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm) {
+                let bound = f + 1e-4 * s * slope;
+                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
                     let trial_f = objective.value(&trial_x, &trial_theta);
-                    if trial_f.is_finite() && trial_f <= f + 1e-4 * s * slope {
+                    if trial_f.is_finite() && trial_f <= bound {
                         accepted = Some((trial_theta, trial_x, trial_f));
                         break;
                     }

@@ -4,7 +4,7 @@
 use super::{EquilibriumModel, Objective};
 use crate::linalg::SparseMatrix;
 use crate::mesh::{operators, TriMesh};
-use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, ShellModel};
+use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, Refusal, ShellModel};
 use crate::{Error, Result};
 use nalgebra::Vector3;
 
@@ -54,6 +54,11 @@ pub fn to_points(x: &[f64]) -> Vec<Vector3<f64>> {
 }
 
 impl ShellEquilibrium<'_> {
+    /// Whether the solver holds the factorized exact Hessian at (x, θ).
+    fn factorized_at(&self, x: &[f64], theta: &[f64]) -> bool {
+        matches!(&self.factorized_at, Some((fx, ft)) if fx == x && ft == theta)
+    }
+
     /// Solves for the equilibrium of `theta` from `x_start` with `options`; an error when it
     /// does not converge.
     fn converged(
@@ -61,16 +66,23 @@ impl ShellEquilibrium<'_> {
         theta: &[f64],
         x_start: &[f64],
         options: &NewtonOptions,
+        refuse: Option<&Refusal<'_>>,
     ) -> Result<Equilibrium> {
         // Any solve overwrites the solver's factorization.
         self.factorized_at = None;
-        let eq = self
-            .solver
-            .solve(self.model, theta, &to_points(x_start), options)?;
+        let eq =
+            self.solver
+                .solve_unless(self.model, theta, &to_points(x_start), options, refuse)?;
         self.newton_iterations += eq.iterations;
         self.solves += 1;
         self.factorized_at = (eq.stable && options.regularization == ADJOINT_SHIFT)
             .then(|| (to_coordinates(&eq.positions), theta.to_vec()));
+        if eq.gave_up {
+            return Err(Error::computation(
+                "inverse design",
+                "a trial equilibrium was refused before its last iteration",
+            ));
+        }
         if !eq.converged {
             return Err(Error::computation(
                 "inverse design",
@@ -107,7 +119,7 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
     fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
         let options = self.options.clone();
         Ok(to_coordinates(
-            &self.converged(theta, x_start, &options)?.positions,
+            &self.converged(theta, x_start, &options, None)?.positions,
         ))
     }
 
@@ -116,13 +128,15 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         theta: &[f64],
         x_start: &[f64],
         max_iterations: usize,
+        refuse: &dyn Fn(&[f64]) -> bool,
     ) -> Result<Vec<f64>> {
         let options = NewtonOptions {
             max_iterations: self.options.max_iterations.min(max_iterations),
             stop_when_snapping: true,
             ..self.options.clone()
         };
-        let eq = self.converged(theta, x_start, &options)?;
+        let refuse_points = |points: &[Vector3<f64>]| refuse(&to_coordinates(points));
+        let eq = self.converged(theta, x_start, &options, Some(&refuse_points))?;
         // Warm-started near the last equilibrium, a trial can converge onto the unstable
         // continuation of its branch past a fold (measured on the hat: from step 4 on, every
         // accepted trial needed a shifted Hessian at its solution). No plate stays there, and
@@ -144,8 +158,35 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         ))
     }
 
+    fn free_second_derivatives(
+        &mut self,
+        x: &[f64],
+        theta: &[f64],
+    ) -> Result<(SparseMatrix, SparseMatrix)> {
+        let n = self.model.vertex_count();
+        if x.len() != 3 * n || theta.len() != n {
+            return Err(Error::computation(
+                "inverse design",
+                format!(
+                    "{} coordinates and {} parameters for a plate of {n} vertices",
+                    x.len(),
+                    theta.len()
+                ),
+            ));
+        }
+        let points = to_points(x);
+        // At an equilibrium the last solve ended on, the solver's last factorization read
+        // the exact Hessian there: no need to assemble it again.
+        let hxx = if self.factorized_at(x, theta) {
+            self.solver.last_factorized_hessian()
+        } else {
+            self.solver.free_hessian_at(self.model, &points, theta)
+        };
+        Ok((hxx, self.solver.free_mixed_hessian_at(self.model, &points)))
+    }
+
     fn factorize_hessian(&mut self, x: &[f64], theta: &[f64]) -> bool {
-        if matches!(&self.factorized_at, Some((fx, ft)) if fx == x && ft == theta) {
+        if self.factorized_at(x, theta) {
             return true;
         }
         let factorized =

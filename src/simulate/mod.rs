@@ -21,7 +21,7 @@ pub mod newton;
 pub mod pattern;
 
 pub use model::ShellModel;
-pub use newton::{solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions};
+pub use newton::{solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions, Refusal};
 
 use nalgebra::Vector3;
 

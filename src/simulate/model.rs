@@ -6,7 +6,7 @@ use super::element::{
     face_derivatives, face_energy, face_gradient_per_theta2, path_frame_shape_operator,
     ElementMaterial, FaceRest, StencilMatrix, StencilPositions, STENCIL_DOFS,
 };
-use super::pattern::Pattern;
+use super::pattern::{MixedPattern, Pattern};
 use crate::formats::PlateFile;
 use crate::mesh::Topology;
 use crate::profiles::Material;
@@ -47,6 +47,8 @@ pub struct ShellModel {
     fixed_vertices: [usize; 3],
     /// Pattern of the full 3n × 3n Hessian (for [`ShellModel::hessian_xx`]), built on first use.
     full_pattern: OnceLock<Pattern>,
+    /// Pattern of the full 3n × n mixed Hessian (for [`ShellModel::hessian_x_theta2`]).
+    full_mixed_pattern: OnceLock<MixedPattern>,
 }
 
 impl ShellModel {
@@ -195,6 +197,7 @@ impl ShellModel {
             lambda: (l1, l2),
             fixed_vertices,
             full_pattern: OnceLock::new(),
+            full_mixed_pattern: OnceLock::new(),
         })
     }
 
@@ -460,31 +463,57 @@ impl ShellModel {
     ) -> Result<SparseColMat<usize, f64>> {
         self.check_sizes(x, theta2)?;
         let n = self.vertex_count();
-        let per_face: Vec<_> = (0..self.faces.len())
+        let pattern = self
+            .full_mixed_pattern
+            .get_or_init(|| self.mixed_pattern(3 * n, Some));
+        let values = self.assemble_mixed(pattern, x);
+        let symbolic = SymbolicSparseColMat::new_checked(
+            3 * n,
+            n,
+            pattern.col_ptr.clone(),
+            None,
+            pattern.row_idx.clone(),
+        );
+        Ok(SparseColMat::new(symbolic, values))
+    }
+
+    /// Pattern of ∂²W/∂x∂θ2 with rows the position unknowns mapped by `dof` (`rows` of them;
+    /// `None`: not a row) and columns the vertices' θ2.
+    pub(crate) fn mixed_pattern(
+        &self,
+        rows: usize,
+        dof: impl Fn(usize) -> Option<usize> + Sync,
+    ) -> MixedPattern {
+        MixedPattern::build(
+            rows,
+            self.vertex_count(),
+            &self.stencil_dofs(dof),
+            &self.faces,
+        )
+    }
+
+    /// Values of ∂²W/∂x∂θ2 at `x` in `pattern` (one of [`ShellModel::mixed_pattern`]'s), in
+    /// parallel. It does not depend on θ2: the rest curvature is linear in it.
+    pub(crate) fn assemble_mixed(&self, pattern: &MixedPattern, x: &[Vector3<f64>]) -> Vec<f64> {
+        let nnz = pattern.nnz();
+        // θ2 of a face is the mean of its corners'.
+        let per_corner = [1.0 / 3.0; 3];
+        (0..self.faces.len())
             .into_par_iter()
-            .with_min_len(FACES_PER_TASK)
-            .map(|f| {
-                face_gradient_per_theta2(
-                    &self.rest[f],
-                    &self.material,
-                    &self.stencil_positions(f, x),
-                )
-            })
-            .collect();
-        let mut triplets = Vec::with_capacity(self.faces.len() * STENCIL_DOFS * 3);
-        for (f, column) in per_face.iter().enumerate() {
-            for (slot, v) in self.stencil_vertices(f).iter().enumerate() {
-                let Some(v) = v else { continue };
-                for c in 0..3 {
-                    let value = column[3 * slot + c] / 3.0;
-                    for &corner in &self.faces[f] {
-                        triplets.push(faer::sparse::Triplet::new(3 * v + c, corner, value));
-                    }
-                }
-            }
-        }
-        SparseColMat::try_new_from_triplets(3 * n, n, &triplets)
-            .map_err(|e| Error::computation("simulate", format!("mixed Hessian assembly: {e:?}")))
+            .with_min_len(faces_per_accumulating_task(self.faces.len()))
+            .fold(
+                || vec![0.0; nnz],
+                |mut acc, f| {
+                    let column = face_gradient_per_theta2(
+                        &self.rest[f],
+                        &self.material,
+                        &self.stencil_positions(f, x),
+                    );
+                    pattern.scatter_add(f, column.as_slice(), per_corner, &mut acc);
+                    acc
+                },
+            )
+            .reduce(|| vec![0.0; nnz], add_into)
     }
 
     /// Deformation gradient F (3×2) of face `f` at positions `x`, in the face's path frame:

@@ -16,14 +16,14 @@
 
 use super::element::project_psd;
 use super::model::ShellModel;
-use super::pattern::Pattern;
+use super::pattern::{MixedPattern, Pattern, SymmetricExpansion};
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, LdltRef, LltRef, SymbolicCholesky,
 };
-use faer::sparse::SparseColMatRef;
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Par, Side};
 use nalgebra::Vector3;
 use std::time::Instant;
@@ -95,6 +95,9 @@ pub struct Equilibrium {
     /// Per iteration: Newton decrement, accepted step length, and whether the exact Hessian
     /// was used (with or without a shift).
     pub history: Vec<(f64, f64, bool)>,
+    /// The solve stopped early because its caller's test refused the nearly converged
+    /// positions ([`EquilibriumSolver::solve_unless`]); `converged` is false.
+    pub gave_up: bool,
 }
 
 /// Reusable Newton solver state for one model: free-unknown numbering, the lower-triangular
@@ -112,8 +115,26 @@ pub struct EquilibriumSolver {
     shifted: Vec<f64>,
     /// Whether `factor_values` holds an LDLᵀ (indefinite Hessian) rather than an LLᵀ.
     factor_is_ldlt: bool,
+    /// Diagonal shift included in `shifted`.
+    loaded_shift: f64,
+    /// Both triangles of the reduced Hessian's pattern, built on first use.
+    expansion: Option<SymmetricExpansion>,
+    /// Pattern of the mixed Hessian over the free unknowns, built on first use.
+    mixed: Option<MixedPattern>,
     vertex_count: usize,
 }
+
+/// A caller's test of nearly converged positions: true when it will discard them.
+pub type Refusal<'a> = dyn Fn(&[Vector3<f64>]) -> bool + 'a;
+
+/// Decrement below which a full Newton step lands where [`EquilibriumSolver::solve_unless`]
+/// may offer the positions for refusal. On the saddle's line-search trials the decrement after
+/// a full step was about 0.01 of the square of the one before (0.27 → 2.2e-4, 6.3e-3 →
+/// 2.9e-7), so from 1e-2 the next iteration mostly only confirms convergence. Measured on the
+/// saddle, face and beetle designs: 39 refusals, each also refused when solved on to
+/// convergence (33 needed no further iteration, 6 one or two, which moved the plate by up to
+/// 0.1 mm).
+pub const REFUSAL_DECREMENT: f64 = 1e-2;
 
 /// Iterative refinement steps of solves with an unpivoted LDLᵀ of an indefinite Hessian.
 const LDLT_REFINEMENT_STEPS: usize = 3;
@@ -161,6 +182,9 @@ impl EquilibriumSolver {
             scratch,
             shifted,
             factor_is_ldlt: false,
+            loaded_shift: 0.0,
+            expansion: None,
+            mixed: None,
             vertex_count: n,
         })
     }
@@ -197,6 +221,7 @@ impl EquilibriumSolver {
     /// Copies the reduced Hessian `values` plus `shift` on the diagonal into `shifted`, the
     /// matrix the next factorization reads.
     fn load_shifted(&mut self, values: &[f64], shift: f64) {
+        self.loaded_shift = shift;
         self.shifted.copy_from_slice(values);
         for &d in &self.pattern.diagonal {
             self.shifted[d] += shift;
@@ -227,6 +252,72 @@ impl EquilibriumSolver {
     fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
         let p = &self.pattern;
         crate::linalg::mul_symmetric_lower(&p.col_ptr, &p.row_idx, &self.shifted, v)
+    }
+
+    /// The matrix the last factorization read, without its diagonal shift, over the free
+    /// unknowns (increasing coordinate order) in full symmetric storage. It is the exact
+    /// Hessian at the point of that factorization when the factorization was of the exact
+    /// Hessian: after [`EquilibriumSolver::factorize_hessian_at`], or after a solve that
+    /// ended [`Equilibrium::stable`].
+    pub fn last_factorized_hessian(&mut self) -> SparseColMat<usize, f64> {
+        let mut lower = self.shifted.clone();
+        for &d in &self.pattern.diagonal {
+            lower[d] -= self.loaded_shift;
+        }
+        self.symmetric(&lower)
+    }
+
+    /// The exact reduced Hessian of `model` at `x` over the free unknowns, in full symmetric
+    /// storage, without factorizing it.
+    pub fn free_hessian_at(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+    ) -> SparseColMat<usize, f64> {
+        let lower = model.assemble_hessian(&self.pattern, x, theta2, |h| h);
+        self.symmetric(&lower)
+    }
+
+    fn symmetric(&mut self, lower: &[f64]) -> SparseColMat<usize, f64> {
+        let expansion = self
+            .expansion
+            .get_or_insert_with(|| SymmetricExpansion::of_lower(&self.pattern));
+        let dim = self.pattern.dim;
+        SparseColMat::new(
+            SymbolicSparseColMat::new_checked(
+                dim,
+                dim,
+                expansion.col_ptr.clone(),
+                None,
+                expansion.row_idx.clone(),
+            ),
+            expansion.values(lower),
+        )
+    }
+
+    /// ∂²W/∂x∂θ2 of `model` at `x` with rows the free unknowns (increasing coordinate
+    /// order) and columns the vertices' θ2.
+    pub fn free_mixed_hessian_at(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+    ) -> SparseColMat<usize, f64> {
+        let free_index = &self.free_index;
+        let pattern = self
+            .mixed
+            .get_or_insert_with(|| model.mixed_pattern(self.pattern.dim, |i| free_index[i]));
+        let values = model.assemble_mixed(pattern, x);
+        SparseColMat::new(
+            SymbolicSparseColMat::new_checked(
+                pattern.rows,
+                pattern.cols,
+                pattern.col_ptr.clone(),
+                None,
+                pattern.row_idx.clone(),
+            ),
+            values,
+        )
     }
 
     /// Factorizes the exact reduced Hessian of `model` at `x` plus `shift` on the diagonal,
@@ -324,6 +415,24 @@ impl EquilibriumSolver {
         x0: &[Vector3<f64>],
         options: &NewtonOptions,
     ) -> Result<Equilibrium> {
+        self.solve_unless(model, theta2, x0, options, None)
+    }
+
+    /// [`EquilibriumSolver::solve`] for a caller that will discard the equilibrium when
+    /// `refuse` says so of its positions (a line-search trial whose objective fails): after
+    /// a full Newton step from a decrement below [`REFUSAL_DECREMENT`], where the next
+    /// iteration would only confirm convergence (its decrement, quadratically smaller, below
+    /// the tolerance) and leave the positions as they are, the positions are offered to
+    /// `refuse` first. If it refuses them, the solve stops there (`gave_up`), without the
+    /// Hessian assembly and factorization of that last iteration.
+    pub fn solve_unless(
+        &mut self,
+        model: &ShellModel,
+        theta2: &[f64],
+        x0: &[Vector3<f64>],
+        options: &NewtonOptions,
+        refuse: Option<&Refusal<'_>>,
+    ) -> Result<Equilibrium> {
         let start = Instant::now();
         if model.vertex_count() != self.vertex_count {
             return Err(Error::computation(
@@ -356,6 +465,7 @@ impl EquilibriumSolver {
         // Whether the last factorization, at `x`, was of the unshifted exact Hessian.
         let mut exact_at_x = false;
         let mut smallest_decrement = f64::INFINITY;
+        let mut gave_up = false;
         while iterations < options.max_iterations {
             let clock = Instant::now();
             let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
@@ -444,6 +554,12 @@ impl EquilibriumSolver {
             }
             std::mem::swap(&mut x, &mut trial);
             exact_at_x = false;
+            if let Some(refuse) = refuse {
+                if t == 1.0 && decrement < REFUSAL_DECREMENT && refuse(&x) {
+                    gave_up = true;
+                    break;
+                }
+            }
         }
         Ok(Equilibrium {
             positions: x,
@@ -451,7 +567,7 @@ impl EquilibriumSolver {
             decrement,
             energy,
             seconds: start.elapsed().as_secs_f64(),
-            converged: decrement < options.tolerance,
+            converged: !gave_up && decrement < options.tolerance,
             projected_iterations,
             shifted_iterations,
             stable: exact_at_x,
@@ -459,6 +575,7 @@ impl EquilibriumSolver {
             seconds_factorization: t_fact,
             seconds_line_search: t_line,
             history,
+            gave_up,
         })
     }
 
