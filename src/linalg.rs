@@ -99,6 +99,107 @@ pub fn anderson_coefficients(
         .then(|| gamma.iter().copied().collect())
 }
 
+/// A linear operator with an approximate inverse, for [`preconditioned_gmres`].
+pub trait PreconditionedOperator {
+    /// A·v.
+    fn apply(&self, v: &[f64]) -> Vec<f64>;
+    /// P·v with P ≈ A⁻¹.
+    fn precondition(&mut self, v: &[f64]) -> Vec<f64>;
+}
+
+/// Solves A·z = b by GMRES with right preconditioning, starting from z = P·b: at most
+/// `max_iterations` Arnoldi steps (one product and one preconditioning each), stopping once
+/// the residual estimate is at most `tolerance`·|b|. Returns z and its residual norm
+/// |b − A·z|, recomputed; when the iteration did not improve on P·b, P·b itself.
+pub fn preconditioned_gmres<A: PreconditionedOperator + ?Sized>(
+    operator: &mut A,
+    b: &[f64],
+    tolerance: f64,
+    max_iterations: usize,
+) -> (Vec<f64>, f64) {
+    let norm = |v: &[f64]| dot(v, v).sqrt();
+    let residual_of = |operator: &A, z: &[f64]| -> Vec<f64> {
+        let az = operator.apply(z);
+        b.iter().zip(&az).map(|(bi, ai)| bi - ai).collect()
+    };
+    let start = operator.precondition(b);
+    let r0 = residual_of(operator, &start);
+    let beta = norm(&r0);
+    let goal = tolerance * norm(b);
+    // NaN residuals stop too: there is nothing to improve on.
+    if beta.is_nan() || beta <= goal || max_iterations == 0 {
+        return (start, beta);
+    }
+    let mut basis: Vec<Vec<f64>> = vec![r0.iter().map(|v| v / beta).collect()];
+    let mut preconditioned: Vec<Vec<f64>> = Vec::new();
+    // Hessenberg columns, reduced to triangular by Givens rotations as they come.
+    let mut triangle: Vec<Vec<f64>> = Vec::new();
+    let mut rotations: Vec<(f64, f64)> = Vec::new();
+    let mut g = vec![beta];
+    for j in 0..max_iterations {
+        let zj = operator.precondition(&basis[j]);
+        let mut w = operator.apply(&zj);
+        preconditioned.push(zj);
+        let mut h = Vec::with_capacity(j + 2);
+        for v in &basis {
+            let hij = dot(&w, v);
+            for (wi, vi) in w.iter_mut().zip(v) {
+                *wi -= hij * vi;
+            }
+            h.push(hij);
+        }
+        let next = norm(&w);
+        h.push(next);
+        for (i, &(c, s)) in rotations.iter().enumerate() {
+            let (a, b) = (h[i], h[i + 1]);
+            h[i] = c * a + s * b;
+            h[i + 1] = -s * a + c * b;
+        }
+        let r = h[j].hypot(h[j + 1]);
+        let (c, s) = if r > 0.0 {
+            (h[j] / r, h[j + 1] / r)
+        } else {
+            (1.0, 0.0)
+        };
+        h[j] = r;
+        h.truncate(j + 1);
+        rotations.push((c, s));
+        let gj = g[j];
+        g[j] = c * gj;
+        g.push(-s * gj);
+        triangle.push(h);
+        let estimate = g[j + 1].abs();
+        if estimate.is_nan()
+            || estimate <= goal
+            || next.is_nan()
+            || next <= 0.0
+            || next.is_infinite()
+        {
+            break;
+        }
+        basis.push(w.iter().map(|v| v / next).collect());
+    }
+    // Back substitution: R·y = g over the steps taken.
+    let k = triangle.len();
+    let mut y = vec![0.0; k];
+    for i in (0..k).rev() {
+        let tail: f64 = (i + 1..k).map(|l| triangle[l][i] * y[l]).sum();
+        y[i] = (g[i] - tail) / triangle[i][i];
+    }
+    let mut z = start.clone();
+    for (yi, zi) in y.iter().zip(&preconditioned) {
+        for (a, b) in z.iter_mut().zip(zi) {
+            *a += yi * b;
+        }
+    }
+    let residual = norm(&residual_of(operator, &z));
+    if residual.is_finite() && residual < beta {
+        (z, residual)
+    } else {
+        (start, beta)
+    }
+}
+
 fn column(values: &[f64]) -> Mat<f64> {
     Mat::from_fn(values.len(), 1, |i, _| values[i])
 }
@@ -232,5 +333,75 @@ mod tests {
         let got = lu.solve(&[3.0, 3.0]);
         assert!((got[0] - 1.0).abs() < 1e-12 && (got[1] - 1.0).abs() < 1e-12);
         assert_eq!(mul_transpose_vec(&ind, &[1.0, 0.0]), vec![1.0, 2.0]);
+    }
+
+    /// A dense operator whose "preconditioner" is the inverse of a perturbed copy, like a
+    /// factorization that lost accuracy.
+    struct Perturbed {
+        a: nalgebra::DMatrix<f64>,
+        approximate_inverse: nalgebra::DMatrix<f64>,
+        preconditionings: usize,
+    }
+
+    impl PreconditionedOperator for Perturbed {
+        fn apply(&self, v: &[f64]) -> Vec<f64> {
+            (&self.a * nalgebra::DVector::from_column_slice(v))
+                .iter()
+                .copied()
+                .collect()
+        }
+        fn precondition(&mut self, v: &[f64]) -> Vec<f64> {
+            self.preconditionings += 1;
+            (&self.approximate_inverse * nalgebra::DVector::from_column_slice(v))
+                .iter()
+                .copied()
+                .collect()
+        }
+    }
+
+    #[test]
+    fn gmres_recovers_the_accuracy_a_perturbed_preconditioner_lost() {
+        let n = 30;
+        // Symmetric indefinite, like the reduced KKT system: a positive block and a negative.
+        let a = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            let sign = if i < n / 2 { 1.0 } else { -1.0 };
+            if i == j {
+                sign * (2.0 + i as f64 * 0.1)
+            } else {
+                0.3 / (1.0 + (i as f64 - j as f64).abs())
+            }
+        });
+        let noise = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            0.05 * (((i * 7 + j * 13) % 11) as f64 / 11.0 - 0.5)
+        });
+        let approximate_inverse = (&a + noise).try_inverse().unwrap();
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let mut op = Perturbed {
+            a,
+            approximate_inverse,
+            preconditionings: 0,
+        };
+        let b = op.apply(&x);
+        let plain = op.precondition(&b);
+        let plain_residual = {
+            let r: Vec<f64> = b.iter().zip(op.apply(&plain)).map(|(p, q)| p - q).collect();
+            dot(&r, &r).sqrt() / dot(&b, &b).sqrt()
+        };
+        assert!(
+            plain_residual > 1e-3,
+            "the perturbation is too weak: {plain_residual}"
+        );
+        op.preconditionings = 0;
+        let (z, residual) = preconditioned_gmres(&mut op, &b, 1e-12, 20);
+        assert!(
+            residual <= 1e-11 * dot(&b, &b).sqrt(),
+            "residual {residual}"
+        );
+        assert!(z.iter().zip(&x).all(|(a, b)| (a - b).abs() < 1e-9));
+        // Far fewer steps than the dimension: the preconditioned operator is near identity.
+        assert!(op.preconditionings < 12, "{} steps", op.preconditionings);
+        // With no step allowed it returns P·b.
+        let (start, _) = preconditioned_gmres(&mut op, &b, 1e-12, 0);
+        assert_eq!(start, plain);
     }
 }

@@ -9,8 +9,8 @@
 //! bundled cap (5701 unknowns), a general sparse LU of the full KKT matrix took 0.3–0.7 s per
 //! step, far more than everything else in the step; this LDLᵀ is a small fraction of that.
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
-//! symmetrically to unit diagonal before factorizing and the solution is polished by
-//! iterative refinement against the unscaled matrix.
+//! symmetrically to unit diagonal before factorizing, and the solution is polished by a few
+//! GMRES steps against the unscaled matrix, preconditioned by the factorization.
 
 use crate::linalg::SparseMatrix;
 use crate::{Error, Result};
@@ -25,8 +25,14 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Par, Side};
 use rayon::prelude::*;
 
-/// Iterative refinement steps at most (each one solve and one product).
-const REFINEMENT_STEPS: usize = 3;
+/// GMRES steps at most after the first solve (each one solve and one product), preconditioned
+/// by the factorization. Plain iterative refinement did not help: on the hat the first solve
+/// leaves a relative residual of 6e-4 to 4e-2 (the unpivoted LDLᵀ of this quasi-definite
+/// system loses accuracy), and a refinement step made it 10–40 % larger.
+const REFINEMENT_STEPS: usize = 8;
+
+/// Relative residual at which the KKT solve stops.
+const SOLVE_TOLERANCE: f64 = 1e-10;
 
 /// Sparsity structure of the reduced system, fixed while the input patterns stay the same.
 struct Structure {
@@ -78,6 +84,15 @@ pub struct KktSolution {
     pub dx_free: Vec<f64>,
     /// Δθ.
     pub dtheta: Vec<f64>,
+}
+
+impl crate::linalg::PreconditionedOperator for KktSolver {
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        self.multiply(v)
+    }
+    fn precondition(&mut self, v: &[f64]) -> Vec<f64> {
+        self.solve_reduced(v)
+    }
 }
 
 /// Column `j` of a compressed-column matrix as (row, value) pairs.
@@ -447,23 +462,8 @@ impl KktSolver {
         for (bi, gi) in b.iter_mut().zip(gradient) {
             *bi = -gi;
         }
-        let mut z = self.solve_reduced(&b);
-        let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
-        let mut residual_norm = f64::INFINITY;
-        for _ in 0..REFINEMENT_STEPS {
-            let sz = self.multiply(&z);
-            let r: Vec<f64> = b.iter().zip(&sz).map(|(bi, si)| bi - si).collect();
-            let rn = norm(&r);
-            let improving = rn < 0.5 * residual_norm;
-            if !improving || rn <= 1e-14 * norm(&b) {
-                break;
-            }
-            residual_norm = rn;
-            let dz = self.solve_reduced(&r);
-            for (zi, d) in z.iter_mut().zip(dz) {
-                *zi += d;
-            }
-        }
+        let (z, _) =
+            crate::linalg::preconditioned_gmres(self, &b, SOLVE_TOLERANCE, REFINEMENT_STEPS);
         let mu = &z[m..];
         let h = self.hessian.as_ref().expect("factorized before solving");
         let mut h_mu = vec![0.0; mu.len()];
