@@ -9,8 +9,7 @@
 //! bundled cap (5701 unknowns), a general sparse LU of the full KKT matrix took 0.3–0.7 s per
 //! step, far more than everything else in the step; this LDLᵀ is a small fraction of that.
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
-//! symmetrically to unit diagonal before factorizing, and the solution is polished by a few
-//! GMRES steps against the unscaled matrix, preconditioned by the factorization.
+//! symmetrically to unit diagonal before factorizing; one solve gives the step.
 
 use crate::linalg::SparseMatrix;
 use crate::{Error, Result};
@@ -24,15 +23,6 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 
 use faer::{Conj, Par, Side};
 use rayon::prelude::*;
-
-/// GMRES steps at most after the first solve (each one solve and one product), preconditioned
-/// by the factorization. Plain iterative refinement did not help: on the hat the first solve
-/// leaves a relative residual of 6e-4 to 4e-2 (the unpivoted LDLᵀ of this quasi-definite
-/// system loses accuracy), and a refinement step made it 10–40 % larger.
-const REFINEMENT_STEPS: usize = 8;
-
-/// Relative residual at which the KKT solve stops.
-const SOLVE_TOLERANCE: f64 = 1e-10;
 
 /// Sparsity structure of the reduced system, fixed while the input patterns stay the same.
 struct Structure {
@@ -84,15 +74,6 @@ pub struct KktSolution {
     pub dx_free: Vec<f64>,
     /// Δθ.
     pub dtheta: Vec<f64>,
-}
-
-impl crate::linalg::PreconditionedOperator for KktSolver {
-    fn apply(&self, v: &[f64]) -> Vec<f64> {
-        self.multiply(v)
-    }
-    fn precondition(&mut self, v: &[f64]) -> Vec<f64> {
-        self.solve_reduced(v)
-    }
 }
 
 /// Column `j` of a compressed-column matrix as (row, value) pairs.
@@ -431,12 +412,6 @@ impl KktSolver {
         Ok(())
     }
 
-    /// y = S·v with S the (unscaled) reduced matrix, stored as its lower triangle.
-    fn multiply(&self, v: &[f64]) -> Vec<f64> {
-        let st = self.structure.as_ref().expect("factorized before solving");
-        crate::linalg::mul_symmetric_lower(&st.col_ptr, &st.row_idx, &self.values, v)
-    }
-
     /// Solves S·z = b with the scaled, permuted factorization: z = D·(DSD)⁻¹·D·b.
     fn solve_reduced(&mut self, b: &[f64]) -> Vec<f64> {
         let st = self.structure.as_mut().expect("factorized before solving");
@@ -462,8 +437,12 @@ impl KktSolver {
         for (bi, gi) in b.iter_mut().zip(gradient) {
             *bi = -gi;
         }
-        let (z, _) =
-            crate::linalg::preconditioned_gmres(self, &b, SOLVE_TOLERANCE, REFINEMENT_STEPS);
+        // One solve, not refined: the residual of the unscaled system is at its round-off
+        // floor already (GMRES, tried, estimated 1e-13 while the recomputed residual stayed
+        // at 1e-6 of |b| on the saddle and 6e-4 to 4e-2 on the hat), so a correction
+        // computed from it only adds noise. With one such refinement step the hat took 47
+        // Gauss-Newton steps; without, 35.
+        let z = self.solve_reduced(&b);
         let mu = &z[m..];
         let h = self.hessian.as_ref().expect("factorized before solving");
         let mut h_mu = vec![0.0; mu.len()];
