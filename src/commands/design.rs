@@ -467,16 +467,42 @@ pub fn print_summary(report: &Report, dir: &Path) {
         );
     }
     eprintln!("  total           {:>10.2}", t.total);
-    if report.layer_candidates.is_empty()
-        && report.distance_optimized.avg_pct > report.accuracy_goal_pct
-    {
-        // Measured on the 100 × 10 mm cap: 0.30 / 4.08 % with 10 layers, 0.14 / 1.32 % with 20.
-        eprintln!(
-            "  note: the plate ends above the accuracy goal ({:.2} % average); a shallow target \
-             often lands closer on a thicker plate: try --layers auto",
-            report.accuracy_goal_pct
-        );
+    if let Some(note) = thicker_plate_note(report) {
+        eprintln!("  note: {note}");
     }
+}
+
+/// Largest vertex distance (% of the target's bounding-box diagonal) above which the summary
+/// suggests a thicker plate even when the average meets the goal: the bound #10 sets for
+/// unseen targets. The 100 × 10 mm cap ends 0.284 / 3.970 % with 10 layers (its rim rolls
+/// where the paths run along it), 0.140 / 1.303 % with 20.
+const THICKER_PLATE_MAX_PCT: f64 = 3.0;
+
+/// The summary's suggestion of `--layers auto`, when the layers were not already chosen by
+/// it and the plate ends far from the target: on average beyond the accuracy goal, or at
+/// some vertex beyond [`THICKER_PLATE_MAX_PCT`].
+fn thicker_plate_note(report: &Report) -> Option<String> {
+    if !report.layer_candidates.is_empty() {
+        return None;
+    }
+    let d = &report.distance_optimized;
+    let why = if d.avg_pct > report.accuracy_goal_pct {
+        // Measured on the 100 × 10 mm cap: 0.30 / 4.08 % with 10 layers, 0.14 / 1.32 % with 20.
+        format!(
+            "the plate ends above the accuracy goal ({:.2} % average)",
+            report.accuracy_goal_pct
+        )
+    } else if d.max_pct > THICKER_PLATE_MAX_PCT {
+        format!(
+            "the plate ends {:.2} % from the target at its farthest vertex",
+            d.max_pct
+        )
+    } else {
+        return None;
+    };
+    Some(format!(
+        "{why}; a shallow target often lands closer on a thicker plate: try --layers auto"
+    ))
 }
 
 /// Runs `design`.
@@ -535,4 +561,39 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
         print_summary(&design.report, &dir);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_thicker_plate_is_suggested_when_the_average_or_the_worst_vertex_is_far() {
+        let mut report = Report {
+            accuracy_goal_pct: 0.3,
+            ..Report::default()
+        };
+        report.distance_optimized.avg_pct = 0.2;
+        report.distance_optimized.max_pct = 1.5;
+        assert_eq!(thicker_plate_note(&report), None);
+        // The 100 × 10 mm cap: the average meets the goal, its rim does not.
+        report.distance_optimized.avg_pct = 0.284;
+        report.distance_optimized.max_pct = 3.97;
+        let note = thicker_plate_note(&report).unwrap();
+        assert!(
+            note.contains("3.97 %") && note.contains("--layers auto"),
+            "{note}"
+        );
+        report.distance_optimized.avg_pct = 0.35;
+        report.distance_optimized.max_pct = 1.5;
+        let note = thicker_plate_note(&report).unwrap();
+        assert!(note.contains("accuracy goal (0.30 % average)"), "{note}");
+        // Already chosen by `--layers auto`: nothing to suggest.
+        report.layer_candidates.push(report::LayerCandidate {
+            layers: 20,
+            distance_initial: Default::default(),
+            distance_optimized: None,
+        });
+        assert_eq!(thicker_plate_note(&report), None);
+    }
 }
