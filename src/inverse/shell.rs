@@ -163,18 +163,8 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         x: &[f64],
         theta: &[f64],
     ) -> Result<(SparseMatrix, SparseMatrix)> {
-        let n = self.model.vertex_count();
-        if x.len() != 3 * n || theta.len() != n {
-            return Err(Error::computation(
-                "inverse design",
-                format!(
-                    "{} coordinates and {} parameters for a plate of {n} vertices",
-                    x.len(),
-                    theta.len()
-                ),
-            ));
-        }
         let points = to_points(x);
+        self.model.check_sizes(&points, theta)?;
         // At an equilibrium the last solve ended on, the solver's last factorization read
         // the exact Hessian there: no need to assemble it again.
         let hxx = if self.factorized_at(x, theta) {

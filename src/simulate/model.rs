@@ -282,7 +282,8 @@ impl ShellModel {
         (theta2[a] + theta2[b] + theta2[c]) / 3.0
     }
 
-    fn check_sizes(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Result<()> {
+    /// An error unless `x` and `theta2` both hold one entry per vertex.
+    pub(crate) fn check_sizes(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Result<()> {
         let n = self.vertex_count();
         if x.len() != n || theta2.len() != n {
             return Err(Error::computation(

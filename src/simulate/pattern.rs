@@ -48,16 +48,8 @@ impl Pattern {
         // Every diagonal entry exists so that regularization can always be added.
         for (col, rows) in columns.iter_mut().enumerate() {
             rows.push(col);
-            rows.sort_unstable();
-            rows.dedup();
         }
-        let mut col_ptr = Vec::with_capacity(dim + 1);
-        col_ptr.push(0);
-        let mut row_idx = Vec::new();
-        for rows in &columns {
-            row_idx.extend_from_slice(rows);
-            col_ptr.push(row_idx.len());
-        }
+        let (col_ptr, row_idx) = compress(columns);
         let find = |row: usize, col: usize| -> usize {
             let rows = &row_idx[col_ptr[col]..col_ptr[col + 1]];
             col_ptr[col] + rows.binary_search(&row).expect("entry is in the pattern")
@@ -107,6 +99,20 @@ impl Pattern {
             }
         }
     }
+}
+
+/// Compressed columns (column starts, rows) from each column's rows, sorted and deduplicated.
+fn compress(mut columns: Vec<Vec<usize>>) -> (Vec<usize>, Vec<usize>) {
+    let mut col_ptr = Vec::with_capacity(columns.len() + 1);
+    col_ptr.push(0);
+    let mut row_idx = Vec::new();
+    for rows in &mut columns {
+        rows.sort_unstable();
+        rows.dedup();
+        row_idx.extend_from_slice(rows);
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx)
 }
 
 /// Full symmetric storage of a lower-triangular [`Pattern`]: for each stored entry of the full
@@ -208,17 +214,7 @@ impl MixedPattern {
                 columns[v].extend(dofs.iter().flatten());
             }
         }
-        for c in &mut columns {
-            c.sort_unstable();
-            c.dedup();
-        }
-        let mut col_ptr = Vec::with_capacity(cols + 1);
-        col_ptr.push(0);
-        let mut row_idx = Vec::new();
-        for c in &columns {
-            row_idx.extend_from_slice(c);
-            col_ptr.push(row_idx.len());
-        }
+        let (col_ptr, row_idx) = compress(columns);
         let scatter = stencil_dofs
             .iter()
             .zip(corners)
