@@ -43,7 +43,7 @@ fn run() {
                 let r = &d.report;
                 let resimulated = resimulated_distance(&d, &material, &path);
                 let check = match resimulated {
-                    Ok(dist) => format!("{:.3}/{:.3} %", dist.avg_pct, dist.max_pct),
+                    Ok(r) => r.text(),
                     Err(e) => format!("failed: {e}"),
                 };
                 let theta2_max = d.plate.theta2.iter().fold(0.0f64, |m, t| m.max(t.abs()));

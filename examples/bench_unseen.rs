@@ -74,14 +74,14 @@ fn run() {
                 let r = &d.report;
                 let check = resimulated_distance(&d, &material, &path);
                 let verdict = match &check {
-                    Ok(c) => {
+                    Ok(r) => {
+                        let c = &r.distance;
                         worst = (worst.0.max(c.avg_pct), worst.1.max(c.max_pct));
-                        let pass = c.avg_pct <= 0.5 && c.max_pct <= 3.0;
+                        let pass = c.avg_pct <= 0.5 && c.max_pct <= 3.0 && r.stable;
                         format!(
-                            "{:.3}/{:.3} % {}",
-                            c.avg_pct,
-                            c.max_pct,
-                            if pass { "ok" } else { "ABOVE 0.5/3" }
+                            "{} {}",
+                            r.text(),
+                            if pass { "ok" } else { "MISSES 0.5/3 %, stable" }
                         )
                     }
                     Err(e) => format!("failed: {e}"),

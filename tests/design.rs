@@ -265,3 +265,69 @@ fn accuracy_goal_keeps_a_far_plate_going_and_the_report_says_so() {
         assert!(err.contains("--accuracy-goal"), "{err}");
     }
 }
+
+#[test]
+fn max_distance_goal_runs_worst_vertex_passes_that_lower_the_farthest_vertex() {
+    // The shallow cap of `layers_auto_prints_a_shallow_target_thicker`, with 10 layers: METHOD.md's
+    // optimization leaves its rim 2.3 % from the target, its average 0.5 %.
+    let shallow = shapes::spherical_cap_with_width(40.0, 1.5, 5).unwrap();
+    let design = |name: &str, goal: &str| {
+        let out = design_40mm(name, &shallow, "out", &["--max-distance-goal", goal]);
+        let report: Report =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report.max_distance_goal_pct, goal.parse::<f64>().unwrap());
+        (out, report)
+    };
+    let (_, off) = design("max-goal-off", "100");
+    assert_eq!(off.iterations.worst_vertex_passes, 0);
+    assert_eq!(off.distance_before_worst_vertex_passes, None);
+    let (out, strict) = design("max-goal-strict", "1.5");
+    eprintln!(
+        "off: {:?}; strict: {:?} after {} passes, from {:?}",
+        off.distance_optimized,
+        strict.distance_optimized,
+        strict.iterations.worst_vertex_passes,
+        strict.distance_before_worst_vertex_passes
+    );
+    assert!(strict.iterations.worst_vertex_passes >= 1);
+    // Before the passes, the same plate as without them.
+    assert_eq!(
+        strict.distance_before_worst_vertex_passes.as_ref(),
+        Some(&off.distance_optimized)
+    );
+    assert!(strict.iterations.gauss_newton > off.iterations.gauss_newton);
+    assert!(
+        strict.distance_optimized.max_pct < 0.9 * off.distance_optimized.max_pct,
+        "{:?} vs {:?}",
+        strict.distance_optimized,
+        off.distance_optimized
+    );
+    // What is written is the plate with the smaller maximum: simulated from the target it
+    // lands where the report says.
+    let target = mesh::read_obj(&out.join("target.obj")).unwrap();
+    let simulated = out.join("resimulated.obj");
+    let (code, err) = run(&[
+        "simulate",
+        out.join("plate.json").to_str().unwrap(),
+        "--init",
+        out.join("target.obj").to_str().unwrap(),
+        "-o",
+        simulated.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("saddle"), "{err}");
+    let shape = mesh::read_obj(&simulated).unwrap();
+    let d = shrink_morph::commands::design::distances(&target, &shape.positions).1;
+    assert!(
+        (d.max_pct - strict.distance_optimized.max_pct).abs() < 0.01,
+        "{d:?} vs {:?}",
+        strict.distance_optimized
+    );
+    for bad in ["0", "-1", "nan", "inf"] {
+        let option = format!("--max-distance-goal={bad}");
+        let (code, err) = run(&["design", "x.obj", &option]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("--max-distance-goal"), "{err}");
+    }
+}

@@ -92,13 +92,33 @@ pub fn peak_memory_mib() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// Distance (avg, max % of the bbox diagonal) of the written plate re-simulated from the
-/// target positions, as `simulate PLATE --init target.obj` does: the accuracy that counts.
+/// The written plate re-simulated from the target positions, as `simulate PLATE --init
+/// target.obj` does: the accuracy that counts.
+pub struct Resimulated {
+    /// Distance (avg, max % of the bbox diagonal).
+    pub distance: shrink_morph::formats::report::Distance,
+    /// The equilibrium is a strict minimum (`simulate` warns of a saddle otherwise).
+    pub stable: bool,
+}
+
+impl Resimulated {
+    /// `avg/max %`, and ` UNSTABLE` for a saddle.
+    pub fn text(&self) -> String {
+        format!(
+            "{:.3}/{:.3} %{}",
+            self.distance.avg_pct,
+            self.distance.max_pct,
+            if self.stable { "" } else { " UNSTABLE" }
+        )
+    }
+}
+
+/// [`Resimulated`] of a design.
 pub fn resimulated_distance(
     design: &shrink_morph::commands::design::Design,
     material: &shrink_morph::profiles::Material,
     path: &std::path::Path,
-) -> shrink_morph::Result<shrink_morph::formats::report::Distance> {
+) -> shrink_morph::Result<Resimulated> {
     use shrink_morph::simulate::{solve_equilibrium, NewtonOptions, ShellModel};
     // The plate's own material: `--layers auto` may have chosen another layer count.
     let material = design.plate.material.as_ref().unwrap_or(material);
@@ -109,7 +129,10 @@ pub fn resimulated_distance(
         &design.target.positions,
         &NewtonOptions::default(),
     )?;
-    Ok(shrink_morph::commands::design::distances(&design.target, &eq.positions).1)
+    Ok(Resimulated {
+        distance: shrink_morph::commands::design::distances(&design.target, &eq.positions).1,
+        stable: eq.stable,
+    })
 }
 
 /// `θ2=0 avg/max % → avg/max %`: the distances of a design report.

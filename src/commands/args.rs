@@ -125,6 +125,12 @@ pub struct DesignOptions {
     /// stops (0.1 % over 5 steps instead of 1 %). 0: always go on that long.
     #[arg(long = "accuracy-goal", value_name = "PCT", default_value_t = crate::inverse::DEFAULT_ACCURACY_GOAL_PCT)]
     pub accuracy_goal: f64,
+    /// Goal for the farthest vertex (distance to the target, % of its bounding-box
+    /// diagonal): when the optimized plate ends farther at some vertex (a rim that rolls),
+    /// up to 3 more passes weigh the far vertices more, trading a little average distance
+    /// for a smaller maximum.
+    #[arg(long = "max-distance-goal", value_name = "PCT", default_value_t = crate::inverse::worst::DEFAULT_MAX_DISTANCE_GOAL_PCT)]
+    pub max_distance_goal: f64,
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,

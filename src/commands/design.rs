@@ -84,6 +84,12 @@ pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
             o.accuracy_goal
         )));
     }
+    if !(o.max_distance_goal.is_finite() && o.max_distance_goal > 0.0) {
+        return Err(Error::usage(format!(
+            "--max-distance-goal must be a positive percentage, got {}",
+            o.max_distance_goal
+        )));
+    }
     if o.min_faces == 0 {
         return Err(Error::usage("--min-faces must be at least 1"));
     }
@@ -282,6 +288,11 @@ pub fn compute(
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
     let mut best: Option<(usize, inverse::InverseResult)> = None;
     let mut gauss_newton = 0;
+    let diagonal = target.bounding_box_diagonal();
+    let inverse_options = InverseOptions {
+        far_distance: args.options.accuracy_goal / 100.0 * diagonal,
+        ..InverseOptions::default()
+    };
     for &candidate in &order {
         let mut forward =
             ShellEquilibrium::new(&candidates[candidate].1, NewtonOptions::default())?;
@@ -291,10 +302,7 @@ pub fn compute(
             &objective,
             &zero,
             &initial[candidate].0,
-            &InverseOptions {
-                far_distance: args.options.accuracy_goal / 100.0 * target.bounding_box_diagonal(),
-                ..InverseOptions::default()
-            },
+            &inverse_options,
             |i, f, dec, step| {
                 if verbose {
                     eprintln!(
@@ -329,7 +337,50 @@ pub fn compute(
             best = Some((candidate, result));
         }
     }
-    let (chosen, result) = best.expect("at least one candidate is optimized");
+    let (chosen, mut result) = best.expect("at least one candidate is optimized");
+    report.max_distance_goal_pct = args.options.max_distance_goal;
+    let max_goal = args.options.max_distance_goal / 100.0 * diagonal;
+    if objective
+        .vertex_distances(&result.positions)
+        .iter()
+        .any(|&d| d > max_goal)
+    {
+        let mut forward = ShellEquilibrium::new(&candidates[chosen].1, NewtonOptions::default())?;
+        let optimized_steps = result.iterations;
+        let percent = |mm: f64| 100.0 * mm / diagonal;
+        let worst = inverse::worst::reduce_worst_distance(
+            &mut forward,
+            &objective,
+            result,
+            max_goal,
+            // The passes trade average for maximum: they stop at the first slow progress.
+            &InverseOptions {
+                far_distance: f64::INFINITY,
+                ..inverse_options.clone()
+            },
+            |pass, average, max, kept| {
+                if verbose {
+                    eprintln!(
+                        "worst-vertex pass {pass}: {:.3} / {:.3} % ({})",
+                        percent(average),
+                        percent(max),
+                        if kept { "kept" } else { "not kept" }
+                    );
+                }
+                spinner.set_message(format!(
+                    "worst-vertex pass {pass}: max {:.2} %",
+                    percent(max)
+                ));
+            },
+        )?;
+        gauss_newton += worst.result.iterations - optimized_steps;
+        report.iterations.worst_vertex_passes = worst.passes;
+        report.distance_before_worst_vertex_passes = Some(report::Distance {
+            avg_pct: percent(worst.average_before),
+            max_pct: percent(worst.max_before),
+        });
+        result = worst.result;
+    }
     if result.kept_start {
         eprintln!(
             "warning: {}: the θ2 optimization ended on a shape farther from the target than θ2 = 0 \
@@ -428,6 +479,11 @@ pub fn print_summary(report: &Report, dir: &Path) {
         report.distance_initial.max_pct,
         report.iterations.newton_initial
     );
+    // What METHOD.md's optimization reached, before any worst-vertex pass.
+    let method_optimized = report
+        .distance_before_worst_vertex_passes
+        .as_ref()
+        .unwrap_or(&report.distance_optimized);
     if !report.layer_candidates.is_empty() {
         let tried: Vec<String> = report
             .layer_candidates
@@ -438,7 +494,7 @@ pub fn print_summary(report: &Report, dir: &Path) {
                     .as_ref()
                     .map(|d| format!(" → {:.2} / {:.2}", d.avg_pct, d.max_pct))
                     .unwrap_or_default();
-                let chosen = c.distance_optimized.as_ref() == Some(&report.distance_optimized);
+                let chosen = c.distance_optimized.as_ref() == Some(method_optimized);
                 format!(
                     "{} layers {:.2} / {:.2}{optimized}{}",
                     c.layers,
@@ -457,6 +513,15 @@ pub fn print_summary(report: &Report, dir: &Path) {
         report.distance_optimized.max_pct,
         report.iterations.gauss_newton
     );
+    if report.iterations.worst_vertex_passes > 0 {
+        eprintln!(
+            "  worst-vertex passes: {} (from {:.2} / {:.2}, farthest-vertex goal {:.2} %)",
+            report.iterations.worst_vertex_passes,
+            method_optimized.avg_pct,
+            method_optimized.max_pct,
+            report.max_distance_goal_pct
+        );
+    }
     if t.trajectories + t.ordering + t.gcode > 0.0 {
         eprintln!("  toolpaths       {:>10.2}", t.trajectories + t.ordering);
         eprintln!(

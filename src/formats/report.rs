@@ -40,6 +40,14 @@ pub struct Report {
     /// it the optimization stopped only on very slow progress.
     #[serde(default)]
     pub accuracy_goal_pct: f64,
+    /// Goal for the farthest vertex (% of the bbox diagonal): beyond it, worst-vertex passes
+    /// ran after the θ2 optimization.
+    #[serde(default)]
+    pub max_distance_goal_pct: f64,
+    /// Distance after METHOD.md's θ2 optimization, before the worst-vertex passes (only when
+    /// passes ran; `distance_optimized` is the distance after them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_before_worst_vertex_passes: Option<Distance>,
     /// Largest |θ2| of the written plate (radians).
     #[serde(default)]
     pub theta2_max_rad: f64,
@@ -93,8 +101,11 @@ pub struct Distance {
 pub struct Iterations {
     /// Newton iterations of the θ2 = 0 equilibrium solve.
     pub newton_initial: usize,
-    /// Sparse Gauss-Newton steps of the θ2 optimization.
+    /// Sparse Gauss-Newton steps of the θ2 optimization (worst-vertex passes included).
     pub gauss_newton: usize,
+    /// Worst-vertex passes run after the θ2 optimization (see `--max-distance-goal`).
+    #[serde(default)]
+    pub worst_vertex_passes: usize,
 }
 
 /// One layer's toolpath statistics.

@@ -14,6 +14,7 @@
 mod kkt;
 pub mod orientation;
 pub mod shell;
+pub mod worst;
 
 use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
 use crate::{Error, Result};
@@ -79,6 +80,13 @@ pub trait EquilibriumModel {
         false
     }
 
+    /// Whether `x`, an equilibrium of θ, is stable: a strict local minimum of W, its exact
+    /// Hessian's free block positive definite. The default, true, suits models whose
+    /// equilibria are all stable.
+    fn is_stable(&mut self, _x: &[f64], _theta: &[f64]) -> bool {
+        true
+    }
+
     /// Solves with the factorization of the last successful
     /// [`EquilibriumModel::factorize_hessian`], over the free coordinates in increasing order.
     fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
@@ -134,19 +142,22 @@ impl Objective {
             .sum()
     }
 
-    /// Average Euclidean distance between `x` and the target over vertices (three coordinates
-    /// each), unweighted: the average that report.json gives (in % of the bbox diagonal).
-    pub fn average_vertex_distance(&self, x: &[f64]) -> f64 {
-        let vertices = x.len() / 3;
-        let total: f64 = x
-            .chunks_exact(3)
+    /// Euclidean distance between `x` and the target at each vertex (three coordinates each).
+    pub fn vertex_distances(&self, x: &[f64]) -> Vec<f64> {
+        x.chunks_exact(3)
             .zip(self.target.chunks_exact(3))
             .map(|(p, q)| {
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                 (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
             })
-            .sum();
-        total / vertices.max(1) as f64
+            .collect()
+    }
+
+    /// Average of [`Objective::vertex_distances`], unweighted: the average that report.json
+    /// gives (in % of the bbox diagonal).
+    pub fn average_vertex_distance(&self, x: &[f64]) -> f64 {
+        let d = self.vertex_distances(x);
+        d.iter().sum::<f64>() / d.len().max(1) as f64
     }
 
     /// Regularization wM θᵀMθθ + wL θᵀLθ.
@@ -1168,6 +1179,8 @@ mod tests {
         /// coordinate.
         far_branch_from: Option<Vec<f64>>,
         far_beyond: f64,
+        /// Equilibria other than those of θ = 0 are reported unstable.
+        unstable_unless_zero: bool,
     }
 
     impl ToyModel {
@@ -1184,6 +1197,7 @@ mod tests {
                 fixed: vec![0],
                 far_branch_from: None,
                 far_beyond: 0.0,
+                unstable_unless_zero: false,
             }
         }
     }
@@ -1240,6 +1254,9 @@ mod tests {
                 linalg::from_triplets(n, n, &hxx),
                 linalg::from_triplets(n, self.coupling.ncols(), &hxt),
             ))
+        }
+        fn is_stable(&mut self, _x: &[f64], theta: &[f64]) -> bool {
+            !self.unstable_unless_zero || theta.iter().all(|&t| t == 0.0)
         }
         fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix> {
             Ok(self.second_derivatives(x, theta)?.0)
@@ -1573,6 +1590,93 @@ mod tests {
             accelerated.iterations,
             plain.iterations
         );
+    }
+
+    #[test]
+    fn worst_vertex_passes_lower_the_largest_distance_and_only_run_beyond_the_goal() {
+        // 7 "vertices" of 3 coordinates, an unreachable target: METHOD.md's least squares
+        // leaves one vertex farther than the others.
+        let (mut model, objective) = unreachable_problem(21, 1.0);
+        let options = InverseOptions::default();
+        let optimized = optimize(
+            &mut model,
+            &objective,
+            &[0.0; 5],
+            &[0.0; 21],
+            &options,
+            |_, _, _, _| {},
+        )
+        .unwrap();
+        let distances = objective.vertex_distances(&optimized.positions);
+        let max0 = distances.iter().copied().fold(0.0, f64::max);
+        let avg0 = distances.iter().sum::<f64>() / distances.len() as f64;
+
+        // Within the goal: nothing runs, the plate is the optimized one.
+        let within = worst::reduce_worst_distance(
+            &mut model,
+            &objective,
+            optimized.clone(),
+            1.01 * max0,
+            &options,
+            |_, _, _, _| panic!("no pass within the goal"),
+        )
+        .unwrap();
+        assert_eq!(within.passes, 0);
+        assert_eq!(within.result.theta, optimized.theta);
+        assert_eq!(within.result.iterations, optimized.iterations);
+
+        // Beyond it: passes run and keep the plate with the smallest maximum.
+        let mut reported = Vec::new();
+        let passes = worst::reduce_worst_distance(
+            &mut model,
+            &objective,
+            optimized.clone(),
+            0.5 * max0,
+            &options,
+            |pass, average, worst, kept| reported.push((pass, average, worst, kept)),
+        )
+        .unwrap();
+        // The goal is out of reach: every pass runs.
+        assert_eq!(passes.passes, worst::MAX_PASSES);
+        assert_eq!(reported.len(), passes.passes);
+        assert_eq!((passes.max_before, passes.average_before), (max0, avg0));
+        let after = objective.vertex_distances(&passes.result.positions);
+        let max1 = after.iter().copied().fold(0.0, f64::max);
+        let avg1 = after.iter().sum::<f64>() / after.len() as f64;
+        let best_kept = reported
+            .iter()
+            .filter(|r| r.3)
+            .map(|r| r.2)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(max1, best_kept);
+        assert!(max1 < 0.95 * max0, "largest distance {max0} → {max1}");
+        assert!(avg1 <= worst::AVERAGE_GROWTH_LIMIT * avg0);
+        // The plate returned is in equilibrium for its θ, and counts every pass's steps.
+        let x = model
+            .equilibrium(&passes.result.theta, &passes.result.positions)
+            .unwrap();
+        let moved = x
+            .iter()
+            .zip(&passes.result.positions)
+            .fold(0.0, |m: f64, (a, b)| m.max((a - b).abs()));
+        assert!(moved < 1e-10, "{moved}");
+        assert!(passes.result.iterations > optimized.iterations);
+        eprintln!("max {max0:.4} → {max1:.4}, average {avg0:.4} → {avg1:.4}, {reported:?}");
+
+        // Plates that would not stay in their shape are never kept: the optimized one stands.
+        model.unstable_unless_zero = true;
+        let unstable = worst::reduce_worst_distance(
+            &mut model,
+            &objective,
+            optimized.clone(),
+            0.5 * max0,
+            &options,
+            |_, _, _, kept| assert!(!kept),
+        )
+        .unwrap();
+        assert_eq!(unstable.passes, worst::MAX_PASSES);
+        assert_eq!(unstable.result.theta, optimized.theta);
+        assert_eq!(unstable.result.positions, optimized.positions);
     }
 
     #[test]

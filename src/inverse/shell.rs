@@ -186,6 +186,12 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         factorized
     }
 
+    fn is_stable(&mut self, x: &[f64], theta: &[f64]) -> bool {
+        // The Cholesky factorization with the solves' own 1e-10 shift succeeds exactly when
+        // the equilibrium is stable (as `Equilibrium::stable` tells after a solve).
+        self.factorize_hessian(x, theta)
+    }
+
     fn factorize_hessian_indefinite(&mut self, x: &[f64], theta: &[f64]) -> bool {
         self.factorized_at = None;
         self.solver

@@ -1,0 +1,153 @@
+//! Worst-vertex passes after the θ2 optimization: our addition to METHOD.md §4 (README,
+//! "Where we depart from METHOD.md").
+//!
+//! METHOD.md's objective weighs each vertex's squared distance by its lumped area, so a few
+//! vertices can end far from the target while the average is small: on the 100 × 10 mm cap
+//! a rim rolls 5.6 mm (3.97 % of the diagonal) at an average of 0.28 %. Weighting those
+//! vertices more finds plates whose farthest vertex is much closer for a slightly larger
+//! average. When the farthest vertex is beyond the goal, the optimization runs again from
+//! the best plate so far, with the weight of every vertex farther than half the goal
+//! multiplied by (d / (goal/2))², the factors of earlier passes kept (iteratively reweighted
+//! least squares, a step of Lawson's algorithm towards the minimax fit, restricted to the far
+//! vertices). A pass's plate replaces the best only if it is stable from the target, lowers
+//! the maximum and keeps the average within [`AVERAGE_GROWTH_LIMIT`]. A pass that fails
+//! leaves the factors raised, so the next one pulls the same vertices harder.
+//!
+//! Shallow targets at 10 layers are multistable (their rims roll one way or the other), and
+//! which pass succeeds varies with the mesh: see README, "Where we depart from METHOD.md".
+
+use super::{optimize, EquilibriumModel, InverseOptions, InverseResult, Objective};
+use crate::Result;
+
+/// Default goal for the farthest vertex (% of the target's bounding-box diagonal): the
+/// passes run only when the optimized plate ends farther than this at some vertex.
+pub const DEFAULT_MAX_DISTANCE_GOAL_PCT: f64 = 3.0;
+
+/// At most this many passes (each a whole optimization, warm-started). On the 100 × 10 mm cap
+/// of 1536 faces one pass took the maximum from 3.97 to 2.75 %; meshed from 8 rings instead
+/// of 16, the third pass was the first to reach the goal (3.93 → 3.36 → unstable → 2.78 %).
+pub const MAX_PASSES: usize = 3;
+
+/// Vertices farther than this fraction of the goal get heavier. Chosen on the 100 × 10 mm
+/// cap: at 1 (only the vertices beyond the goal) its maximum went 3.97 → 3.43 % in a pass, at
+/// 0.5 to 2.75 %. Lower values weigh more of the plate and moved the maximum erratically
+/// (0.1: 3.36 → 1.57 % on a finer mesh of the cap, 3.93 → 2.44 % on a coarser one, and a
+/// 100 × 8 mm cap no lower than 4.2 %).
+pub const REWEIGHT_FROM: f64 = 0.5;
+
+/// A pass's plate is kept only if its average distance is at most this multiple of the
+/// optimized plate's: the passes trade some average for the maximum, not all of it (the
+/// cap: 0.284 → 0.380 %).
+pub const AVERAGE_GROWTH_LIMIT: f64 = 1.5;
+
+/// What [`reduce_worst_distance`] did.
+#[derive(Debug, Clone)]
+pub struct WorstVertexPasses {
+    /// The plate with the smallest maximum distance (the optimized one when no pass beat it).
+    /// Its iteration count, seconds and timings cover the optimization and every pass; its
+    /// objective history is that of the run that produced it.
+    pub result: InverseResult,
+    /// Passes run.
+    pub passes: usize,
+    /// Largest vertex distance before the passes (the positions' unit).
+    pub max_before: f64,
+    /// Average vertex distance before the passes.
+    pub average_before: f64,
+}
+
+/// Largest and average vertex distance of `x` to the objective's target.
+fn worst_and_average(objective: &Objective, x: &[f64]) -> (f64, f64) {
+    let d = objective.vertex_distances(x);
+    let worst = d.iter().copied().fold(0.0, f64::max);
+    (worst, d.iter().sum::<f64>() / d.len().max(1) as f64)
+}
+
+/// Runs worst-vertex passes on `optimized` (the result of [`optimize`] on `objective`) while
+/// its farthest vertex is beyond `goal` (the positions' unit). `on_pass(pass, average,
+/// worst, kept)` reports each pass's distances and whether its plate became the best.
+pub fn reduce_worst_distance<M: EquilibriumModel>(
+    model: &mut M,
+    objective: &Objective,
+    optimized: InverseResult,
+    goal: f64,
+    options: &InverseOptions,
+    mut on_pass: impl FnMut(usize, f64, f64, bool),
+) -> Result<WorstVertexPasses> {
+    let (max_before, average_before) = worst_and_average(objective, &optimized.positions);
+    let threshold = REWEIGHT_FROM * goal;
+    let base_total: f64 = objective.position_mass.iter().step_by(3).sum();
+    // Per-vertex weight factors over METHOD.md's lumped areas, kept across passes.
+    let mut factors = vec![1.0; optimized.positions.len() / 3];
+    let mut weighted = objective.clone();
+    let mut best_max = max_before;
+    let mut passes = 0;
+    let (mut iterations, mut seconds) = (optimized.iterations, optimized.seconds);
+    let mut timings = optimized.timings.clone();
+    let mut best = optimized;
+    while best_max > goal && passes < MAX_PASSES {
+        // From the best plate's distances: after a pass that failed, the same far vertices
+        // weigh more again, so the next pass pulls them harder.
+        for (factor, d) in factors
+            .iter_mut()
+            .zip(objective.vertex_distances(&best.positions))
+        {
+            *factor *= (d / threshold).max(1.0).powi(2);
+        }
+        let total: f64 = objective
+            .position_mass
+            .iter()
+            .step_by(3)
+            .zip(&factors)
+            .map(|(m, f)| m * f)
+            .sum();
+        // Same total mass as METHOD.md's M, so the regularization weighs as much as before.
+        let scale = base_total / total;
+        for ((w, m), f) in weighted
+            .position_mass
+            .iter_mut()
+            .zip(&objective.position_mass)
+            .zip(factors.iter().flat_map(|f| [f; 3]))
+        {
+            *w = m * f * scale;
+        }
+        // A pass is an attempt: when its solves fail, the plate optimized so far stands.
+        let Ok(next) = optimize(
+            model,
+            &weighted,
+            &best.theta,
+            &best.positions,
+            options,
+            |_, _, _, _| {},
+        ) else {
+            break;
+        };
+        passes += 1;
+        iterations += next.iterations;
+        seconds += next.seconds;
+        timings.steps_s += next.timings.steps_s;
+        timings.kkt_s += next.timings.kkt_s;
+        timings.trials += next.timings.trials;
+        timings.trials_s += next.timings.trials_s;
+        let (worst, average) = worst_and_average(objective, &next.positions);
+        // A plate that would not stay in that shape is no plate.
+        let stable = model.is_stable(&next.positions, &next.theta);
+        let kept_average = average <= AVERAGE_GROWTH_LIMIT * average_before;
+        let kept = stable && kept_average && worst < best_max;
+        on_pass(passes, average, worst, kept);
+        if kept {
+            best_max = worst;
+            best = next;
+            // It is not the θ = 0 plate the optimization may have kept, whatever its pass did.
+            best.kept_start = false;
+        }
+    }
+    best.iterations = iterations;
+    best.seconds = seconds;
+    best.timings = timings;
+    Ok(WorstVertexPasses {
+        result: best,
+        passes,
+        max_before,
+        average_before,
+    })
+}
