@@ -4,7 +4,9 @@
 //! optimization, and the written plate re-simulated from the target (the figure that must be
 //! at most 0.5 % average and 3 % maximum of the bounding-box diagonal).
 //!
-//! Run: `cargo run --release --example bench_unseen [NAME ...]` (default: all).
+//! Run: `cargo run --release --example bench_unseen [--variants] [NAME ...]` (default: all
+//! of the main set). `--variants` runs instead the same kinds of surface at other depths and
+//! mesh resolutions, which show how far the default settings carry beyond the main set.
 
 #[path = "bench_common/mod.rs"]
 mod bench_common;
@@ -38,17 +40,58 @@ fn surfaces() -> Vec<(&'static str, TriMesh)> {
     ]
 }
 
+/// Neighbours of the main set: the shallow end (where a 10-layer plate's curl along its
+/// paths is much tighter than the target) and other ring or cell counts of the same surfaces.
+fn variants() -> Vec<(&'static str, TriMesh)> {
+    let ok = |m: shrink_morph::Result<TriMesh>| m.expect("valid shape parameters");
+    vec![
+        (
+            "cap-100x6",
+            ok(shapes::spherical_cap_with_width(100.0, 6.0, 16)),
+        ),
+        (
+            "cap-100x8",
+            ok(shapes::spherical_cap_with_width(100.0, 8.0, 16)),
+        ),
+        (
+            "cap-100x12",
+            ok(shapes::spherical_cap_with_width(100.0, 12.0, 16)),
+        ),
+        (
+            "cap-100x10-r8",
+            ok(shapes::spherical_cap_with_width(100.0, 10.0, 8)),
+        ),
+        (
+            "cap-100x10-r12",
+            ok(shapes::spherical_cap_with_width(100.0, 10.0, 12)),
+        ),
+        (
+            "cap-100x10-r24",
+            ok(shapes::spherical_cap_with_width(100.0, 10.0, 24)),
+        ),
+        ("saddle-100x8-c16", ok(shapes::saddle(100.0, 8.0, 16))),
+        ("saddle-100x15-c32", ok(shapes::saddle(100.0, 15.0, 32))),
+        ("bump-100x10-r24", ok(shapes::bump(100.0, 10.0, 20.0, 24))),
+    ]
+}
+
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
     shrink_morph::commands::on_pool_thread(run);
 }
 
 fn run() {
-    let wanted: Vec<String> = std::env::args().skip(1).collect();
+    let mut wanted: Vec<String> = std::env::args().skip(1).collect();
+    let set = if let Some(at) = wanted.iter().position(|a| a == "--variants") {
+        wanted.remove(at);
+        variants()
+    } else {
+        surfaces()
+    };
     let dir = std::env::temp_dir().join(format!("shrink-morph-unseen-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temporary directory");
     let mut worst = (0.0f64, 0.0f64);
-    for (name, mesh) in surfaces() {
+    for (name, mesh) in set {
         if !wanted.is_empty() && !wanted.iter().any(|w| w == name) {
             continue;
         }
@@ -88,7 +131,7 @@ fn run() {
                 };
                 let layers = d.plate.material.as_ref().map_or(0, |m| m.print.layers);
                 println!(
-                    "{name:14} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | max |θ2| {:.2} rad | re-simulated {verdict}",
+                    "{name:17} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | max |θ2| {:.2} rad | re-simulated {verdict}",
                     r.faces,
                     r.timings_s.parameterization,
                     r.timings_s.simulation,
@@ -98,7 +141,7 @@ fn run() {
                     r.theta2_max_rad,
                 );
             }
-            Err(e) => println!("{name:14} error: {e}"),
+            Err(e) => println!("{name:17} error: {e}"),
         }
     }
     println!(

@@ -303,15 +303,7 @@ pub fn compute(
             &zero,
             &initial[candidate].0,
             &inverse_options,
-            |i, f, dec, step| {
-                if verbose {
-                    eprintln!(
-                        "gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",
-                        optimization_started.elapsed().as_secs_f64()
-                    );
-                }
-                spinner.set_message(format!("step {i}: objective {f:.3e}, decrement {dec:.1e}"));
-            },
+            gauss_newton_reporter(verbose, "", optimization_started, &spinner),
         )?;
         gauss_newton += result.iterations;
         if verbose {
@@ -358,6 +350,7 @@ pub fn compute(
                 far_distance: f64::INFINITY,
                 ..inverse_options.clone()
             },
+            gauss_newton_reporter(verbose, "worst-vertex pass: ", Instant::now(), &spinner),
             |pass, average, max, kept| {
                 if verbose {
                     eprintln!(
@@ -414,6 +407,27 @@ pub fn compute(
         simulated,
         report,
     })
+}
+
+/// What a Gauss-Newton step reports: a line on stderr under `SHRINK_MORPH_VERBOSE`, the
+/// spinner's message always. `prefix` tells the optimization's steps from a pass's.
+fn gauss_newton_reporter<'a>(
+    verbose: bool,
+    prefix: &'a str,
+    started: Instant,
+    spinner: &'a indicatif::ProgressBar,
+) -> impl FnMut(usize, f64, f64, f64) + 'a {
+    move |i, f, dec, step| {
+        if verbose {
+            eprintln!(
+                "{prefix}gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",
+                started.elapsed().as_secs_f64()
+            );
+        }
+        spinner.set_message(format!(
+            "{prefix}step {i}: objective {f:.3e}, decrement {dec:.1e}"
+        ));
+    }
 }
 
 /// Default output directory: `<stem>.morph/` next to the target.

@@ -1618,6 +1618,7 @@ mod tests {
             optimized.clone(),
             1.01 * max0,
             &options,
+            |_, _, _, _| panic!("no step within the goal"),
             |_, _, _, _| panic!("no pass within the goal"),
         )
         .unwrap();
@@ -1627,12 +1628,14 @@ mod tests {
 
         // Beyond it: passes run and keep the plate with the smallest maximum.
         let mut reported = Vec::new();
+        let mut steps_reported = 0;
         let passes = worst::reduce_worst_distance(
             &mut model,
             &objective,
             optimized.clone(),
             0.5 * max0,
             &options,
+            |_, _, _, _| steps_reported += 1,
             |pass, average, worst, kept| reported.push((pass, average, worst, kept)),
         )
         .unwrap();
@@ -1661,6 +1664,11 @@ mod tests {
             .fold(0.0, |m: f64, (a, b)| m.max((a - b).abs()));
         assert!(moved < 1e-10, "{moved}");
         assert!(passes.result.iterations > optimized.iterations);
+        // Every pass's steps reach the caller's step callback.
+        assert_eq!(
+            steps_reported,
+            passes.result.iterations - optimized.iterations
+        );
         eprintln!("max {max0:.4} → {max1:.4}, average {avg0:.4} → {avg1:.4}, {reported:?}");
 
         // Plates that would not stay in their shape are never kept: the optimized one stands.
@@ -1671,6 +1679,7 @@ mod tests {
             optimized.clone(),
             0.5 * max0,
             &options,
+            |_, _, _, _| {},
             |_, _, _, kept| assert!(!kept),
         )
         .unwrap();

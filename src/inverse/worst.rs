@@ -63,14 +63,16 @@ fn worst_and_average(objective: &Objective, x: &[f64]) -> (f64, f64) {
 }
 
 /// Runs worst-vertex passes on `optimized` (the result of [`optimize`] on `objective`) while
-/// its farthest vertex is beyond `goal` (the positions' unit). `on_pass(pass, average,
-/// worst, kept)` reports each pass's distances and whether its plate became the best.
+/// its farthest vertex is beyond `goal` (the positions' unit). `on_step` gets each pass's
+/// Gauss-Newton steps as [`optimize`] reports them; `on_pass(pass, average, worst, kept)`
+/// each pass's distances and whether its plate became the best.
 pub fn reduce_worst_distance<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     optimized: InverseResult,
     goal: f64,
     options: &InverseOptions,
+    mut on_step: impl FnMut(usize, f64, f64, f64),
     mut on_pass: impl FnMut(usize, f64, f64, bool),
 ) -> Result<WorstVertexPasses> {
     let (max_before, average_before) = worst_and_average(objective, &optimized.positions);
@@ -117,7 +119,7 @@ pub fn reduce_worst_distance<M: EquilibriumModel>(
             &best.theta,
             &best.positions,
             options,
-            |_, _, _, _| {},
+            &mut on_step,
         ) else {
             break;
         };
