@@ -17,61 +17,46 @@ use shrink_morph::commands::design::{compute, material_with_layers};
 use shrink_morph::mesh::{shapes, write_obj, TriMesh};
 use shrink_morph::progress::Progress;
 
+/// The 100 mm wide surfaces, from their analytic definitions (fixed, valid parameters).
+fn cap(height_mm: f64, rings: usize) -> TriMesh {
+    shapes::spherical_cap_with_width(100.0, height_mm, rings).expect("valid cap")
+}
+
+fn saddle(amplitude_mm: f64, cells: usize) -> TriMesh {
+    shapes::saddle(100.0, amplitude_mm, cells).expect("valid saddle")
+}
+
+fn bump(height_mm: f64, spread_mm: f64, rings: usize) -> TriMesh {
+    shapes::bump(100.0, height_mm, spread_mm, rings).expect("valid bump")
+}
+
+/// The main set: caps, saddles and bumps of several depths.
 fn surfaces() -> Vec<(&'static str, TriMesh)> {
-    let ok = |m: shrink_morph::Result<TriMesh>| m.expect("valid shape parameters");
     vec![
-        (
-            "cap-100x10",
-            ok(shapes::spherical_cap_with_width(100.0, 10.0, 16)),
-        ),
-        (
-            "cap-100x20",
-            ok(shapes::spherical_cap_with_width(100.0, 20.0, 16)),
-        ),
-        (
-            "cap-100x30",
-            ok(shapes::spherical_cap_with_width(100.0, 30.0, 16)),
-        ),
-        ("saddle-100x8", ok(shapes::saddle(100.0, 8.0, 24))),
-        ("saddle-100x15", ok(shapes::saddle(100.0, 15.0, 24))),
-        ("saddle-100x20", ok(shapes::saddle(100.0, 20.0, 24))),
-        ("bump-100x10", ok(shapes::bump(100.0, 10.0, 20.0, 16))),
-        ("bump-100x15", ok(shapes::bump(100.0, 15.0, 18.0, 16))),
+        ("cap-100x10", cap(10.0, 16)),
+        ("cap-100x20", cap(20.0, 16)),
+        ("cap-100x30", cap(30.0, 16)),
+        ("saddle-100x8", saddle(8.0, 24)),
+        ("saddle-100x15", saddle(15.0, 24)),
+        ("saddle-100x20", saddle(20.0, 24)),
+        ("bump-100x10", bump(10.0, 20.0, 16)),
+        ("bump-100x15", bump(15.0, 18.0, 16)),
     ]
 }
 
 /// Neighbours of the main set: the shallow end (where a 10-layer plate's curl along its
 /// paths is much tighter than the target) and other ring or cell counts of the same surfaces.
 fn variants() -> Vec<(&'static str, TriMesh)> {
-    let ok = |m: shrink_morph::Result<TriMesh>| m.expect("valid shape parameters");
     vec![
-        (
-            "cap-100x6",
-            ok(shapes::spherical_cap_with_width(100.0, 6.0, 16)),
-        ),
-        (
-            "cap-100x8",
-            ok(shapes::spherical_cap_with_width(100.0, 8.0, 16)),
-        ),
-        (
-            "cap-100x12",
-            ok(shapes::spherical_cap_with_width(100.0, 12.0, 16)),
-        ),
-        (
-            "cap-100x10-r8",
-            ok(shapes::spherical_cap_with_width(100.0, 10.0, 8)),
-        ),
-        (
-            "cap-100x10-r12",
-            ok(shapes::spherical_cap_with_width(100.0, 10.0, 12)),
-        ),
-        (
-            "cap-100x10-r24",
-            ok(shapes::spherical_cap_with_width(100.0, 10.0, 24)),
-        ),
-        ("saddle-100x8-c16", ok(shapes::saddle(100.0, 8.0, 16))),
-        ("saddle-100x15-c32", ok(shapes::saddle(100.0, 15.0, 32))),
-        ("bump-100x10-r24", ok(shapes::bump(100.0, 10.0, 20.0, 24))),
+        ("cap-100x6", cap(6.0, 16)),
+        ("cap-100x8", cap(8.0, 16)),
+        ("cap-100x12", cap(12.0, 16)),
+        ("cap-100x10-r8", cap(10.0, 8)),
+        ("cap-100x10-r12", cap(10.0, 12)),
+        ("cap-100x10-r24", cap(10.0, 24)),
+        ("saddle-100x8-c16", saddle(8.0, 16)),
+        ("saddle-100x15-c32", saddle(15.0, 32)),
+        ("bump-100x10-r24", bump(10.0, 20.0, 24)),
     ]
 }
 
