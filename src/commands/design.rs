@@ -551,15 +551,10 @@ pub fn print_summary(report: &Report, dir: &Path) {
     }
 }
 
-/// Largest vertex distance (% of the target's bounding-box diagonal) above which the summary
-/// suggests a thicker plate even when the average meets the goal: the bound #10 sets for
-/// unseen targets. The 100 × 10 mm cap ends 0.284 / 3.970 % with 10 layers (its rim rolls
-/// where the paths run along it), 0.140 / 1.303 % with 20.
-const THICKER_PLATE_MAX_PCT: f64 = 3.0;
-
 /// The summary's suggestion of `--layers auto`, when the layers were not already chosen by
 /// it and the plate ends far from the target: on average beyond the accuracy goal, or at
-/// some vertex beyond [`THICKER_PLATE_MAX_PCT`].
+/// some vertex beyond the farthest-vertex goal, which the worst-vertex passes did not reach
+/// (the 100 × 10 mm cap of 24 rings: 0.26 / 4.20 % with 10 layers, 0.15 / 1.69 % with 20).
 fn thicker_plate_note(report: &Report) -> Option<String> {
     if !report.layer_candidates.is_empty() {
         return None;
@@ -571,10 +566,10 @@ fn thicker_plate_note(report: &Report) -> Option<String> {
             "the plate ends above the accuracy goal ({:.2} % average)",
             report.accuracy_goal_pct
         )
-    } else if d.max_pct > THICKER_PLATE_MAX_PCT {
+    } else if d.max_pct > report.max_distance_goal_pct {
         format!(
-            "the plate ends {:.2} % from the target at its farthest vertex",
-            d.max_pct
+            "the plate ends {:.2} % from the target at its farthest vertex (goal {:.2} %)",
+            d.max_pct, report.max_distance_goal_pct
         )
     } else {
         return None;
@@ -650,19 +645,25 @@ mod tests {
     fn a_thicker_plate_is_suggested_when_the_average_or_the_worst_vertex_is_far() {
         let mut report = Report {
             accuracy_goal_pct: 0.3,
+            max_distance_goal_pct: 3.0,
             ..Report::default()
         };
         report.distance_optimized.avg_pct = 0.2;
         report.distance_optimized.max_pct = 1.5;
         assert_eq!(thicker_plate_note(&report), None);
-        // The 100 × 10 mm cap: the average meets the goal, its rim does not.
-        report.distance_optimized.avg_pct = 0.284;
-        report.distance_optimized.max_pct = 3.97;
+        // The 100 × 10 mm cap of 24 rings: the average meets the goal, its rim does not.
+        report.distance_optimized.avg_pct = 0.262;
+        report.distance_optimized.max_pct = 4.2;
         let note = thicker_plate_note(&report).unwrap();
         assert!(
-            note.contains("3.97 %") && note.contains("--layers auto"),
+            note.contains("4.20 % from the target at its farthest vertex (goal 3.00 %)")
+                && note.contains("--layers auto"),
             "{note}"
         );
+        // The user's farthest-vertex goal, not a fixed one, decides.
+        report.max_distance_goal_pct = 5.0;
+        assert_eq!(thicker_plate_note(&report), None);
+        report.max_distance_goal_pct = 3.0;
         report.distance_optimized.avg_pct = 0.35;
         report.distance_optimized.max_pct = 1.5;
         let note = thicker_plate_note(&report).unwrap();
