@@ -286,7 +286,8 @@ pub fn compute(
     report.theta2_limit_rad = args.options.theta2_limit;
     report.accuracy_goal_pct = args.options.accuracy_goal;
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
-    let mut best: Option<(usize, inverse::InverseResult)> = None;
+    // The best candidate so far, with its equilibrium model (the worst-vertex passes reuse it).
+    let mut best: Option<(usize, inverse::InverseResult, ShellEquilibrium)> = None;
     let mut gauss_newton = 0;
     let diagonal = target.bounding_box_diagonal();
     let inverse_options = InverseOptions {
@@ -325,55 +326,54 @@ pub fn compute(
                 Some(distances(&target, &to_points(&result.positions)).1);
         }
         let value = |r: &inverse::InverseResult| objective.value(&r.positions, &r.theta);
-        if best.as_ref().is_none_or(|(_, b)| value(&result) < value(b)) {
-            best = Some((candidate, result));
+        if best
+            .as_ref()
+            .is_none_or(|(_, b, _)| value(&result) < value(b))
+        {
+            best = Some((candidate, result, forward));
         }
     }
-    let (chosen, mut result) = best.expect("at least one candidate is optimized");
+    let (chosen, result, mut forward) = best.expect("at least one candidate is optimized");
     report.max_distance_goal_pct = args.options.max_distance_goal;
     let max_goal = args.options.max_distance_goal / 100.0 * diagonal;
-    if objective
-        .vertex_distances(&result.positions)
-        .iter()
-        .any(|&d| d > max_goal)
-    {
-        let mut forward = ShellEquilibrium::new(&candidates[chosen].1, NewtonOptions::default())?;
-        let optimized_steps = result.iterations;
-        let percent = |mm: f64| 100.0 * mm / diagonal;
-        let worst = inverse::worst::reduce_worst_distance(
-            &mut forward,
-            &objective,
-            result,
-            max_goal,
-            // The passes trade average for maximum: they stop at the first slow progress.
-            &InverseOptions {
-                far_distance: f64::INFINITY,
-                ..inverse_options.clone()
-            },
-            gauss_newton_reporter(verbose, "worst-vertex pass: ", Instant::now(), &spinner),
-            |pass, average, max, kept| {
-                if verbose {
-                    eprintln!(
-                        "worst-vertex pass {pass}: {:.3} / {:.3} % ({})",
-                        percent(average),
-                        percent(max),
-                        if kept { "kept" } else { "not kept" }
-                    );
-                }
-                spinner.set_message(format!(
-                    "worst-vertex pass {pass}: max {:.2} %",
-                    percent(max)
-                ));
-            },
-        )?;
-        gauss_newton += worst.result.iterations - optimized_steps;
-        report.iterations.worst_vertex_passes = worst.passes;
+    let optimized_steps = result.iterations;
+    let percent = |mm: f64| 100.0 * mm / diagonal;
+    // Runs passes only while some vertex is beyond the goal.
+    let worst = inverse::worst::reduce_worst_distance(
+        &mut forward,
+        &objective,
+        result,
+        max_goal,
+        // The passes trade average for maximum: they stop at the first slow progress.
+        &InverseOptions {
+            far_distance: f64::INFINITY,
+            ..inverse_options
+        },
+        gauss_newton_reporter(verbose, "worst-vertex pass: ", Instant::now(), &spinner),
+        |pass, average, max, kept| {
+            if verbose {
+                eprintln!(
+                    "worst-vertex pass {pass}: {:.3} / {:.3} % ({})",
+                    percent(average),
+                    percent(max),
+                    if kept { "kept" } else { "not kept" }
+                );
+            }
+            spinner.set_message(format!(
+                "worst-vertex pass {pass}: max {:.2} %",
+                percent(max)
+            ));
+        },
+    )?;
+    gauss_newton += worst.result.iterations - optimized_steps;
+    report.iterations.worst_vertex_passes = worst.passes;
+    if worst.passes > 0 {
         report.distance_before_worst_vertex_passes = Some(report::Distance {
             avg_pct: percent(worst.average_before),
             max_pct: percent(worst.max_before),
         });
-        result = worst.result;
     }
+    let result = worst.result;
     if result.kept_start {
         eprintln!(
             "warning: {}: the θ2 optimization ended on a shape farther from the target than θ2 = 0 \
