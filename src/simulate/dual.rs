@@ -28,6 +28,8 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// Four-quadrant arctangent of `self / x`.
     fn atan2(self, x: Self) -> Self;
+    /// Sine and cosine.
+    fn sin_cos(self) -> (Self, Self);
 }
 
 impl Real for f64 {
@@ -46,6 +48,10 @@ impl Real for f64 {
     #[inline]
     fn atan2(self, x: Self) -> Self {
         f64::atan2(self, x)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
     }
 }
 
@@ -169,6 +175,11 @@ impl<const N: usize> Real for Dual<N> {
         self.chain(r, 0.5 / r)
     }
     #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.re.sin_cos();
+        (self.chain(s, c), self.chain(c, -s))
+    }
+    #[inline]
     fn atan2(self, x: Self) -> Self {
         // d atan2(y, x) = (x dy − y dx) / (x² + y²)
         let y = self;
@@ -221,11 +232,15 @@ mod tests {
 
     #[test]
     fn dual_derivatives_match_calculus() {
-        // f(x, y) = atan2(y, x) · sqrt(x² + y²) / (x·y) at (0.7, −1.3)
+        // f(x, y) = atan2(y, x) · sqrt(x² + y²) / (x·y) · sin x · cos y at (0.7, −1.3)
         let (x0, y0) = (0.7, -1.3);
-        let f = |x: Dual<2>, y: Dual<2>| y.atan2(x) * (x * x + y * y).sqrt() / (x * y);
+        let f = |x: Dual<2>, y: Dual<2>| {
+            y.atan2(x) * (x * x + y * y).sqrt() / (x * y) * x.sin_cos().0 * y.sin_cos().1
+        };
         let d = f(Dual::variable(x0, 0), Dual::variable(y0, 1));
-        let fr = |x: f64, y: f64| y.atan2(x) * (x * x + y * y).sqrt() / (x * y);
+        let fr = |x: f64, y: f64| {
+            y.atan2(x) * (x * x + y * y).sqrt() / (x * y) * x.sin_cos().0 * y.sin_cos().1
+        };
         let h = 1e-6;
         let dx = (fr(x0 + h, y0) - fr(x0 - h, y0)) / (2.0 * h);
         let dy = (fr(x0, y0 + h) - fr(x0, y0 - h)) / (2.0 * h);

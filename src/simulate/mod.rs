@@ -16,6 +16,7 @@
 
 pub mod dual;
 pub mod element;
+pub mod laminate;
 pub mod model;
 pub mod newton;
 pub mod pattern;
