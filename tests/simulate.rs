@@ -1014,3 +1014,61 @@ fn a_refused_solve_stops_before_its_last_iteration_and_an_accepted_one_is_unchan
         .fold(0.0, f64::max);
     assert!(apart < 0.01, "{apart} mm from the converged equilibrium");
 }
+
+#[test]
+fn a_plate_with_its_designed_layer_angles_given_is_the_designed_plate() {
+    // The printed-plate path (layer angles per face) and the designed stack (θ1 + t_k·θ2 from
+    // the vertices' θ2) are one laminate: same energy and gradient; and θ2 no longer counts.
+    let (model, x, theta2) = random_problem(3);
+    let layers = model.layer_count();
+    let angles: Vec<Vec<f64>> = model
+        .faces()
+        .iter()
+        .enumerate()
+        .map(|(f, face)| {
+            let t2 = face.iter().map(|&v| theta2[v]).sum::<f64>() / 3.0;
+            (0..layers)
+                .map(|k| {
+                    let t = k as f64 / (layers - 1) as f64 - 0.5;
+                    // Add π to some: a line direction, not a vector.
+                    model.theta1()[f]
+                        + t * t2
+                        + if f % 2 == 0 {
+                            std::f64::consts::PI
+                        } else {
+                            0.0
+                        }
+                })
+                .collect()
+        })
+        .collect();
+    let mut printed = random_problem(3).0;
+    printed.set_layer_angles(&angles).unwrap();
+    let zeros = vec![0.0; theta2.len()];
+    let (e_designed, e_printed) = (
+        model.energy(&x, &theta2).unwrap(),
+        printed.energy(&x, &zeros).unwrap(),
+    );
+    assert!(
+        (e_designed - e_printed).abs() < 1e-9 * e_designed.abs(),
+        "{e_designed} vs {e_printed}"
+    );
+    let (g1, g2) = (
+        model.gradient(&x, &theta2).unwrap(),
+        printed.gradient(&x, &theta2).unwrap(),
+    );
+    let scale = g1.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    assert!(g1
+        .iter()
+        .zip(&g2)
+        .all(|(a, b)| (a - b).abs() < 1e-9 * scale));
+    assert!(dense(&printed.hessian_x_theta2(&x, &theta2).unwrap())
+        .iter()
+        .flatten()
+        .all(|v| *v == 0.0));
+    // Wrong sizes are errors, not panics.
+    assert!(printed.set_layer_angles(&angles[1..]).is_err());
+    let mut short = angles.clone();
+    short[0].pop();
+    assert!(printed.set_layer_angles(&short).is_err());
+}

@@ -172,7 +172,11 @@ impl EquilibriumModel for ShellEquilibrium<'_> {
         } else {
             self.solver.free_hessian_at(self.model, &points, theta)
         };
-        Ok((hxx, self.solver.free_mixed_hessian_at(self.model, &points)))
+        Ok((
+            hxx,
+            self.solver
+                .free_mixed_hessian_at(self.model, &points, theta),
+        ))
     }
 
     fn factorize_hessian(&mut self, x: &[f64], theta: &[f64]) -> bool {

@@ -34,6 +34,7 @@
 //! normal: a surface that curves *towards* its normal has negative curvature.
 
 use super::dual::{cross, dot, scale, sub, Dual, Real, V3};
+use super::laminate::RestForms;
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// Number of unknowns of a face's stencil (6 vertices × 3 coordinates).
@@ -54,10 +55,6 @@ pub struct ElementMaterial {
     pub norm: Matrix3<f64>,
     /// Weight h²/3 of the bending term (mm²).
     pub bending_weight_mm2: f64,
-    /// B̄00 = −Δλ·λ1/h (mm⁻¹).
-    pub rest_b00: f64,
-    /// ∂B̄01/∂θ2 = (λ2² − λ1²)/(2h) (mm⁻¹ per radian).
-    pub rest_b01_per_theta2: f64,
 }
 
 impl ElementMaterial {
@@ -72,17 +69,28 @@ impl ElementMaterial {
         )
     }
 
-    /// Voigt vector of `S·B̄` for a face whose mean θ2 is `theta2_rad`.
+    /// The strains `S·ā` and `S·B̄` a face's rest forms set (or their derivatives, given
+    /// derivatives: the map is linear).
     #[inline]
-    pub fn rest_bending_strain(&self, theta2_rad: f64) -> Vector3<f64> {
-        self.voigt(self.rest_b00, 0.0, theta2_rad * self.rest_b01_per_theta2)
+    pub fn rest_strains(&self, forms: &RestForms) -> RestStrains {
+        let [a00, a11, a01] = forms.metric;
+        let [b00, b11, b01] = forms.curvature;
+        RestStrains {
+            membrane: self.voigt(a00, a11, a01),
+            bending: self.voigt(b00, b11, b01),
+        }
     }
+}
 
-    /// `∂(S·B̄)/∂θ2` in Voigt form (constant).
-    #[inline]
-    pub fn rest_bending_strain_per_theta2(&self) -> Vector3<f64> {
-        self.voigt(0.0, 0.0, self.rest_b01_per_theta2)
-    }
+/// What a face's rest forms subtract from its strains: the membrane strain is
+/// `S·FᵀF − S·ā`, the bending strain `S·FᵀΛF − S·B̄` (Voigt). The uniform stack's are
+/// `(1, 1, 0)` and `S·diag(−Δλ·λ1/h, 0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestStrains {
+    /// `S·ā` (Voigt).
+    pub membrane: Vector3<f64>,
+    /// `S·B̄` (Voigt, mm⁻¹).
+    pub bending: Vector3<f64>,
 }
 
 /// Rest data of one face, from the plate.
@@ -373,22 +381,41 @@ pub fn path_frame_shape_operator(rest: &FaceRest, pos: &StencilPositions) -> Mat
 }
 
 /// Membrane strain (Voigt) of a face.
-fn membrane_strain(rest: &FaceRest, mat: &ElementMaterial, x: &[Vector3<f64>; 3]) -> Vector3<f64> {
+fn membrane_strain(
+    rest: &FaceRest,
+    mat: &ElementMaterial,
+    x: &[Vector3<f64>; 3],
+    strains: &RestStrains,
+) -> Vector3<f64> {
     let f = rest.deformation_gradient(x);
     let g = f.transpose() * f;
-    mat.voigt(g[(0, 0)], g[(1, 1)], g[(0, 1)]) - Vector3::new(1.0, 1.0, 0.0)
+    mat.voigt(g[(0, 0)], g[(1, 1)], g[(0, 1)]) - strains.membrane
 }
 
-/// Energy of a face element (membrane + bending), `theta2_rad` the face's mean θ2.
+/// Jacobian (3 × 9) of the membrane strain over the corners: `∂ε_c/∂x_i = 2 Σ_j K_ij x_j`.
+fn membrane_jacobian(kmat: &[Matrix3<f64>; 3], x: &[Vector3<f64>; 3]) -> SMatrix<f64, 3, 9> {
+    let mut jac = SMatrix::<f64, 3, 9>::zeros();
+    for (c, kc) in kmat.iter().enumerate() {
+        for i in 0..3 {
+            let v = 2.0 * (kc[(i, 0)] * x[0] + kc[(i, 1)] * x[1] + kc[(i, 2)] * x[2]);
+            for d in 0..3 {
+                jac[(c, 3 * i + d)] = v[d];
+            }
+        }
+    }
+    jac
+}
+
+/// Energy of a face element (membrane + bending) with the rest strains of its rest forms.
 pub fn face_energy(
     rest: &FaceRest,
     mat: &ElementMaterial,
     pos: &StencilPositions,
-    theta2_rad: f64,
+    strains: &RestStrains,
 ) -> f64 {
-    let eps_m = membrane_strain(rest, mat, &pos.corners);
+    let eps_m = membrane_strain(rest, mat, &pos.corners, strains);
     let m = face_flap_measures(pos);
-    let eps_b = rest.bending_basis * Vector3::from(m) - mat.rest_bending_strain(theta2_rad);
+    let eps_b = rest.bending_basis * Vector3::from(m) - strains.bending;
     rest.area_mm2
         * (eps_m.dot(&(mat.norm * eps_m))
             + mat.bending_weight_mm2 * eps_b.dot(&(rest.bending_norm * eps_b)))
@@ -444,12 +471,12 @@ pub struct FaceDerivatives {
 }
 
 /// Energy and exact derivatives of a face element (membrane on the corners, bending on the
-/// stencil), `theta2_rad` the face's mean θ2.
+/// stencil) with the rest strains of its rest forms.
 pub fn face_derivatives(
     rest: &FaceRest,
     mat: &ElementMaterial,
     pos: &StencilPositions,
-    theta2_rad: f64,
+    strains: &RestStrains,
     want_hessian: bool,
 ) -> FaceDerivatives {
     let area = rest.area_mm2;
@@ -459,18 +486,9 @@ pub fn face_derivatives(
     // Membrane: ε_c = Σ_ij (x_i·x_j) K_ij − δ_c, W = A εᵀCε.
     let x = &pos.corners;
     let kmat = rest.membrane_basis(mat);
-    let eps_m = membrane_strain(rest, mat, x);
+    let eps_m = membrane_strain(rest, mat, x, strains);
     let stress_m = mat.norm * eps_m;
-    // Jacobian of ε (3 × 9): ∂ε_c/∂x_i = 2 Σ_j K_ij x_j.
-    let mut jac = SMatrix::<f64, 3, 9>::zeros();
-    for (c, kc) in kmat.iter().enumerate() {
-        for i in 0..3 {
-            let v = 2.0 * (kc[(i, 0)] * x[0] + kc[(i, 1)] * x[1] + kc[(i, 2)] * x[2]);
-            for d in 0..3 {
-                jac[(c, 3 * i + d)] = v[d];
-            }
-        }
-    }
+    let jac = membrane_jacobian(&kmat, x);
     let grad_m = 2.0 * area * jac.transpose() * stress_m;
     gradient.fixed_rows_mut::<9>(0).copy_from(&grad_m);
     let mut energy = area * eps_m.dot(&stress_m);
@@ -493,7 +511,7 @@ pub fn face_derivatives(
     let flaps = stencil_flaps(pos, want_hessian);
     let basis = &rest.bending_basis;
     let norm = &rest.bending_norm;
-    let eps_b = basis * Vector3::from(flaps.m) - mat.rest_bending_strain(theta2_rad);
+    let eps_b = basis * Vector3::from(flaps.m) - strains.bending;
     let weight = mat.bending_weight_mm2 * area;
     energy += weight * eps_b.dot(&(norm * eps_b));
     let dw_dm = 2.0 * weight * basis.transpose() * norm * eps_b;
@@ -527,20 +545,27 @@ pub fn face_derivatives(
     }
 }
 
-/// Mixed derivative `∂²W_f/∂x∂θ2_f` of a face element over its stencil (θ2_f the face mean).
+/// Mixed derivative `∂²W_f/∂x∂θ2_f` of a face element over its stencil (θ2_f the face mean),
+/// given the derivatives of its rest strains with respect to θ2_f.
 pub fn face_gradient_per_theta2(
     rest: &FaceRest,
     mat: &ElementMaterial,
     pos: &StencilPositions,
+    strains_per_theta2: &RestStrains,
 ) -> StencilVector {
-    let weight = mat.bending_weight_mm2 * rest.area_mm2;
-    // ∂(∂W/∂m)/∂θ2 = −2 w A Bᵀ C ∂(S B̄)/∂θ2.
+    let area = rest.area_mm2;
+    let mut out = StencilVector::zeros();
+    // Membrane: ∂(2A Jᵀ C ε)/∂θ2 = −2A Jᵀ C ∂(S·ā)/∂θ2.
+    let jac = membrane_jacobian(&rest.membrane_basis(mat), &pos.corners);
+    let membrane = -2.0 * area * jac.transpose() * mat.norm * strains_per_theta2.membrane;
+    out.fixed_rows_mut::<9>(0).copy_from(&membrane);
+    // Bending: ∂(∂W/∂m)/∂θ2 = −2 w A Bᵀ C ∂(S·B̄)/∂θ2.
+    let weight = mat.bending_weight_mm2 * area;
     let dstress = -2.0
         * weight
         * rest.bending_basis.transpose()
         * rest.bending_norm
-        * mat.rest_bending_strain_per_theta2();
-    let mut out = StencilVector::zeros();
+        * strains_per_theta2.bending;
     for k in 0..3 {
         if let Some(x) = flap_positions(pos, k) {
             scatter_flap_vector(k, &hinge_gradient(&x), &mut out, dstress[k]);
@@ -613,9 +638,21 @@ mod tests {
             inv_lambda2_sq: 1.0 / (l2 * l2),
             norm,
             bending_weight_mm2: h * h / 3.0,
-            rest_b00: -0.0226764665509417 * l1 / h,
-            rest_b01_per_theta2: (l2 * l2 - l1 * l1) / (2.0 * h),
         }
+    }
+
+    /// Rest strains of the designed 10-layer stack at `theta2` and their θ2 derivatives.
+    fn strains(theta2: f64) -> (RestStrains, RestStrains) {
+        let mat = material();
+        let laminate = crate::simulate::laminate::Laminate {
+            lambda1: 0.58,
+            lambda2: 1.08,
+            delta_lambda: 0.0226764665509417,
+            thickness_mm: 1.218,
+            norm: mat.norm,
+        };
+        let (forms, slope) = laminate.designed(10, theta2);
+        (mat.rest_strains(&forms), mat.rest_strains(&slope))
     }
 
     /// A face with its three neighbours, flat in the plate, then bent and perturbed.
@@ -770,10 +807,12 @@ mod tests {
         let mut rng = Lcg(seed);
         for trial in 0..8 {
             let (rest, pos) = stencil(&mut rng, boundary);
-            let theta2 = 0.4 * rng.next();
-            let d = face_derivatives(&rest, &mat, &pos, theta2, true);
-            let d_nohess = face_derivatives(&rest, &mat, &pos, theta2, false);
-            assert!((d.energy - face_energy(&rest, &mat, &pos, theta2)).abs() < 1e-12);
+            // Large enough that the laminate's metric departs from the uniform one.
+            let theta2 = 0.9 * rng.next();
+            let (st, slope) = strains(theta2);
+            let d = face_derivatives(&rest, &mat, &pos, &st, true);
+            let d_nohess = face_derivatives(&rest, &mat, &pos, &st, false);
+            assert!((d.energy - face_energy(&rest, &mat, &pos, &st)).abs() < 1e-12);
             assert!(max_abs(&(d.gradient - d_nohess.gradient)) < 1e-12);
             let x = pack(&pos);
             let step = 1e-6;
@@ -791,16 +830,15 @@ mod tests {
                 xp[i] += step;
                 xm[i] -= step;
                 let (pp, pm) = (unpack(&xp, &pos), unpack(&xm, &pos));
-                let fd = (face_energy(&rest, &mat, &pp, theta2)
-                    - face_energy(&rest, &mat, &pm, theta2))
+                let fd = (face_energy(&rest, &mat, &pp, &st) - face_energy(&rest, &mat, &pm, &st))
                     / (2.0 * step);
                 assert!(
                     (fd - d.gradient[i]).abs() < 1e-6 * scale_g,
                     "trial {trial} grad {i}: {fd} vs {}",
                     d.gradient[i]
                 );
-                let gp = face_derivatives(&rest, &mat, &pp, theta2, false).gradient;
-                let gm = face_derivatives(&rest, &mat, &pm, theta2, false).gradient;
+                let gp = face_derivatives(&rest, &mat, &pp, &st, false).gradient;
+                let gm = face_derivatives(&rest, &mat, &pm, &st, false).gradient;
                 let fd_col = (gp - gm) / (2.0 * step);
                 for j in 0..STENCIL_DOFS {
                     assert!(
@@ -812,9 +850,9 @@ mod tests {
                 }
             }
             // Mixed derivative against a θ2 difference of the gradient.
-            let mixed = face_gradient_per_theta2(&rest, &mat, &pos);
-            let gp = face_derivatives(&rest, &mat, &pos, theta2 + step, false).gradient;
-            let gm = face_derivatives(&rest, &mat, &pos, theta2 - step, false).gradient;
+            let mixed = face_gradient_per_theta2(&rest, &mat, &pos, &slope);
+            let gp = face_derivatives(&rest, &mat, &pos, &strains(theta2 + step).0, false).gradient;
+            let gm = face_derivatives(&rest, &mat, &pos, &strains(theta2 - step).0, false).gradient;
             let fd = (gp - gm) / (2.0 * step);
             assert!(
                 max_abs(&(fd - mixed)) < 1e-6 * max_abs(&mixed).max(1.0),

@@ -221,8 +221,14 @@ mod tests {
         let uniform = RestForms::uniform(&lam);
         for n in [1, 2, 10, 30] {
             let forms = lam.rest_forms(&vec![0.0; n]);
-            assert!(close(&forms.metric, &uniform.metric, 1e-12), "{n}: {forms:?}");
-            assert!(close(&forms.curvature, &uniform.curvature, 1e-12), "{n}: {forms:?}");
+            assert!(
+                close(&forms.metric, &uniform.metric, 1e-12),
+                "{n}: {forms:?}"
+            );
+            assert!(
+                close(&forms.curvature, &uniform.curvature, 1e-12),
+                "{n}: {forms:?}"
+            );
             let (designed, _) = lam.designed(n, 0.0);
             assert!(close(&designed.metric, &uniform.metric, 1e-12));
         }
@@ -291,17 +297,26 @@ mod tests {
             .collect();
         let sampled = lam.rest_forms(&mid).curvature[2];
         let expected = -theta2 * per_theta2 * (1.0 - 1.0 / (nf * nf));
-        assert!((sampled - expected).abs() < 1e-4 * expected.abs(), "{sampled} vs {expected}");
+        assert!(
+            (sampled - expected).abs() < 1e-4 * expected.abs(),
+            "{sampled} vs {expected}"
+        );
         // The exact slope at θ2 = 0, and the stack at 0.1 rad within 1 %.
         let staircase = per_theta2 * (nf + 1.0) / nf;
         let (_, slope) = lam.designed(n, 0.0);
         assert!((slope.curvature[2] + staircase).abs() < 1e-9 * staircase);
         let (designed, _) = lam.designed(n, 0.1);
         let twist = designed.curvature[2];
-        assert!((twist + 0.1 * staircase).abs() < 1e-2 * 0.1 * staircase, "{twist}");
+        assert!(
+            (twist + 0.1 * staircase).abs() < 1e-2 * 0.1 * staircase,
+            "{twist}"
+        );
         // B̄00 and the metric change at second order only.
         let uniform = RestForms::uniform(&lam);
-        let (b0, a0) = (designed.curvature[0] / uniform.curvature[0], designed.metric[0] / uniform.metric[0]);
+        let (b0, a0) = (
+            designed.curvature[0] / uniform.curvature[0],
+            designed.metric[0] / uniform.metric[0],
+        );
         assert!((b0 - 1.0).abs() < 2e-3, "{b0}");
         assert!((a0 - 1.0).abs() < 5e-3, "{a0}");
     }

@@ -4,8 +4,9 @@
 
 use super::element::{
     face_derivatives, face_energy, face_gradient_per_theta2, path_frame_shape_operator,
-    ElementMaterial, FaceRest, StencilMatrix, StencilPositions, STENCIL_DOFS,
+    ElementMaterial, FaceRest, RestStrains, StencilMatrix, StencilPositions, STENCIL_DOFS,
 };
+use super::laminate::Laminate;
 use super::pattern::{MixedPattern, Pattern};
 use crate::formats::PlateFile;
 use crate::mesh::Topology;
@@ -15,7 +16,7 @@ use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 use rayon::prelude::*;
 use std::path::Path;
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Faces per rayon task for per-face maps and sums.
 const FACES_PER_TASK: usize = 256;
@@ -37,7 +38,16 @@ pub struct ShellModel {
     opposite: Vec<[Option<usize>; 3]>,
     rest: Vec<FaceRest>,
     material: ElementMaterial,
-    thickness_mm: f64,
+    /// The stack's constants; the designed rest forms are its layers at θ1 + t_k·θ2.
+    laminate: Laminate,
+    /// Number of layers of the plate.
+    layers: usize,
+    /// Rest strains per face of a plate whose layer angles are given (the printed plate),
+    /// in place of the designed stack's: θ2 then plays no part.
+    printed: Option<Arc<Vec<RestStrains>>>,
+    /// The designed stack's rest strains per face at the last θ2 asked for: Newton solves
+    /// evaluate the energy many times at one θ2.
+    designed_cache: Mutex<Option<(Vec<f64>, Arc<Vec<RestStrains>>)>>,
     /// Face whose vertices are held fixed.
     central_face: usize,
     /// θ1 per face (radians).
@@ -143,9 +153,17 @@ impl ShellModel {
             inv_lambda2_sq: 1.0 / (l2 * l2),
             norm,
             bending_weight_mm2: thickness_mm * thickness_mm / 3.0,
-            rest_b00: -shrink.delta_lambda * l1 / thickness_mm,
-            rest_b01_per_theta2: (l2 * l2 - l1 * l1) / (2.0 * thickness_mm),
         };
+        let laminate = Laminate {
+            lambda1: l1,
+            lambda2: l2,
+            delta_lambda: shrink.delta_lambda,
+            thickness_mm,
+            norm,
+        };
+        if material.print.layers == 0 {
+            return Err("material layers must be at least 1".into());
+        }
 
         for (fi, face) in faces.iter().enumerate() {
             if let Some(&v) = face.iter().find(|&&v| v >= n) {
@@ -191,7 +209,10 @@ impl ShellModel {
             opposite,
             rest,
             material: element_material,
-            thickness_mm,
+            laminate,
+            layers: material.print.layers as usize,
+            printed: None,
+            designed_cache: Mutex::new(None),
             central_face: central,
             theta1_rad: theta1_rad.to_vec(),
             lambda: (l1, l2),
@@ -223,7 +244,83 @@ impl ShellModel {
 
     /// Simulation thickness h (mm).
     pub fn thickness_mm(&self) -> f64 {
-        self.thickness_mm
+        self.laminate.thickness_mm
+    }
+
+    /// Number of layers of the plate.
+    pub fn layer_count(&self) -> usize {
+        self.layers
+    }
+
+    /// Makes this the model of a plate whose layers follow the given directions instead of
+    /// the designed θ1 + t_k·θ2: `angles_rad[f][k]` is the direction (radians, plate frame, a
+    /// line direction) of layer k (bottom first) in face f, one per layer of the plate. θ2 no
+    /// longer enters the energy (its mixed Hessian is zero).
+    pub fn set_layer_angles(&mut self, angles_rad: &[Vec<f64>]) -> Result<()> {
+        if angles_rad.len() != self.faces.len() {
+            return Err(Error::computation(
+                "simulate",
+                format!(
+                    "layer angles for {} faces, the plate has {}",
+                    angles_rad.len(),
+                    self.faces.len()
+                ),
+            ));
+        }
+        let mut strains = Vec::with_capacity(angles_rad.len());
+        for (f, angles) in angles_rad.iter().enumerate() {
+            if angles.len() != self.layers || angles.iter().any(|a| !a.is_finite()) {
+                return Err(Error::computation(
+                    "simulate",
+                    format!(
+                        "face {f} has {} layer angles (finite, one per layer: {} expected)",
+                        angles.len(),
+                        self.layers
+                    ),
+                ));
+            }
+            let offsets: Vec<f64> = angles
+                .iter()
+                .map(|a| line_offset(a - self.theta1_rad[f]))
+                .collect();
+            strains.push(
+                self.material
+                    .rest_strains(&self.laminate.rest_forms(&offsets)),
+            );
+        }
+        self.printed = Some(Arc::new(strains));
+        Ok(())
+    }
+
+    /// Rest strains of every face at the vertices' θ2 (the printed ones when layer angles
+    /// are set).
+    fn rest_strains(&self, theta2: &[f64]) -> Arc<Vec<RestStrains>> {
+        if let Some(printed) = &self.printed {
+            return Arc::clone(printed);
+        }
+        let mut cache = self
+            .designed_cache
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some((at, strains)) = cache.as_ref() {
+            if at.as_slice() == theta2 {
+                return Arc::clone(strains);
+            }
+        }
+        let strains: Arc<Vec<RestStrains>> = Arc::new(
+            (0..self.faces.len())
+                .into_par_iter()
+                .with_min_len(FACES_PER_TASK)
+                .map(|f| {
+                    let forms = self
+                        .laminate
+                        .designed(self.layers, self.face_theta2(f, theta2));
+                    self.material.rest_strains(&forms.0)
+                })
+                .collect(),
+        );
+        *cache = Some((theta2.to_vec(), Arc::clone(&strains)));
+        strains
     }
 
     /// The three vertices held fixed to remove rigid motions: those of the face whose
@@ -305,6 +402,7 @@ impl ShellModel {
     }
 
     pub(crate) fn energy_unchecked(&self, x: &[Vector3<f64>], theta2: &[f64]) -> f64 {
+        let strains = self.rest_strains(theta2);
         (0..self.faces.len())
             .into_par_iter()
             .with_min_len(FACES_PER_TASK)
@@ -313,7 +411,7 @@ impl ShellModel {
                     &self.rest[f],
                     &self.material,
                     &self.stencil_positions(f, x),
-                    self.face_theta2(f, theta2),
+                    &strains[f],
                 )
             })
             .sum()
@@ -327,6 +425,7 @@ impl ShellModel {
 
     pub(crate) fn gradient_unchecked(&self, x: &[Vector3<f64>], theta2: &[f64]) -> Vec<f64> {
         let n3 = 3 * self.vertex_count();
+        let strains = self.rest_strains(theta2);
         (0..self.faces.len())
             .into_par_iter()
             .with_min_len(faces_per_accumulating_task(self.faces.len()))
@@ -337,7 +436,7 @@ impl ShellModel {
                         &self.rest[f],
                         &self.material,
                         &self.stencil_positions(f, x),
-                        self.face_theta2(f, theta2),
+                        &strains[f],
                         false,
                     );
                     for (slot, v) in self.stencil_vertices(f).iter().enumerate() {
@@ -381,6 +480,7 @@ impl ShellModel {
             0
         };
         let zero = || (vec![0.0; n3], vec![0.0; nnz]);
+        let strains = self.rest_strains(theta2);
         (0..self.faces.len())
             .into_par_iter()
             .with_min_len(faces_per_accumulating_task(self.faces.len()))
@@ -389,7 +489,7 @@ impl ShellModel {
                     &self.rest[f],
                     &self.material,
                     &self.stencil_positions(f, x),
-                    self.face_theta2(f, theta2),
+                    &strains[f],
                     true,
                 );
                 if with_gradient {
@@ -467,7 +567,7 @@ impl ShellModel {
         let pattern = self
             .full_mixed_pattern
             .get_or_init(|| self.mixed_pattern(3 * n, Some));
-        let values = self.assemble_mixed(pattern, x);
+        let values = self.assemble_mixed(pattern, x, theta2);
         let symbolic = SymbolicSparseColMat::new_checked(
             3 * n,
             n,
@@ -493,10 +593,18 @@ impl ShellModel {
         )
     }
 
-    /// Values of ∂²W/∂x∂θ2 at `x` in `pattern` (one of [`ShellModel::mixed_pattern`]'s), in
-    /// parallel. It does not depend on θ2: the rest curvature is linear in it.
-    pub(crate) fn assemble_mixed(&self, pattern: &MixedPattern, x: &[Vector3<f64>]) -> Vec<f64> {
+    /// Values of ∂²W/∂x∂θ2 at `(x, θ2)` in `pattern` (one of [`ShellModel::mixed_pattern`]'s),
+    /// in parallel; zero for a plate with given layer angles.
+    pub(crate) fn assemble_mixed(
+        &self,
+        pattern: &MixedPattern,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+    ) -> Vec<f64> {
         let nnz = pattern.nnz();
+        if self.printed.is_some() {
+            return vec![0.0; nnz];
+        }
         // θ2 of a face is the mean of its corners'.
         let per_corner = [1.0 / 3.0; 3];
         (0..self.faces.len())
@@ -505,10 +613,15 @@ impl ShellModel {
             .fold(
                 || vec![0.0; nnz],
                 |mut acc, f| {
+                    let slope = self
+                        .laminate
+                        .designed(self.layers, self.face_theta2(f, theta2))
+                        .1;
                     let column = face_gradient_per_theta2(
                         &self.rest[f],
                         &self.material,
                         &self.stencil_positions(f, x),
+                        &self.material.rest_strains(&slope),
                     );
                     pattern.scatter_add(f, column.as_slice(), per_corner, &mut acc);
                     acc
@@ -540,11 +653,18 @@ impl ShellModel {
         Matrix2::from_fn(|i, j| m[(i, j)] / (s[i] * s[j]))
     }
 
-    /// Rest second fundamental form B̄ (path frame, mm⁻¹) for a face with mean θ2 `theta2_rad`.
+    /// Rest second fundamental form B̄ (path frame, mm⁻¹) of the designed stack for a face
+    /// with mean θ2 `theta2_rad`.
     pub fn rest_second_form(&self, theta2_rad: f64) -> Matrix2<f64> {
-        let b01 = theta2_rad * self.material.rest_b01_per_theta2;
-        Matrix2::new(self.material.rest_b00, b01, b01, 0.0)
+        let [b00, b11, b01] = self.laminate.designed(self.layers, theta2_rad).0.curvature;
+        Matrix2::new(b00, b01, b01, b11)
     }
+}
+
+/// A line direction's offset wrapped to [−π/2, π/2) (θ and θ + π are the same direction).
+fn line_offset(rad: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    (rad + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
 }
 
 /// Element-wise `a += b`, for reductions.

@@ -296,18 +296,19 @@ impl EquilibriumSolver {
         )
     }
 
-    /// ∂²W/∂x∂θ2 of `model` at `x` with rows the free unknowns (increasing coordinate
+    /// ∂²W/∂x∂θ2 of `model` at `(x, θ2)` with rows the free unknowns (increasing coordinate
     /// order) and columns the vertices' θ2.
     pub fn free_mixed_hessian_at(
         &mut self,
         model: &ShellModel,
         x: &[Vector3<f64>],
+        theta2: &[f64],
     ) -> SparseColMat<usize, f64> {
         let free_index = &self.free_index;
         let pattern = self
             .mixed
             .get_or_insert_with(|| model.mixed_pattern(self.pattern.dim, |i| free_index[i]));
-        let values = model.assemble_mixed(pattern, x);
+        let values = model.assemble_mixed(pattern, x, theta2);
         SparseColMat::new(
             SymbolicSparseColMat::new_checked(
                 pattern.rows,
