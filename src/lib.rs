@@ -2,10 +2,12 @@
 //!
 //! Data flows one way, one module per stage (see `../shared/METHOD.md` for the method):
 //! [`mesh`] → [`flatten`] (plate and θ1) → [`simulate`] (predicted shape) → [`inverse`] (θ2)
-//! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output),
+//! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output);
+//! [`as_printed`] predicts the shape the printed curves take (from the paths, by [`simulate`]),
 //! with [`profiles`] supplying printer and material settings, [`formats`] the files of
 //! CONTRACT.md, [`slicer`] the post-processing integration and [`calibrate`] the material fit.
 
+pub mod as_printed;
 pub mod calibrate;
 pub mod commands;
 pub mod error;

@@ -746,6 +746,9 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
         plate: plate_path.clone(),
         material: None,
         init: None,
+        paths: None,
+        target: None,
+        no_robustness: false,
         output: out.clone(),
     };
     let eq = run(&args).unwrap();
@@ -805,6 +808,9 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
             plate: path.clone(),
             material: None,
             init: None,
+            paths: None,
+            target: None,
+            no_robustness: false,
             output: out_bad.clone(),
         })
         .unwrap_err();

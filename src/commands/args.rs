@@ -140,6 +140,10 @@ pub struct DesignOptions {
     /// shallow targets need.
     #[arg(long, value_name = "N|auto")]
     pub layers: Option<LayerCount>,
+    /// Skip the robustness draws of the as-printed plate (5 seeded solves under 2° of
+    /// direction noise per face and layer and ±3 % scatter of λ1 and λ2).
+    #[arg(long = "no-robustness")]
+    pub no_robustness: bool,
     #[command(flatten)]
     /// Toolpath strategies.
     pub paths: PathArgs,
@@ -182,6 +186,17 @@ pub struct SimulateArgs {
     /// small out-of-plane perturbation.
     #[arg(long, value_name = "SHAPE.obj")]
     pub init: Option<PathBuf>,
+    /// Print paths (paths.json, one layer per layer of the material): simulate the plate as
+    /// printed, each face's layers along the printed curves, instead of the designed field.
+    #[arg(long, value_name = "PATHS.json")]
+    pub paths: Option<PathBuf>,
+    /// With --paths: the target (target.obj of the design). The solve starts from it (unless
+    /// --init is given), and the distance to it and the robustness draws are printed.
+    #[arg(long, value_name = "TARGET.obj", requires = "paths")]
+    pub target: Option<PathBuf>,
+    /// With --paths and --target: skip the robustness draws.
+    #[arg(long = "no-robustness", requires = "target")]
+    pub no_robustness: bool,
     /// Where to write the equilibrium shape.
     #[arg(short = 'o', long = "output", value_name = "SHAPE.obj")]
     pub output: PathBuf,

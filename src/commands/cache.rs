@@ -78,6 +78,7 @@ impl DesignCache {
             plate,
             simulated_initial: initial.positions,
             simulated: simulated.positions,
+            simulated_as_printed: None,
             report,
         })
     }

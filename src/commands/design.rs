@@ -5,6 +5,7 @@
 //! so a failing run leaves no half-written output.
 
 use super::args::{DesignArgs, LayerCount};
+use crate::as_printed::{self, AsPrinted, AsPrintedOptions, RobustnessOptions};
 use crate::flatten::{self, FlattenOptions};
 use crate::formats::{ply, report, PlateFile, Report};
 use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
@@ -28,29 +29,13 @@ pub struct Design {
     pub simulated_initial: Vec<Vector3<f64>>,
     /// Equilibrium with the optimized θ2.
     pub simulated: Vec<Vector3<f64>>,
+    /// Equilibrium of the plate as printed, once paths were made.
+    pub simulated_as_printed: Option<Vec<Vector3<f64>>>,
     /// The report so far.
     pub report: Report,
 }
 
-/// Per-vertex distances and their average and maximum in % of the target's bbox diagonal.
-pub fn distances(target: &TriMesh, shape: &[Vector3<f64>]) -> (Vec<f64>, report::Distance) {
-    let d: Vec<f64> = target
-        .positions
-        .iter()
-        .zip(shape)
-        .map(|(a, b)| (a - b).norm())
-        .collect();
-    let diag = target.bounding_box_diagonal();
-    let avg = d.iter().sum::<f64>() / d.len().max(1) as f64;
-    let max = d.iter().copied().fold(0.0, f64::max);
-    (
-        d,
-        report::Distance {
-            avg_pct: 100.0 * avg / diag,
-            max_pct: 100.0 * max / diag,
-        },
-    )
-}
+pub use crate::formats::report::distances;
 
 pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
     let o = &args.options;
@@ -405,8 +390,78 @@ pub fn compute(
         plate,
         simulated_initial,
         simulated,
+        simulated_as_printed: None,
         report,
     })
+}
+
+/// Predicts the plate as printed along `paths` and records it in `design` (its shape, the
+/// as-printed distance and, with `robustness`, the perturbed draws). A solve that does not
+/// settle within its bounds is reported (`converged: false`, a warning), not an error.
+pub fn predict_as_printed(
+    design: &mut Design,
+    material: &Material,
+    paths: &crate::formats::PathsFile,
+    robustness: bool,
+    progress: Progress,
+) -> Result<()> {
+    let spinner = progress.spinner("as printed");
+    let options = AsPrintedOptions {
+        robustness: robustness.then(RobustnessOptions::default),
+        ..AsPrintedOptions::default()
+    };
+    let printed = as_printed::predict(&design.target, &design.plate, material, paths, &options)?;
+    spinner.finish_and_clear();
+    warn_unsettled(&printed, &options);
+    record_as_printed(&mut design.report, &printed);
+    design.simulated_as_printed = Some(printed.equilibrium.positions);
+    Ok(())
+}
+
+/// The warning for an as-printed solve that stopped at its bounds.
+pub fn warn_unsettled(printed: &AsPrinted, options: &AsPrintedOptions) {
+    if !printed.equilibrium.converged {
+        eprintln!(
+            "warning: the as-printed plate did not settle within {} Newton iterations or {:.0} s              ({} run); its distance is that of the last iterate",
+            options.newton.max_iterations, options.newton.time_limit_s, printed.equilibrium.iterations
+        );
+    }
+    if let Some(r) = &printed.robustness {
+        if r.converged_draws < r.draws.len() {
+            eprintln!(
+                "warning: {} of {} robustness draws did not settle within their bounds",
+                r.draws.len() - r.converged_draws,
+                r.draws.len()
+            );
+        }
+    }
+}
+
+/// Writes the as-printed figures into `report`.
+pub fn record_as_printed(report: &mut Report, printed: &AsPrinted) {
+    report.distance_as_printed = Some(printed.distance.clone());
+    report.as_printed = Some(report::AsPrintedReport {
+        faces_filled_from_nearest: printed.filled_per_layer.iter().sum(),
+        filled_per_layer: printed.filled_per_layer.clone(),
+        newton_iterations: printed.equilibrium.iterations,
+        converged: printed.equilibrium.converged,
+        stable: printed.equilibrium.stable,
+    });
+    let robust_s = printed.robustness.as_ref().map_or(0.0, |r| r.seconds);
+    report.timings_s.as_printed = printed.seconds - robust_s;
+    report.timings_s.robustness = robust_s;
+    report.robustness = printed
+        .robustness
+        .as_ref()
+        .map(|r| report::RobustnessReport {
+            draws: r.draws.len(),
+            direction_noise_deg: r.options.direction_noise_deg,
+            lambda_scatter_pct: 100.0 * r.options.lambda_scatter,
+            seed: r.options.seed,
+            p90: r.p90.clone(),
+            distances: r.draws.clone(),
+            converged_draws: r.converged_draws,
+        });
 }
 
 /// What a Gauss-Newton step reports: a line on stderr under `SHRINK_MORPH_VERBOSE`, the
@@ -472,6 +527,18 @@ pub fn write_outputs(dir: &Path, design: &Design) -> Result<()> {
         (0.0, top),
         "shrink-morph simulated shape with theta2 = 0, colour = distance to target (mm)",
     )?;
+    if let Some(printed) = &design.simulated_as_printed {
+        let shape = TriMesh::new(printed.clone(), design.target.faces.clone());
+        mesh::write_obj(&dir.join("simulated_as_printed.obj"), &shape)?;
+        let (dp, _) = distances(&design.target, printed);
+        ply::write_colored_ply(
+            &dir.join("simulated_as_printed.ply"),
+            &shape,
+            &dp,
+            (0.0, top),
+            "shrink-morph simulated shape as printed, colour = distance to target (mm)",
+        )?;
+    }
     crate::formats::write_json(&dir.join("report.json"), &design.report)
 }
 
@@ -538,6 +605,18 @@ pub fn print_summary(report: &Report, dir: &Path) {
     }
     if t.trajectories + t.ordering + t.gcode > 0.0 {
         eprintln!("  toolpaths       {:>10.2}", t.trajectories + t.ordering);
+        if let Some(d) = &report.distance_as_printed {
+            eprintln!(
+                "  as printed      {:>10.2}   {:.2} / {:.2}   (the plate along its printed curves)",
+                t.as_printed, d.avg_pct, d.max_pct
+            );
+        }
+        if let Some(r) = &report.robustness {
+            eprintln!(
+                "  robustness      {:>10.2}   {:.2} / {:.2}   (90th percentile of {} draws: {:.0}° noise, ±{:.0} % λ)",
+                t.robustness, r.p90.avg_pct, r.p90.max_pct, r.draws, r.direction_noise_deg, r.lambda_scatter_pct
+            );
+        }
         eprintln!(
             "  G-code          {:>10.2}   {:.0} mm filament, {:.0} min",
             t.gcode,
@@ -620,13 +699,20 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
         paths_json: Some(&paths_path),
         pictures_dir: Some(&dir),
     };
-    super::toolpaths::run_stages(
+    let paths = super::toolpaths::run_stages(
         &design.plate,
         &profiles,
         &args.options.paths,
         &model,
         &outputs,
         &mut design.report,
+        progress,
+    )?;
+    predict_as_printed(
+        &mut design,
+        &material,
+        &paths,
+        !args.options.no_robustness,
         progress,
     )?;
     design.report.timings_s.total = started.elapsed().as_secs_f64();

@@ -71,6 +71,13 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         &mut design.report,
         progress,
     )?;
+    design::predict_as_printed(
+        &mut design,
+        material,
+        &paths,
+        !args.options.no_robustness,
+        progress,
+    )?;
     let model = target
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -83,7 +90,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         ..GcodeOptions::default()
     };
     let r = &design.report;
-    let notes = vec![
+    let mut notes = vec![
         format!(
             "target {} at width {} mm{}",
             target.display(),
@@ -103,6 +110,18 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
             r.distance_optimized.avg_pct, r.distance_optimized.max_pct
         ),
     ];
+    if let Some(d) = &r.distance_as_printed {
+        notes.push(format!(
+            "predicted distance as printed (layers along the printed curves): {:.2} % avg, {:.2} % max",
+            d.avg_pct, d.max_pct
+        ));
+    }
+    if let Some(rb) = &r.robustness {
+        notes.push(format!(
+            "robustness (90th percentile of {} draws, {:.0}° direction noise, ±{:.0} % λ): {:.2} % avg, {:.2} % max",
+            rb.draws, rb.direction_noise_deg, rb.lambda_scatter_pct, rb.p90.avg_pct, rb.p90.max_pct
+        ));
+    }
     let t = Instant::now();
     let rewritten = prepared.rewrite(&paths, &design.plate.vertices, &options, &notes)?;
     design.report.timings_s.gcode = t.elapsed().as_secs_f64();
@@ -118,13 +137,18 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         eprintln!("warning: {w}");
     }
     if !quiet {
+        let printed = design
+            .report
+            .distance_as_printed
+            .as_ref()
+            .unwrap_or(&design.report.distance_optimized);
         eprintln!(
-            "{}: {} layers of the morphing plate from {} ({:.2} % avg / {:.2} % max predicted distance), {:.0} mm of filament, about {:.0} min, in {:.1} s",
+            "{}: {} layers of the morphing plate from {} ({:.2} % avg / {:.2} % max predicted distance as printed), {:.0} mm of filament, about {:.0} min, in {:.1} s",
             gcode_path.display(),
             rewritten.stats.layers,
             model,
-            design.report.distance_optimized.avg_pct,
-            design.report.distance_optimized.max_pct,
+            printed.avg_pct,
+            printed.max_pct,
             rewritten.stats.filament_mm,
             rewritten.stats.print_time_s / 60.0,
             started.elapsed().as_secs_f64()

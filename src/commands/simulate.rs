@@ -1,9 +1,12 @@
-//! `shrink-morph simulate PLATE.json [--material NAME|FILE] [--init SHAPE.obj] -o SHAPE.obj`
-//! (CONTRACT.md "Commands"): predicts the shape a printed plate takes, by the forward
-//! simulation of METHOD.md §3, and writes it with the plate's vertex order and faces.
+//! `shrink-morph simulate PLATE.json [--material NAME|FILE] [--init SHAPE.obj]
+//! [--paths PATHS.json [--target TARGET.obj [--no-robustness]]] -o SHAPE.obj` (CONTRACT.md
+//! "Commands"): predicts the shape a printed plate takes, by the forward simulation of
+//! METHOD.md §3, and writes it with the plate's vertex order and faces. With `--paths`, the
+//! plate's layers follow the printed curves (the as-printed plate, [`crate::as_printed`]).
 
 use super::args::SimulateArgs;
-use crate::formats::PlateFile;
+use crate::as_printed::{self, AsPrintedOptions, Measured, RobustnessOptions};
+use crate::formats::{PathsFile, PlateFile};
 use crate::mesh::{self, TriMesh};
 use crate::profiles::{load_material, Material, DEFAULT_MATERIAL};
 use crate::simulate::Equilibrium;
@@ -19,7 +22,18 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<Equilibrium> {
         (None, Some(m)) => m.clone(),
         (None, None) => load_material(DEFAULT_MATERIAL)?,
     };
-    let model = ShellModel::from_plate(&plate, &material, &args.plate)?;
+    let mut model = ShellModel::from_plate(&plate, &material, &args.plate)?;
+    let mut newton = NewtonOptions::default();
+    if let Some(paths_path) = &args.paths {
+        let paths = PathsFile::read(paths_path)?;
+        let measured = as_printed::measure(&plate, &material, &paths)
+            .map_err(|m| Error::input(paths_path, m))?;
+        if let Some(target_path) = &args.target {
+            return simulate_printed(args, target_path, &plate, &material, &measured, quiet);
+        }
+        model = measured.model;
+        newton = AsPrintedOptions::default().newton;
+    }
     let x0 = match &args.init {
         Some(path) => {
             let x = mesh::read_obj(path)?.positions;
@@ -37,7 +51,7 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<Equilibrium> {
         }
         None => perturbed_flat_start(&model),
     };
-    let options = NewtonOptions::default();
+    let options = newton;
     let mut solver = EquilibriumSolver::new(&model)?;
     let eq = solver.solve(&model, &plate.theta2, &x0, &options)?;
     if !eq.converged {
@@ -68,4 +82,54 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<Equilibrium> {
         );
     }
     Ok(eq)
+}
+
+/// `simulate --paths --target`: the as-printed plate solved from the target, its distance
+/// and robustness draws printed, the shape written.
+fn simulate_printed(
+    args: &SimulateArgs,
+    target_path: &std::path::Path,
+    plate: &PlateFile,
+    material: &Material,
+    measured: &Measured,
+    quiet: bool,
+) -> Result<Equilibrium> {
+    let started = std::time::Instant::now();
+    let target = mesh::read_obj(target_path)?;
+    if target.vertex_count() != plate.vertices.len() || target.faces != plate.faces {
+        return Err(Error::input(
+            target_path,
+            "does not have the plate's vertices and faces (give the design's target.obj)",
+        ));
+    }
+    let options = AsPrintedOptions {
+        robustness: (!args.no_robustness).then(RobustnessOptions::default),
+        ..AsPrintedOptions::default()
+    };
+    let printed = as_printed::solve(&target, plate, material, measured, &options, started)?;
+    mesh::write_obj(
+        &args.output,
+        &TriMesh::new(printed.equilibrium.positions.clone(), plate.faces.clone()),
+    )?;
+    super::design::warn_unsettled(&printed, &options);
+    if !quiet {
+        let d = &printed.distance;
+        eprintln!(
+            "simulate as printed: {:.4} % avg, {:.4} % max of the target's bbox diagonal \
+             ({} Newton iterations, {} face-layers filled from the nearest printed direction)",
+            d.avg_pct,
+            d.max_pct,
+            printed.equilibrium.iterations,
+            printed.filled_per_layer.iter().sum::<usize>()
+        );
+        if let Some(r) = &printed.robustness {
+            eprintln!(
+                "robustness: 90th percentile of {} draws {:.4} % avg, {:.4} % max",
+                r.draws.len(),
+                r.p90.avg_pct,
+                r.p90.max_pct
+            );
+        }
+    }
+    Ok(printed.equilibrium)
 }

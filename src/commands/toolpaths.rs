@@ -2,7 +2,7 @@
 //! has a plate: plugins → ordered paths → G-code (METHOD.md §6–8).
 
 use super::args::{PathArgs, ToolpathsArgs};
-use crate::formats::{PlateFile, Report};
+use crate::formats::{PathsFile, PlateFile, Report};
 use crate::gcode::{self, GcodeOptions};
 use crate::plugin_host::PluginRegistry;
 use crate::profiles::{load_material, load_printer, Material, Printer};
@@ -62,7 +62,7 @@ pub fn run_stages(
     outputs: &Outputs,
     report: &mut Report,
     progress: Progress,
-) -> Result<()> {
+) -> Result<PathsFile> {
     let paths = generate_paths(plate, profiles.material, path_args, report, progress)?;
     let options = GcodeOptions {
         copies: path_args.copies,
@@ -87,7 +87,7 @@ pub fn run_stages(
     if let Some(dir) = outputs.pictures_dir {
         toolpaths::write_layer_pictures(dir, plate, &paths)?;
     }
-    Ok(())
+    Ok(paths)
 }
 
 /// Runs `toolpaths`.

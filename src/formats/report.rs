@@ -1,6 +1,8 @@
 //! `report.json`: what a `design` run measured (CONTRACT.md "Files"). Every field listed
 //! by the contract is always present; stages not run leave zeros.
 
+use crate::mesh::TriMesh;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The report of a run.
@@ -54,6 +56,51 @@ pub struct Report {
     /// With `--layers auto`: each layer count tried and its distance with θ2 = 0.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub layer_candidates: Vec<LayerCandidate>,
+    /// Distance of the as-printed plate (its layers along the printed curves, solved from the
+    /// target) to the target: the accuracy a maker gets. Present once paths were made.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_as_printed: Option<Distance>,
+    /// How the as-printed plate was computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub as_printed: Option<AsPrintedReport>,
+    /// The as-printed plate under seeded direction noise and λ scatter (absent with
+    /// `--no-robustness`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<RobustnessReport>,
+}
+
+/// How the as-printed plate was computed.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AsPrintedReport {
+    /// Face-layer pairs no printed curve crossed, which took the nearest printed direction.
+    pub faces_filled_from_nearest: usize,
+    /// The same, per layer (bottom first).
+    pub filled_per_layer: Vec<usize>,
+    /// Newton iterations of the solve from the target.
+    pub newton_iterations: usize,
+    /// Whether the solve converged within its bounds.
+    pub converged: bool,
+    /// Whether the equilibrium is stable.
+    pub stable: bool,
+}
+
+/// The as-printed plate under perturbations.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobustnessReport {
+    /// Number of draws.
+    pub draws: usize,
+    /// Standard deviation of the white direction noise per face and layer (degrees).
+    pub direction_noise_deg: f64,
+    /// Half-width of the uniform scatter of λ1 and λ2, one value each per draw (%).
+    pub lambda_scatter_pct: f64,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// 90th percentile over the draws of the average, and of the maximum, distance.
+    pub p90: Distance,
+    /// Each draw's distance.
+    pub distances: Vec<Distance>,
+    /// Draws whose solve converged within its bounds.
+    pub converged_draws: usize,
 }
 
 /// A layer count `--layers auto` tried.
@@ -83,6 +130,12 @@ pub struct Timings {
     pub ordering: f64,
     /// G-code writing.
     pub gcode: f64,
+    /// As-printed plate: printed directions measured and solved.
+    #[serde(default)]
+    pub as_printed: f64,
+    /// The robustness draws.
+    #[serde(default)]
+    pub robustness: f64,
     /// Whole run.
     pub total: f64,
 }
@@ -136,6 +189,26 @@ pub struct Distortion {
     pub small_mean: f64,
     /// Max |σ_small − 1/λ2|.
     pub small_max: f64,
+}
+
+/// Per-vertex distances and their average and maximum in % of the target's bbox diagonal.
+pub fn distances(target: &TriMesh, shape: &[Vector3<f64>]) -> (Vec<f64>, Distance) {
+    let d: Vec<f64> = target
+        .positions
+        .iter()
+        .zip(shape)
+        .map(|(a, b)| (a - b).norm())
+        .collect();
+    let diag = target.bounding_box_diagonal();
+    let avg = d.iter().sum::<f64>() / d.len().max(1) as f64;
+    let max = d.iter().copied().fold(0.0, f64::max);
+    (
+        d,
+        Distance {
+            avg_pct: 100.0 * avg / diag,
+            max_pct: 100.0 * max / diag,
+        },
+    )
 }
 
 #[cfg(test)]

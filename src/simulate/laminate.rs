@@ -172,10 +172,11 @@ fn strain_map<T: Real>(psi: T, s: [f64; 2]) -> [[T; 3]; 3] {
 /// pivoting is needed for a positive definite matrix).
 fn solve_spd6<T: Real>(mut m: [[T; 6]; 6], mut r: [T; 6]) -> [T; 6] {
     for c in 0..6 {
+        let pivot = m[c];
         for row in c + 1..6 {
-            let f = m[row][c] / m[c][c];
-            for j in c..6 {
-                m[row][j] = m[row][j] - f * m[c][j];
+            let f = m[row][c] / pivot[c];
+            for (x, p) in m[row].iter_mut().zip(&pivot).skip(c) {
+                *x = *x - f * *p;
             }
             r[row] = r[row] - f * r[c];
         }

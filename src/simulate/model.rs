@@ -18,6 +18,9 @@ use rayon::prelude::*;
 use std::path::Path;
 use std::sync::{Arc, Mutex, OnceLock};
 
+/// The θ2 (per vertex) some rest strains (per face) were computed for.
+type CachedStrains = (Vec<f64>, Arc<Vec<RestStrains>>);
+
 /// Faces per rayon task for per-face maps and sums.
 const FACES_PER_TASK: usize = 256;
 
@@ -47,7 +50,7 @@ pub struct ShellModel {
     printed: Option<Arc<Vec<RestStrains>>>,
     /// The designed stack's rest strains per face at the last θ2 asked for: Newton solves
     /// evaluate the energy many times at one θ2.
-    designed_cache: Mutex<Option<(Vec<f64>, Arc<Vec<RestStrains>>)>>,
+    designed_cache: Mutex<Option<CachedStrains>>,
     /// Face whose vertices are held fixed.
     central_face: usize,
     /// θ1 per face (radians).

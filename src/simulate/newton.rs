@@ -50,6 +50,9 @@ pub struct NewtonOptions {
     /// projected iterations (10–16 s each). All 105 stable trials of the saddle, top, face and
     /// beetle needed no projected Hessian.
     pub stop_when_snapping: bool,
+    /// Wall-time bound (seconds): the solve stops unconverged at the first iteration that
+    /// starts after it. Infinite by default.
+    pub time_limit_s: f64,
 }
 
 impl Default for NewtonOptions {
@@ -60,6 +63,7 @@ impl Default for NewtonOptions {
             regularization: 1e-10,
             parallel_factorization: false,
             stop_when_snapping: false,
+            time_limit_s: f64::INFINITY,
         }
     }
 }
@@ -468,6 +472,9 @@ impl EquilibriumSolver {
         let mut smallest_decrement = f64::INFINITY;
         let mut gave_up = false;
         while iterations < options.max_iterations {
+            if start.elapsed().as_secs_f64() > options.time_limit_s {
+                break;
+            }
             let clock = Instant::now();
             let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
             let mut g = vec![0.0; dim];

@@ -3,6 +3,7 @@
 //! layer. The plate's θ1 and θ2 are used exactly as optimized.
 
 pub mod field;
+pub mod printed;
 
 use crate::formats::{PathLayer, PathsFile, PlateFile};
 use crate::mesh::Topology;

@@ -1,0 +1,180 @@
+//! The plate that is printed (METHOD.md "The printed plate"): the shape the plate takes when
+//! each face's layers follow the directions of the printed curves, not the designed field.
+//!
+//! [`predict`] measures the printed direction of every face and layer from a design's ordered
+//! paths ([`crate::toolpaths::printed`]), sets the laminate of those angles on the plate's
+//! shell model ([`ShellModel::set_layer_angles`]), and solves the equilibrium from the target.
+//! With [`RobustnessOptions`], it then solves perturbed copies of that plate (direction noise
+//! per face and layer, scatter of λ1 and λ2), warm-started at the as-printed shape, and gives
+//! the 90th percentile of their distances ([`robustness`]).
+
+mod robustness;
+
+pub use robustness::{Robustness, RobustnessOptions};
+
+use crate::formats::report::{distances, Distance};
+use crate::formats::{PathsFile, PlateFile};
+use crate::mesh::{Topology, TriMesh};
+use crate::profiles::Material;
+use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, ShellModel};
+use crate::{Error, Result};
+use nalgebra::Vector2;
+use std::time::Instant;
+
+/// Settings of [`predict`].
+#[derive(Debug, Clone)]
+pub struct AsPrintedOptions {
+    /// Newton settings of every solve: bounded in iterations and time, so a plate that does
+    /// not settle is reported unconverged instead of running on.
+    pub newton: NewtonOptions,
+    /// The perturbed solves, or `None` to skip them.
+    pub robustness: Option<RobustnessOptions>,
+}
+
+/// Iteration bound of an as-printed solve. From the target, the paper's models settle in
+/// 5–60 iterations.
+pub const MAX_ITERATIONS: usize = 300;
+/// Wall-time bound of one as-printed solve (seconds).
+pub const TIME_LIMIT_S: f64 = 120.0;
+
+impl Default for AsPrintedOptions {
+    fn default() -> Self {
+        AsPrintedOptions {
+            newton: NewtonOptions {
+                max_iterations: MAX_ITERATIONS,
+                time_limit_s: TIME_LIMIT_S,
+                ..NewtonOptions::default()
+            },
+            robustness: Some(RobustnessOptions::default()),
+        }
+    }
+}
+
+/// The predicted shape of the printed plate.
+#[derive(Debug, Clone)]
+pub struct AsPrinted {
+    /// The solve from the target: positions (mm, the plate's vertex order; the last iterate
+    /// when it did not converge within the bounds), iterations, convergence, stability.
+    pub equilibrium: Equilibrium,
+    /// Distance to the target.
+    pub distance: Distance,
+    /// Per layer, the faces no printed curve crossed (they took the nearest printed
+    /// direction).
+    pub filled_per_layer: Vec<usize>,
+    /// Wall seconds of the measurement and the solve.
+    pub seconds: f64,
+    /// The perturbed solves, when asked for.
+    pub robustness: Option<Robustness>,
+}
+
+/// A plate's printed directions and its shell model with them.
+pub struct Measured {
+    /// The plate's model with every face's layers along the printed directions.
+    pub model: ShellModel,
+    /// Printed direction per face and layer (radians).
+    pub angles: Vec<Vec<f64>>,
+    /// Per layer, faces no printed curve crossed (they took the nearest printed direction).
+    pub filled_per_layer: Vec<usize>,
+}
+
+/// Measures the printed directions of `paths` (one layer per layer of `material`) over
+/// `plate` and builds its model. Errors, as messages about the paths or the plate: a layer
+/// count other than the material's, a layer that misses the plate, an invalid plate.
+pub fn measure(
+    plate: &PlateFile,
+    material: &Material,
+    paths: &PathsFile,
+) -> std::result::Result<Measured, String> {
+    let layers = material.print.layers as usize;
+    if paths.layers.len() != layers {
+        return Err(format!(
+            "has {} layers, the plate's material {layers}",
+            paths.layers.len()
+        ));
+    }
+    let measured = crate::toolpaths::printed::printed_angles(&plate.vertices, &plate.faces, paths)?;
+    let model = printed_model(plate, material, &measured.angles).map_err(|e| e.to_string())?;
+    Ok(Measured {
+        model,
+        angles: measured.angles,
+        filled_per_layer: measured.filled,
+    })
+}
+
+/// Predicts the shape of `plate` printed along `paths` (see [`measure`]), solved from
+/// `target` (same vertices and faces as the plate). Errors: those of [`measure`], a target
+/// that does not match the plate.
+pub fn predict(
+    target: &TriMesh,
+    plate: &PlateFile,
+    material: &Material,
+    paths: &PathsFile,
+    options: &AsPrintedOptions,
+) -> Result<AsPrinted> {
+    let started = Instant::now();
+    let measured =
+        measure(plate, material, paths).map_err(|m| Error::computation("as-printed", m))?;
+    solve(target, plate, material, &measured, options, started)
+}
+
+/// Solves a measured plate from `target` (and the robustness draws); `started` is when the
+/// measurement began.
+pub fn solve(
+    target: &TriMesh,
+    plate: &PlateFile,
+    material: &Material,
+    measured: &Measured,
+    options: &AsPrintedOptions,
+    started: Instant,
+) -> Result<AsPrinted> {
+    if target.vertex_count() != plate.vertices.len() || target.faces != plate.faces {
+        return Err(Error::computation(
+            "as-printed",
+            "the target and the plate do not share vertices and faces",
+        ));
+    }
+    let model = &measured.model;
+    let mut solver = EquilibriumSolver::new(model)?;
+    let zero = vec![0.0; model.vertex_count()];
+    let eq = solver.solve(model, &zero, &target.positions, &options.newton)?;
+    let distance = distances(target, &eq.positions).1;
+    let robustness = match &options.robustness {
+        Some(o) => Some(robustness::run(
+            &robustness::Inputs {
+                target,
+                plate,
+                material,
+                angles: &measured.angles,
+                start: &eq.positions,
+                newton: &options.newton,
+            },
+            o,
+        )?),
+        None => None,
+    };
+    Ok(AsPrinted {
+        equilibrium: eq,
+        distance,
+        filled_per_layer: measured.filled_per_layer.clone(),
+        seconds: started.elapsed().as_secs_f64(),
+        robustness,
+    })
+}
+
+/// The shell model of `plate` with `material` and the layer angles `angles[f][k]`.
+fn printed_model(
+    plate: &PlateFile,
+    material: &Material,
+    angles: &[Vec<f64>],
+) -> Result<ShellModel> {
+    let positions: Vec<Vector2<f64>> = plate
+        .vertices
+        .iter()
+        .map(|p| Vector2::new(p[0], p[1]))
+        .collect();
+    let topology = Topology::build(positions.len(), &plate.faces)
+        .map_err(|e| Error::computation("as-printed", e.to_string()))?;
+    let mut model = ShellModel::new(&positions, &plate.faces, &topology, &plate.theta1, material)?;
+    model.set_layer_angles(angles)?;
+    Ok(model)
+}
