@@ -6,11 +6,15 @@
 //! for those two), cap (the bundled `examples/meshes/cap.obj`, default
 //! settings; default: saddle). Prints phase times, iteration counts, distances and peak
 //! memory. The accuracy that counts is the last figure: the written plate re-simulated from
-//! the target positions, as `simulate --init target.obj` does.
+//! the target positions, as `simulate --init target.obj` does; then the paths are made and the
+//! plate as printed along them is solved from the target, with its robustness draws (the
+//! accuracy a maker gets).
 
 #[path = "bench_common/mod.rs"]
 mod bench_common;
-use bench_common::{bench_model, distances_text, peak_memory_mib, resimulated_distance};
+use bench_common::{
+    as_printed_text, bench_model, distances_text, peak_memory_mib, resimulated_distance,
+};
 
 use shrink_morph::commands::design::{compute, material_with_layers};
 use shrink_morph::progress::Progress;
@@ -39,7 +43,10 @@ fn run() {
         };
         let material = material_with_layers(&args.options.profiles.material, None).unwrap();
         match compute(&path, &args, &material, Progress::new(false)) {
-            Ok(d) => {
+            Ok(mut d) => {
+                let started = std::time::Instant::now();
+                let printed = as_printed_text(&mut d, &material, &args);
+                let after_design_s = started.elapsed().as_secs_f64();
                 let r = &d.report;
                 let resimulated = resimulated_distance(&d, &material, &path);
                 let check = match resimulated {
@@ -48,7 +55,7 @@ fn run() {
                 };
                 let theta2_max = d.plate.theta2.iter().fold(0.0f64, |m, t| m.max(t.abs()));
                 println!(
-                    "{name}: {} faces | flatten {:.2} s{} | simulate {:.2} s ({} it{}) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | max |θ2| {theta2_max:.2} rad | peak {:.0} MiB",
+                    "{name}: {} faces | flatten {:.2} s{} | simulate {:.2} s ({} it{}) | optimize {:.2} s ({} GN) | {} | re-simulated from target {check} | max |θ2| {theta2_max:.2} rad | {printed} | design + paths + as printed {:.1} s | peak {:.0} MiB",
                     r.faces,
                     r.timings_s.parameterization,
                     speedup(reference_s.0, r.timings_s.parameterization)
@@ -62,6 +69,7 @@ fn run() {
                     r.timings_s.optimization,
                     r.iterations.gauss_newton,
                     distances_text(r),
+                    r.timings_s.total + after_design_s,
                     peak_memory_mib()
                 );
             }

@@ -10,7 +10,7 @@
 
 #[path = "bench_common/mod.rs"]
 mod bench_common;
-use bench_common::{distances_text, resimulated_distance};
+use bench_common::{as_printed_text, distances_text, resimulated_distance};
 
 use shrink_morph::commands::args::{Cli, Command};
 use shrink_morph::commands::design::{compute, material_with_layers};
@@ -98,7 +98,8 @@ fn run() {
             material_with_layers(&args.options.profiles.material, args.options.fixed_layers())
                 .expect("the default material loads");
         match compute(&path, &args, &material, Progress::new(false)) {
-            Ok(d) => {
+            Ok(mut d) => {
+                let printed = as_printed_text(&mut d, &material, &args);
                 let r = &d.report;
                 let check = resimulated_distance(&d, &material, &path);
                 let verdict = match &check {
@@ -116,7 +117,7 @@ fn run() {
                 };
                 let layers = d.plate.material.as_ref().map_or(0, |m| m.print.layers);
                 println!(
-                    "{name:17} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | max |θ2| {:.2} rad | re-simulated {verdict}",
+                    "{name:17} {:5} faces, {layers} layers | flatten {:.2} s, simulate {:.2} s, optimize {:.2} s ({} GN) | {} | max |θ2| {:.2} rad | re-simulated {verdict} | {printed}",
                     r.faces,
                     r.timings_s.parameterization,
                     r.timings_s.simulation,

@@ -3,7 +3,7 @@
 //! bounded.
 
 mod common;
-use common::{shrink_morph, temp_dir};
+use common::{design_40mm, shrink_morph};
 
 use shrink_morph::as_printed::{self, AsPrintedOptions, RobustnessOptions};
 use shrink_morph::formats::report::distances;
@@ -11,28 +11,11 @@ use shrink_morph::formats::{PathsFile, PlateFile, Report};
 use shrink_morph::mesh::{self, shapes};
 use shrink_morph::profiles::load_material;
 
-/// Designs a 40 mm cap into `dir/out` with `extra` options; returns the output folder.
+/// Designs a 40 mm cap (100+ faces) in a scratch folder named `name` with `extra` options;
+/// returns the output folder.
 fn design_cap(name: &str, extra: &[&str]) -> std::path::PathBuf {
-    let dir = temp_dir(name);
-    let target = dir.join("cap.obj");
     let cap = shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap();
-    mesh::write_obj(&target, &cap).unwrap();
-    let out = dir.join("out");
-    let mut args = vec![
-        "design",
-        target.to_str().unwrap(),
-        "--out-dir",
-        out.to_str().unwrap(),
-        "--width",
-        "40",
-        "--min-faces",
-        "100",
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    let (code, _, err) = shrink_morph(&args);
-    assert_eq!(code, 0, "{err}");
-    out
+    design_40mm(name, &cap, "out", extra)
 }
 
 fn report(out: &std::path::Path) -> Report {

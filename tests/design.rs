@@ -2,7 +2,7 @@
 //! optimization improves on θ2 = 0, and bad input writes nothing.
 
 mod common;
-use common::{shrink_morph, temp_dir};
+use common::{design_40mm, shrink_morph, temp_dir};
 
 use shrink_morph::formats::{PathsFile, PlateFile, Report};
 use shrink_morph::mesh::{self, shapes};
@@ -18,35 +18,6 @@ fn run(args: &[&str]) -> (i32, String) {
 fn design_small_cap(name: &str, out_name: &str, extra: &[&str]) -> std::path::PathBuf {
     let cap = shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap();
     design_40mm(name, &cap, out_name, extra)
-}
-
-/// Designs `target` (40 mm wide, 100+ faces) in a scratch folder named `name`, with `extra`
-/// options; returns the output folder.
-fn design_40mm(
-    name: &str,
-    target_mesh: &mesh::TriMesh,
-    out_name: &str,
-    extra: &[&str],
-) -> std::path::PathBuf {
-    let dir = temp_dir(name);
-    let target = dir.join("cap.obj");
-    mesh::write_obj(&target, target_mesh).unwrap();
-    let out = dir.join(out_name);
-    let mut args = vec![
-        "design",
-        target.to_str().unwrap(),
-        "--out-dir",
-        out.to_str().unwrap(),
-        "--width",
-        "40",
-        "--min-faces",
-        "100",
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    let (code, err) = run(&args);
-    assert_eq!(code, 0, "{err}");
-    out
 }
 
 #[test]

@@ -145,3 +145,52 @@ pub fn distances_text(r: &shrink_morph::formats::Report) -> String {
         r.distance_optimized.max_pct
     )
 }
+
+/// Makes the design's toolpaths (its plugins, as `design` does) and predicts the plate as
+/// printed along them, with the robustness draws: `as printed avg/max % | robust p90
+/// avg/max %` and the seconds of paths, as-printed solve and draws.
+pub fn as_printed_text(
+    design: &mut shrink_morph::commands::design::Design,
+    material: &shrink_morph::profiles::Material,
+    args: &shrink_morph::commands::args::DesignArgs,
+) -> String {
+    use shrink_morph::progress::Progress;
+    let material = design
+        .plate
+        .material
+        .clone()
+        .unwrap_or_else(|| material.clone());
+    let progress = Progress::new(true);
+    let paths = match shrink_morph::commands::toolpaths::generate_paths(
+        &design.plate,
+        &material,
+        &args.options.paths,
+        &mut design.report,
+        progress,
+    ) {
+        Ok(p) => p,
+        Err(e) => return format!("toolpaths failed: {e}"),
+    };
+    if let Err(e) = shrink_morph::commands::design::predict_as_printed(
+        design, &material, &paths, true, progress,
+    ) {
+        return format!("as printed failed: {e}");
+    }
+    let r = &design.report;
+    let (Some(d), Some(robust), Some(details)) =
+        (&r.distance_as_printed, &r.robustness, &r.as_printed)
+    else {
+        return "as printed: missing".into();
+    };
+    format!(
+        "as printed {:.3}/{:.3} %{} | robust p90 {:.3}/{:.3} % | paths {:.2} s, as printed {:.2} s, draws {:.2} s",
+        d.avg_pct,
+        d.max_pct,
+        if details.converged { "" } else { " UNCONVERGED" },
+        robust.p90.avg_pct,
+        robust.p90.max_pct,
+        r.timings_s.trajectories + r.timings_s.ordering,
+        r.timings_s.as_printed,
+        r.timings_s.robustness
+    )
+}

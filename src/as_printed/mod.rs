@@ -14,11 +14,10 @@ pub use robustness::{Robustness, RobustnessOptions};
 
 use crate::formats::report::{distances, Distance};
 use crate::formats::{PathsFile, PlateFile};
-use crate::mesh::{Topology, TriMesh};
+use crate::mesh::TriMesh;
 use crate::profiles::Material;
 use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, ShellModel};
 use crate::{Error, Result};
-use nalgebra::Vector2;
 use std::time::Instant;
 
 /// Settings of [`predict`].
@@ -167,14 +166,8 @@ fn printed_model(
     material: &Material,
     angles: &[Vec<f64>],
 ) -> Result<ShellModel> {
-    let positions: Vec<Vector2<f64>> = plate
-        .vertices
-        .iter()
-        .map(|p| Vector2::new(p[0], p[1]))
-        .collect();
-    let topology = Topology::build(positions.len(), &plate.faces)
-        .map_err(|e| Error::computation("as-printed", e.to_string()))?;
-    let mut model = ShellModel::new(&positions, &plate.faces, &topology, &plate.theta1, material)?;
+    let mut model =
+        ShellModel::of_plate(plate, material).map_err(|m| Error::computation("as-printed", m))?;
     model.set_layer_angles(angles)?;
     Ok(model)
 }

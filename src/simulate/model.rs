@@ -81,16 +81,19 @@ impl ShellModel {
     /// Builds the model of a `plate.json` read from `path`; problems are input errors on
     /// that file (exit code 2).
     pub fn from_plate(plate: &PlateFile, material: &Material, path: &Path) -> Result<Self> {
-        plate.validate().map_err(|m| Error::input(path, m))?;
+        Self::of_plate(plate, material).map_err(|m| Error::input(path, m))
+    }
+
+    /// The model of a plate, or what is wrong with it.
+    pub fn of_plate(plate: &PlateFile, material: &Material) -> std::result::Result<Self, String> {
+        plate.validate()?;
         let positions: Vec<Vector2<f64>> = plate
             .vertices
             .iter()
             .map(|p| Vector2::new(p[0], p[1]))
             .collect();
-        let topology = Topology::build(positions.len(), &plate.faces)
-            .map_err(|e| Error::input(path, e.to_string()))?;
+        let topology = Topology::build(positions.len(), &plate.faces).map_err(|e| e.to_string())?;
         Self::build(&positions, &plate.faces, &topology, &plate.theta1, material)
-            .map_err(|m| Error::input(path, m))
     }
 
     fn build(

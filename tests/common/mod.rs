@@ -32,3 +32,32 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
+
+/// Designs `target` (40 mm wide, 100+ faces) in a scratch folder named `name`, with `extra`
+/// options; returns the output folder.
+pub fn design_40mm(
+    name: &str,
+    target_mesh: &shrink_morph::mesh::TriMesh,
+    out_name: &str,
+    extra: &[&str],
+) -> std::path::PathBuf {
+    let dir = temp_dir(name);
+    let target = dir.join("cap.obj");
+    shrink_morph::mesh::write_obj(&target, target_mesh).unwrap();
+    let out = dir.join(out_name);
+    let mut args = vec![
+        "design",
+        target.to_str().unwrap(),
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--width",
+        "40",
+        "--min-faces",
+        "100",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = shrink_morph(&args);
+    assert_eq!(code, 0, "{err}");
+    out
+}
