@@ -209,6 +209,14 @@ fn check_prusaslicer(original: &str, result: &str, relative_e: bool) {
         "{filament} vs {printed}"
     );
     check_body(&body, relative_e);
+    // The header comment gives the plate as printed and its robustness.
+    let block = between(result, "; shrink-morph post-process", ";TYPE:");
+    assert!(
+        block.contains(
+            "; shrink-morph: predicted distance as printed (layers along the printed curves): "
+        ) && block.contains("; shrink-morph: robustness (90th percentile of 5 draws"),
+        "{block}"
+    );
     // The slicer's layer-change templates are filled for our layers.
     assert_eq!(
         result.matches(";BEFORE_LAYER_CHANGE").count(),
