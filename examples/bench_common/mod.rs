@@ -183,10 +183,11 @@ pub fn as_printed_text(
         return "as printed: missing".into();
     };
     format!(
-        "as printed {:.3}/{:.3} %{} | robust p90 {:.3}/{:.3} % | paths {:.2} s, as printed {:.2} s, draws {:.2} s",
+        "as printed {:.3}/{:.3} %{} ({} face-layers filled) | robust p90 {:.3}/{:.3} % | paths {:.2} s, as printed {:.2} s, draws {:.2} s",
         d.avg_pct,
         d.max_pct,
         if details.converged { "" } else { " UNCONVERGED" },
+        details.faces_filled_from_nearest,
         robust.p90.avg_pct,
         robust.p90.max_pct,
         r.timings_s.trajectories + r.timings_s.ordering,
