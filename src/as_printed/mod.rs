@@ -30,8 +30,8 @@ pub struct AsPrintedOptions {
     pub robustness: Option<RobustnessOptions>,
 }
 
-/// Iteration bound of an as-printed solve. From the target, the paper's models settle in
-/// 5–60 iterations.
+/// Iteration bound of an as-printed solve. From the target, the paper's models' θ2 = 0
+/// plates settle in 6–51 iterations, the saddle's printed plate in 11.
 pub const MAX_ITERATIONS: usize = 300;
 /// Wall-time bound of one as-printed solve (seconds).
 pub const TIME_LIMIT_S: f64 = 120.0;
