@@ -22,6 +22,24 @@ fn report(out: &std::path::Path) -> Report {
     serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
 }
 
+/// `simulate` of the design in `out` along its own paths, from `target`, into `output`.
+fn simulate_against(
+    out: &std::path::Path,
+    target: &std::path::Path,
+    output: &std::path::Path,
+) -> (i32, String, String) {
+    shrink_morph(&[
+        "simulate",
+        out.join("plate.json").to_str().unwrap(),
+        "--paths",
+        out.join("paths.json").to_str().unwrap(),
+        "--target",
+        target.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+    ])
+}
+
 /// The number after `label` in `text` (a `12.3456 %`-style figure).
 fn figure_after(text: &str, label: &str) -> f64 {
     let rest = &text[text
@@ -62,16 +80,7 @@ fn design_reports_the_as_printed_plate_and_simulate_recomputes_it() {
 
     // `simulate --paths --target` from the design's files: the same figures to round-off.
     let again = out.join("again.obj");
-    let (code, _, err) = shrink_morph(&[
-        "simulate",
-        out.join("plate.json").to_str().unwrap(),
-        "--paths",
-        out.join("paths.json").to_str().unwrap(),
-        "--target",
-        out.join("target.obj").to_str().unwrap(),
-        "-o",
-        again.to_str().unwrap(),
-    ]);
+    let (code, _, err) = simulate_against(&out, &out.join("target.obj"), &again);
     assert_eq!(code, 0, "{err}");
     let avg = figure_after(&err, "simulate as printed: ");
     let max = figure_after(&err, "% avg, ");
@@ -195,16 +204,7 @@ fn bad_paths_are_input_errors_and_write_nothing() {
         &shapes::spherical_cap_with_width(40.0, 6.0, 3).unwrap(),
     )
     .unwrap();
-    let (code, _, err) = shrink_morph(&[
-        "simulate",
-        out.join("plate.json").to_str().unwrap(),
-        "--paths",
-        out.join("paths.json").to_str().unwrap(),
-        "--target",
-        other.to_str().unwrap(),
-        "-o",
-        output.to_str().unwrap(),
-    ]);
+    let (code, _, err) = simulate_against(&out, &other, &output);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("other.obj"), "{err}");
     assert!(!output.exists());
