@@ -76,15 +76,15 @@ pub struct Measured {
     pub filled_per_layer: Vec<usize>,
 }
 
-/// Measures the printed directions of `paths` (one layer per layer of `material`) over
-/// `plate` and builds its model. Errors, as messages about the paths or the plate: a layer
-/// count other than the material's, a layer that misses the plate, an invalid plate.
+/// Measures the printed directions of `paths` (one layer per layer of `model`) over `plate`
+/// and gives them to `model`, the plate's shell model. Errors, as messages about the paths: a
+/// layer count other than the model's, a layer that misses the plate.
 pub fn measure(
+    mut model: ShellModel,
     plate: &PlateFile,
-    material: &Material,
     paths: &PathsFile,
 ) -> std::result::Result<Measured, String> {
-    let layers = material.print.layers as usize;
+    let layers = model.layer_count();
     if paths.layers.len() != layers {
         return Err(format!(
             "has {} layers, the plate's material {layers}",
@@ -92,7 +92,9 @@ pub fn measure(
         ));
     }
     let measured = crate::toolpaths::printed::printed_angles(&plate.vertices, &plate.faces, paths)?;
-    let model = printed_model(plate, material, &measured.angles).map_err(|e| e.to_string())?;
+    model
+        .set_layer_angles(&measured.angles)
+        .map_err(|e| e.to_string())?;
     Ok(Measured {
         model,
         angles: measured.angles,
@@ -111,8 +113,8 @@ pub fn predict(
     options: &AsPrintedOptions,
 ) -> Result<AsPrinted> {
     let started = Instant::now();
-    let measured =
-        measure(plate, material, paths).map_err(|m| Error::computation("as-printed", m))?;
+    let model = plate_model(plate, material)?;
+    let measured = measure(model, plate, paths).map_err(|m| Error::computation("as-printed", m))?;
     solve(target, plate, material, &measured, options, started)
 }
 
@@ -147,6 +149,7 @@ pub fn solve(
                 start: &eq.positions,
                 newton: &options.newton,
             },
+            &mut solver,
             o,
         )?),
         None => None,
@@ -160,14 +163,7 @@ pub fn solve(
     })
 }
 
-/// The shell model of `plate` with `material` and the layer angles `angles[f][k]`.
-fn printed_model(
-    plate: &PlateFile,
-    material: &Material,
-    angles: &[Vec<f64>],
-) -> Result<ShellModel> {
-    let mut model =
-        ShellModel::of_plate(plate, material).map_err(|m| Error::computation("as-printed", m))?;
-    model.set_layer_angles(angles)?;
-    Ok(model)
+/// The shell model of `plate` with `material` (the designed stack until layer angles are set).
+fn plate_model(plate: &PlateFile, material: &Material) -> Result<ShellModel> {
+    ShellModel::of_plate(plate, material).map_err(|m| Error::computation("as-printed", m))
 }

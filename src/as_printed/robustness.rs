@@ -2,7 +2,7 @@
 //! direction noise per face and layer and of a scatter of λ1 and λ2, each solved warm-started
 //! at the as-printed shape; the 90th percentile of their distances.
 
-use super::printed_model;
+use super::plate_model;
 use crate::formats::report::{distances, Distance};
 use crate::formats::PlateFile;
 use crate::mesh::TriMesh;
@@ -64,8 +64,13 @@ pub(super) struct Inputs<'a> {
     pub newton: &'a NewtonOptions,
 }
 
-/// Runs the draws.
-pub(super) fn run(inputs: &Inputs<'_>, options: &RobustnessOptions) -> Result<Robustness> {
+/// Runs the draws with `solver`, the as-printed solve's: every draw's plate has the same
+/// mesh, so its symbolic factorization serves them all.
+pub(super) fn run(
+    inputs: &Inputs<'_>,
+    solver: &mut EquilibriumSolver,
+    options: &RobustnessOptions,
+) -> Result<Robustness> {
     let started = Instant::now();
     let mut rng = SplitMix64(options.seed);
     let sigma = options.direction_noise_deg.to_radians();
@@ -80,8 +85,8 @@ pub(super) fn run(inputs: &Inputs<'_>, options: &RobustnessOptions) -> Result<Ro
             .iter()
             .map(|face| face.iter().map(|a| a + sigma * rng.normal()).collect())
             .collect();
-        let model = printed_model(inputs.plate, &material, &angles)?;
-        let mut solver = EquilibriumSolver::new(&model)?;
+        let mut model = plate_model(inputs.plate, &material)?;
+        model.set_layer_angles(&angles)?;
         let zero = vec![0.0; model.vertex_count()];
         let eq = solver.solve(&model, &zero, inputs.start, inputs.newton)?;
         converged_draws += usize::from(eq.converged);

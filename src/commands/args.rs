@@ -190,9 +190,14 @@ pub struct SimulateArgs {
     /// printed, each face's layers along the printed curves, instead of the designed field.
     #[arg(long, value_name = "PATHS.json")]
     pub paths: Option<PathBuf>,
-    /// With --paths: the target (target.obj of the design). The solve starts from it (unless
-    /// --init is given), and the distance to it and the robustness draws are printed.
-    #[arg(long, value_name = "TARGET.obj", requires = "paths")]
+    /// With --paths: the target (target.obj of the design). The solve starts from it, and the
+    /// distance to it and the robustness draws are printed.
+    #[arg(
+        long,
+        value_name = "TARGET.obj",
+        requires = "paths",
+        conflicts_with = "init"
+    )]
     pub target: Option<PathBuf>,
     /// With --paths and --target: skip the robustness draws.
     #[arg(long = "no-robustness", requires = "target")]

@@ -422,8 +422,11 @@ pub fn predict_as_printed(
 pub fn warn_unsettled(printed: &AsPrinted, options: &AsPrintedOptions) {
     if !printed.equilibrium.converged {
         eprintln!(
-            "warning: the as-printed plate did not settle within {} Newton iterations or {:.0} s              ({} run); its distance is that of the last iterate",
-            options.newton.max_iterations, options.newton.time_limit_s, printed.equilibrium.iterations
+            "warning: the as-printed plate did not settle within {} Newton iterations or {:.0} s \
+             ({} run); its distance is that of the last iterate",
+            options.newton.max_iterations,
+            options.newton.time_limit_s,
+            printed.equilibrium.iterations
         );
     }
     if let Some(r) = &printed.robustness {

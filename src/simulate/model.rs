@@ -55,8 +55,6 @@ pub struct ShellModel {
     central_face: usize,
     /// θ1 per face (radians).
     theta1_rad: Vec<f64>,
-    /// (λ1, λ2).
-    lambda: (f64, f64),
     fixed_vertices: [usize; 3],
     /// Pattern of the full 3n × 3n Hessian (for [`ShellModel::hessian_xx`]), built on first use.
     full_pattern: OnceLock<Pattern>,
@@ -221,7 +219,6 @@ impl ShellModel {
             designed_cache: Mutex::new(None),
             central_face: central,
             theta1_rad: theta1_rad.to_vec(),
-            lambda: (l1, l2),
             fixed_vertices,
             full_pattern: OnceLock::new(),
             full_mixed_pattern: OnceLock::new(),
@@ -285,10 +282,8 @@ impl ShellModel {
                     ),
                 ));
             }
-            let offsets: Vec<f64> = angles
-                .iter()
-                .map(|a| line_offset(a - self.theta1_rad[f]))
-                .collect();
+            // A line direction: ψ and ψ + π give the same stack, so no wrapping is needed.
+            let offsets: Vec<f64> = angles.iter().map(|a| a - self.theta1_rad[f]).collect();
             strains.push(
                 self.material
                     .rest_strains(&self.laminate.rest_forms(&offsets)),
@@ -347,7 +342,7 @@ impl ShellModel {
 
     /// The shrinkage ratios (λ1, λ2) along and across the paths.
     pub fn lambdas(&self) -> (f64, f64) {
-        self.lambda
+        (self.laminate.lambda1, self.laminate.lambda2)
     }
 
     /// Stencil vertices of face `f` in slot order `[v0, v1, v2, o0, o1, o2]`.
@@ -665,12 +660,6 @@ impl ShellModel {
         let [b00, b11, b01] = self.laminate.designed(self.layers, theta2_rad).0.curvature;
         Matrix2::new(b00, b01, b01, b11)
     }
-}
-
-/// A line direction's offset wrapped to [−π/2, π/2) (θ and θ + π are the same direction).
-fn line_offset(rad: f64) -> f64 {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    (rad + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2
 }
 
 /// Element-wise `a += b`, for reductions.

@@ -104,8 +104,9 @@ pub struct Equilibrium {
     pub gave_up: bool,
 }
 
-/// Reusable Newton solver state for one model: free-unknown numbering, the lower-triangular
-/// sparsity pattern of the reduced Hessian and its symbolic Cholesky factorization.
+/// Reusable Newton solver state for one plate mesh (any model of it, whatever its rest
+/// forms): free-unknown numbering, the lower-triangular sparsity pattern of the reduced
+/// Hessian and its symbolic Cholesky factorization.
 pub struct EquilibriumSolver {
     /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
     free_index: Vec<Option<usize>>,
