@@ -231,7 +231,7 @@ impl Objective {
 /// large as the distance term). What keeps θ2 where the model holds is the limit
 /// [`DEFAULT_THETA2_LIMIT`]; the regularization only smooths it. At 0.001 the hat stopped at
 /// a fold of its equilibrium branch (0.967 / 6.43 %, |θ2| ≤ 0.36 rad); at 1e-5 with the
-/// limit it reaches 0.226 / 1.068 % (README, "Where we depart from METHOD.md").
+/// limit it reaches 0.226 / 1.068 % (`docs/method.md`).
 pub const DEFAULT_REGULARIZATION: f64 = 1e-5;
 
 /// Largest system (unknowns) the generic sparse LU fallbacks may factorize, for equilibria

@@ -1,5 +1,5 @@
-//! Worst-vertex passes after the θ2 optimization: our addition to METHOD.md §4 (README,
-//! "Where we depart from METHOD.md").
+//! Worst-vertex passes after the θ2 optimization: our addition to METHOD.md §4
+//! (`docs/method.md`).
 //!
 //! METHOD.md's objective weighs each vertex's squared distance by its lumped area, so a few
 //! vertices can end far from the target while the average is small: on the 100 × 10 mm cap
@@ -14,7 +14,7 @@
 //! leaves the factors raised, so the next one pulls the same vertices harder.
 //!
 //! Shallow targets at 10 layers are multistable (their rims roll one way or the other), and
-//! which pass succeeds varies with the mesh: see README, "Where we depart from METHOD.md".
+//! which pass succeeds varies with the mesh: see `docs/method.md`.
 
 use super::{optimize, EquilibriumModel, InverseOptions, InverseResult, Objective};
 use crate::Result;

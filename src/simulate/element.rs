@@ -9,7 +9,7 @@
 //! - With `F = Σ_i x_i d_iᵀ` (3×2, path frame; `d_i` the rest gradient of the barycentric
 //!   coordinate of vertex `i` in path-frame coordinates), `FᵀF` is quadratic in the positions,
 //!   so the membrane strain has a constant Hessian per Voigt component.
-//! - Shape operator (our departure from METHOD.md's Grinspun operator, see the README): the
+//! - Shape operator (our departure from METHOD.md's Grinspun operator, see `docs/method.md`): the
 //!   bending term needs `FᵀΛF`, the second fundamental form in plate coordinates. We take it
 //!   as the Hessian of the quadratic height function over the plate that vanishes on the
 //!   face's corners and passes through the opposite vertices, whose heights above the face

@@ -16,8 +16,8 @@
 //! A uniform stack (every ψ_k = 0) gives METHOD.md §3's forms exactly: ā = diag(λ1², λ2²),
 //! B̄00 = −Δλ·λ1/h. A stack whose angle grows upward twists with B̄01 of the sign of
 //! (λ1² − λ2²)·θ2: the top layer, shorter along its own paths, pulls the surface towards its
-//! top side along the diagonal its paths lean to. METHOD.md §3 writes the opposite sign (README,
-//! "Where we depart from METHOD.md", laminate rest forms).
+//! top side along the diagonal its paths lean to. METHOD.md §3 writes the opposite sign
+//! (`docs/method.md`, laminate rest forms).
 
 use super::dual::{Dual, Real};
 use nalgebra::Matrix3;
@@ -341,7 +341,7 @@ mod tests {
 
     #[test]
     fn report_the_departure_from_the_linear_model_at_one_radian() {
-        // Printed with --nocapture: the numbers the README quotes.
+        // Printed with --nocapture: the numbers `docs/method.md` quotes.
         let lam = laminate();
         let (l1, l2, h) = (0.58f64, 1.08f64, 1.218f64);
         let (designed, _) = lam.designed(10, 1.0);
