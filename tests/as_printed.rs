@@ -99,6 +99,56 @@ fn design_reports_the_as_printed_plate_and_simulate_recomputes_it() {
 }
 
 #[test]
+fn the_paths_are_traced_again_against_their_turn_and_the_closest_kept() {
+    let out = design_cap("traces", &["--no-robustness"]);
+    let r = report(&out);
+    let details = r.as_printed.clone().expect("as_printed");
+    let traces = &details.traces;
+    assert!(!traces.is_empty() && traces.len() <= 7, "{traces:?}");
+    let closest = traces
+        .iter()
+        .map(|t| t.distance.avg_pct)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(traces[details.chosen_trace].distance.avg_pct, closest);
+    assert_eq!(
+        Some(&traces[details.chosen_trace].distance),
+        r.distance_as_printed.as_ref()
+    );
+    assert!(traces
+        .iter()
+        .all(|t| t.mean_turn_deg.is_finite() && t.mean_turn_deg > 0.0));
+
+    // Without corrections the design is traced once, along its field, exactly as
+    // `toolpaths` traces it; that trace is the first of the corrected run.
+    let once = design_cap("one-trace", &["--no-robustness", "--path-corrections", "0"]);
+    let r_once = report(&once);
+    let single = &r_once.as_printed.as_ref().unwrap().traces;
+    assert_eq!(single.len(), 1);
+    assert_eq!(single[0], traces[0]);
+    let plain = once.join("plain.json");
+    let (code, _, err) = shrink_morph(&[
+        "toolpaths",
+        once.join("plate.json").to_str().unwrap(),
+        "-o",
+        once.join("plain.gcode").to_str().unwrap(),
+        "--paths",
+        plain.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        PathsFile::read(&plain).unwrap(),
+        PathsFile::read(&once.join("paths.json")).unwrap()
+    );
+    if details.chosen_trace > 0 {
+        assert_ne!(
+            PathsFile::read(&out.join("paths.json")).unwrap(),
+            PathsFile::read(&plain).unwrap()
+        );
+    }
+}
+
+#[test]
 fn no_robustness_skips_the_draws() {
     let out = design_cap("no-robustness", &["--no-robustness"]);
     let r = report(&out);

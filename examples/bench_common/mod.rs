@@ -161,20 +161,10 @@ pub fn as_printed_text(
         .clone()
         .unwrap_or_else(|| material.clone());
     let progress = Progress::new(true);
-    let paths = match shrink_morph::commands::toolpaths::generate_paths(
-        &design.plate,
-        &material,
-        &args.options.paths,
-        &mut design.report,
-        progress,
-    ) {
-        Ok(p) => p,
-        Err(e) => return format!("toolpaths failed: {e}"),
-    };
-    if let Err(e) = shrink_morph::commands::design::predict_as_printed(
-        design, &material, &paths, true, progress,
-    ) {
-        return format!("as printed failed: {e}");
+    if let Err(e) =
+        shrink_morph::commands::design::print_paths(design, &material, &args.options, progress)
+    {
+        return format!("paths and as printed failed: {e}");
     }
     let r = &design.report;
     let (Some(d), Some(robust), Some(details)) =

@@ -8,8 +8,10 @@
 //! per face and layer, scatter of λ1 and λ2), warm-started at the as-printed shape, and gives
 //! the 90th percentile of their distances ([`robustness`]).
 
+mod follow;
 mod robustness;
 
+pub use follow::{follow_field, FollowInputs, FollowOptions, Followed, Trace};
 pub use robustness::{Robustness, RobustnessOptions};
 
 use crate::formats::report::{distances, Distance};

@@ -144,6 +144,11 @@ pub struct DesignOptions {
     /// direction noise per face and layer and ±3 % scatter of λ1 and λ2).
     #[arg(long = "no-robustness")]
     pub no_robustness: bool,
+    /// Traces after the first that turn each layer's field against how far its printed
+    /// curves turned from the design, keeping the paths whose printed plate lands closest
+    /// (0: trace the designed field once).
+    #[arg(long = "path-corrections", value_name = "N", default_value_t = crate::as_printed::FollowOptions::default().max_corrections)]
+    pub path_corrections: usize,
     #[command(flatten)]
     /// Toolpath strategies.
     pub paths: PathArgs,

@@ -5,7 +5,9 @@
 //! so a failing run leaves no half-written output.
 
 use super::args::{DesignArgs, LayerCount};
-use crate::as_printed::{self, AsPrinted, AsPrintedOptions, RobustnessOptions};
+use crate::as_printed::{
+    self, AsPrinted, AsPrintedOptions, FollowInputs, FollowOptions, RobustnessOptions,
+};
 use crate::flatten::{self, FlattenOptions};
 use crate::formats::{ply, report, PlateFile, Report};
 use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
@@ -395,27 +397,65 @@ pub fn compute(
     })
 }
 
-/// Predicts the plate as printed along `paths` and records it in `design` (its shape, the
-/// as-printed distance and, with `robustness`, the perturbed draws). A solve that does not
-/// settle within its bounds is reported (`converged: false`, a warning), not an error.
-pub fn predict_as_printed(
+/// Traces the paths of `design`'s plate, correcting each layer's field until its printed
+/// plate stops landing closer ([`as_printed::follow_field`]), and records the chosen paths'
+/// printed plate in `design` (its shape, the as-printed distance, every trace and, with
+/// `robustness`, the perturbed draws). A solve that does not settle within its bounds is
+/// reported (`converged: false`, a warning), not an error.
+pub fn print_paths(
     design: &mut Design,
     material: &Material,
-    paths: &crate::formats::PathsFile,
-    robustness: bool,
+    options: &super::args::DesignOptions,
     progress: Progress,
-) -> Result<()> {
-    let spinner = progress.spinner("as printed");
-    let options = AsPrintedOptions {
-        robustness: robustness.then(RobustnessOptions::default),
+) -> Result<crate::formats::PathsFile> {
+    let registry = crate::plugin_host::PluginRegistry::discover(&options.paths.plugin_dirs)?;
+    let trajectory = registry.trajectory(&options.paths.trajectory)?;
+    let ordering = registry.ordering(&options.paths.ordering)?;
+    let follow = FollowOptions {
+        max_corrections: options.path_corrections,
+        ..FollowOptions::default()
+    };
+    let printed = AsPrintedOptions {
+        robustness: (!options.no_robustness).then(RobustnessOptions::default),
         ..AsPrintedOptions::default()
     };
-    let printed = as_printed::predict(&design.target, &design.plate, material, paths, &options)?;
+    let spinner = progress.spinner("toolpaths and as printed");
+    let followed = as_printed::follow_field(
+        &FollowInputs {
+            target: &design.target,
+            plate: &design.plate,
+            material,
+            trajectory: &trajectory,
+            ordering: &ordering,
+        },
+        &printed,
+        &follow,
+        |trace| {
+            spinner.set_message(format!(
+                "trace: as printed {:.2} / {:.2} %",
+                trace.distance.avg_pct, trace.distance.max_pct
+            ))
+        },
+    )?;
     spinner.finish_and_clear();
-    warn_unsettled(&printed, &options);
-    record_as_printed(&mut design.report, &printed);
-    design.simulated_as_printed = Some(printed.equilibrium.positions);
-    Ok(())
+    warn_unsettled(&followed.printed, &printed);
+    let report = &mut design.report;
+    report.timings_s.trajectories = followed.toolpaths.trajectory_s;
+    report.timings_s.ordering = followed.toolpaths.ordering_s;
+    record_as_printed(report, &followed.printed);
+    if let Some(r) = report.as_printed.as_mut() {
+        r.chosen_trace = followed.chosen;
+        r.traces = followed
+            .traces
+            .iter()
+            .map(|t| report::TraceReport {
+                distance: t.distance.clone(),
+                mean_turn_deg: t.mean_turn_deg,
+            })
+            .collect();
+    }
+    design.simulated_as_printed = Some(followed.printed.equilibrium.positions);
+    Ok(followed.toolpaths.paths)
 }
 
 /// The warning for an as-printed solve that stopped at its bounds.
@@ -449,6 +489,7 @@ pub fn record_as_printed(report: &mut Report, printed: &AsPrinted) {
         newton_iterations: printed.equilibrium.iterations,
         converged: printed.equilibrium.converged,
         stable: printed.equilibrium.stable,
+        ..report::AsPrintedReport::default()
     });
     let robust_s = printed.robustness.as_ref().map_or(0.0, |r| r.seconds);
     report.timings_s.as_printed = printed.seconds - robust_s;
@@ -554,6 +595,15 @@ pub fn print_summary(report: &Report, dir: &Path) {
         report.vertices,
         dir.display()
     );
+    if let Some(d) = &report.distance_as_printed {
+        let robust = report.robustness.as_ref().map_or(String::new(), |r| {
+            format!(", robust p90 {:.2} / {:.2}", r.p90.avg_pct, r.p90.max_pct)
+        });
+        eprintln!(
+            "  as printed: {:.2} / {:.2} % avg / max of the bbox diagonal{robust} (designed field {:.2} / {:.2})",
+            d.avg_pct, d.max_pct, report.distance_optimized.avg_pct, report.distance_optimized.max_pct
+        );
+    }
     eprintln!("  phase             time (s)   distance avg / max (% of bbox diagonal)");
     eprintln!("  flatten         {:>10.2}", t.parameterization);
     eprintln!(
@@ -608,10 +658,14 @@ pub fn print_summary(report: &Report, dir: &Path) {
     }
     if t.trajectories + t.ordering + t.gcode > 0.0 {
         eprintln!("  toolpaths       {:>10.2}", t.trajectories + t.ordering);
-        if let Some(d) = &report.distance_as_printed {
+        if let (Some(d), Some(a)) = (&report.distance_as_printed, &report.as_printed) {
             eprintln!(
-                "  as printed      {:>10.2}   {:.2} / {:.2}   (the plate along its printed curves)",
-                t.as_printed, d.avg_pct, d.max_pct
+                "  as printed      {:>10.2}   {:.2} / {:.2}   (the plate along its printed curves: trace {} of {})",
+                t.as_printed,
+                d.avg_pct,
+                d.max_pct,
+                a.chosen_trace + 1,
+                a.traces.len()
             );
         }
         if let Some(r) = &report.robustness {
@@ -702,21 +756,15 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
         paths_json: Some(&paths_path),
         pictures_dir: Some(&dir),
     };
-    let paths = super::toolpaths::run_stages(
+    let paths = print_paths(&mut design, &material, &args.options, progress)?;
+    super::toolpaths::write_stages(
+        &paths,
         &design.plate,
         &profiles,
         &args.options.paths,
         &model,
         &outputs,
         &mut design.report,
-        progress,
-    )?;
-    predict_as_printed(
-        &mut design,
-        &material,
-        &paths,
-        !args.options.no_robustness,
-        progress,
     )?;
     design.report.timings_s.total = started.elapsed().as_secs_f64();
     write_outputs(&dir, &design)?;

@@ -64,20 +64,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
             d
         }
     };
-    let paths = super::toolpaths::generate_paths(
-        &design.plate,
-        material,
-        &args.options.paths,
-        &mut design.report,
-        progress,
-    )?;
-    design::predict_as_printed(
-        &mut design,
-        material,
-        &paths,
-        !args.options.no_robustness,
-        progress,
-    )?;
+    let paths = design::print_paths(&mut design, material, &args.options, progress)?;
     let model = target
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

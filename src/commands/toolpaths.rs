@@ -64,6 +64,24 @@ pub fn run_stages(
     progress: Progress,
 ) -> Result<PathsFile> {
     let paths = generate_paths(plate, profiles.material, path_args, report, progress)?;
+    write_stages(
+        &paths, plate, profiles, path_args, model_name, outputs, report,
+    )?;
+    Ok(paths)
+}
+
+/// Writes the G-code of `paths` on `plate` and, when asked, `paths.json` and the layer
+/// pictures, filling `report`. The G-code's checks (bed, temperatures, heights) refuse
+/// before any file is written.
+pub fn write_stages(
+    paths: &PathsFile,
+    plate: &PlateFile,
+    profiles: &Profiles,
+    path_args: &PathArgs,
+    model_name: &str,
+    outputs: &Outputs,
+    report: &mut Report,
+) -> Result<()> {
     let options = GcodeOptions {
         copies: path_args.copies,
         model_name: model_name.to_string(),
@@ -71,10 +89,9 @@ pub fn run_stages(
         material_profile: profiles.material_name.to_string(),
         ..GcodeOptions::default()
     };
-    // G-code first: its checks (bed, temperatures, heights) refuse before other files change.
     gcode::run_stage(
         outputs.gcode,
-        &paths,
+        paths,
         plate,
         profiles.printer,
         profiles.material,
@@ -82,12 +99,12 @@ pub fn run_stages(
         report,
     )?;
     if let Some(path) = outputs.paths_json {
-        crate::formats::write_json(path, &paths)?;
+        crate::formats::write_json(path, paths)?;
     }
     if let Some(dir) = outputs.pictures_dir {
-        toolpaths::write_layer_pictures(dir, plate, &paths)?;
+        toolpaths::write_layer_pictures(dir, plate, paths)?;
     }
-    Ok(paths)
+    Ok(())
 }
 
 /// Runs `toolpaths`.

@@ -51,6 +51,28 @@ impl PlateFile {
         }
     }
 
+    /// Path direction at mid-thickness per vertex, the field the trajectories follow: the
+    /// faces' `theta1` averaged by doubled angles, weighted by face area.
+    pub fn vertex_theta1(&self) -> Vec<f64> {
+        crate::toolpaths::field::vertex_angles_from_faces(
+            self.vertices.len(),
+            &self.faces,
+            &self.theta1,
+            &self.face_areas(),
+        )
+    }
+
+    /// Area of each face (mm²).
+    pub fn face_areas(&self) -> Vec<f64> {
+        self.faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|i| self.vertices[i]);
+                0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
+            })
+            .collect()
+    }
+
     /// Reads and validates a plate file.
     pub fn read(path: &Path) -> Result<Self> {
         let plate: PlateFile = super::read_json(path)?;
@@ -143,18 +165,24 @@ impl PlateFile {
     }
 }
 
+/// A unit square of two faces with the given θ1 (per face) and θ2 (per vertex), for tests.
+#[cfg(test)]
+pub(crate) fn unit_square(theta1: [f64; 2], theta2: [f64; 4]) -> PlateFile {
+    PlateFile::new(
+        vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+        vec![[0, 1, 2], [0, 2, 3]],
+        theta1.to_vec(),
+        theta2.to_vec(),
+        None,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn square() -> PlateFile {
-        PlateFile::new(
-            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
-            vec![[0, 1, 2], [0, 2, 3]],
-            vec![0.1, -0.2],
-            vec![0.0, 0.5, 0.25, -1.0],
-            None,
-        )
+        unit_square([0.1, -0.2], [0.0, 0.5, 0.25, -1.0])
     }
 
     #[test]

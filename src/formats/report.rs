@@ -82,6 +82,23 @@ pub struct AsPrintedReport {
     pub converged: bool,
     /// Whether the equilibrium is stable.
     pub stable: bool,
+    /// Every trace of the paths, the first along the designed field, each after correcting
+    /// the fields by how far the previous one's printed curves turned.
+    #[serde(default)]
+    pub traces: Vec<TraceReport>,
+    /// Index in `traces` of the paths kept (those whose printed plate lands closest).
+    #[serde(default)]
+    pub chosen_trace: usize,
+}
+
+/// One trace of the paths.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TraceReport {
+    /// Distance of its printed plate to the target.
+    pub distance: Distance,
+    /// Area-weighted mean angle (degrees, over faces and layers) between its printed curves
+    /// and the designed field.
+    pub mean_turn_deg: f64,
 }
 
 /// The as-printed plate under perturbations.

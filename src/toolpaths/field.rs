@@ -3,6 +3,8 @@
 //! θ1 is a line field (θ ≡ θ + π), so face values reach the vertices by averaging doubled
 //! angles e^{2iθ}, never raw angles (which break where θ wraps at ±π/2).
 
+use crate::formats::PlateFile;
+use crate::simulate::laminate::layer_fraction;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Wraps a line direction into (−π/2, π/2].
@@ -42,6 +44,22 @@ pub fn vertex_angles_from_faces(
             } else {
                 wrap_line_angle(fallback)
             }
+        })
+        .collect()
+}
+
+/// The designed direction of each face and layer (0-based, bottom first), as the shell
+/// model sees it: θ1 + t_k·θ2, with the face's θ1 and the mean of its corners' θ2 (radians).
+pub fn designed_face_angles(plate: &PlateFile, layers: usize) -> Vec<Vec<f64>> {
+    plate
+        .faces
+        .iter()
+        .zip(&plate.theta1)
+        .map(|(face, &theta1)| {
+            let theta2 = face.iter().map(|&v| plate.theta2[v]).sum::<f64>() / 3.0;
+            (0..layers)
+                .map(|k| theta1 + layer_fraction(k, layers) * theta2)
+                .collect()
         })
         .collect()
 }

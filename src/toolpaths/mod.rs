@@ -44,26 +44,40 @@ pub fn generate(
     ordering: &OrderingPlugin,
     mut on_layer: impl FnMut(u32),
 ) -> Result<Toolpaths> {
+    let traced = trace(plate, material, trajectory, None, &mut on_layer)?;
+    order(traced, plate, ordering)
+}
+
+/// Every layer's curves as the trajectory plugin gave them (not yet ordered).
+#[derive(Debug, Clone)]
+pub struct Traced {
+    /// Layers bottom first, in plate coordinates.
+    pub paths: PathsFile,
+    /// Seconds in the trajectory plugin, summed over layers.
+    pub trajectory_s: f64,
+}
+
+/// Runs the trajectory plugin on every layer of `plate`, with `corrections[k][v]` (radians,
+/// one per layer and vertex) added to layer k's field at vertex v when given.
+pub fn trace(
+    plate: &PlateFile,
+    material: &Material,
+    trajectory: &TrajectoryPlugin,
+    corrections: Option<&[Vec<f64>]>,
+    mut on_layer: impl FnMut(u32),
+) -> Result<Traced> {
     let layers = material.print.layers;
     let height = material.print.layer_height_mm;
-    let areas: Vec<f64> = plate
-        .faces
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| plate.vertices[i]);
-            0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
-        })
-        .collect();
-    let theta1_vertex =
-        field::vertex_angles_from_faces(plate.vertices.len(), &plate.faces, &plate.theta1, &areas);
-    // The first layer starts from the plate's corner nearest the bed origin.
-    let mut start = plate.vertices.iter().fold([f64::INFINITY; 2], |lo, p| {
-        [lo[0].min(p[0]), lo[1].min(p[1])]
-    });
-    let (mut trajectory_s, mut ordering_s) = (0.0, 0.0);
+    let theta1_vertex = plate.vertex_theta1();
+    let mut trajectory_s = 0.0;
     let mut out = Vec::with_capacity(layers as usize);
     for k in 1..=layers {
-        let field = field::layer_field(&theta1_vertex, &plate.theta2, k, layers);
+        let mut field = field::layer_field(&theta1_vertex, &plate.theta2, k, layers);
+        if let Some(c) = corrections {
+            for (a, d) in field.iter_mut().zip(&c[k as usize - 1]) {
+                *a = field::wrap_line_angle(*a + d);
+            }
+        }
         let z = f64::from(k) * height;
         let t = Instant::now();
         let curves = trajectory.generate(&TrajectoryRequest {
@@ -79,23 +93,40 @@ pub fn generate(
             seed: u64::from(k),
         })?;
         trajectory_s += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let order = ordering.order(&curves, start, "", u64::from(k))?;
-        let ordered = apply_ordering(&curves, &order);
-        ordering_s += t.elapsed().as_secs_f64();
-        if let Some(last) = ordered.last().and_then(|c| c.last()) {
-            start = *last;
-        }
         out.push(PathLayer {
             index: k,
             z,
-            paths: ordered,
+            paths: curves,
         });
         on_layer(k);
     }
-    Ok(Toolpaths {
+    Ok(Traced {
         paths: PathsFile { layers: out },
         trajectory_s,
+    })
+}
+
+/// Orders every traced layer with the ordering plugin: the first layer starts from the
+/// plate's corner nearest the bed origin, each next one where the previous one ended.
+pub fn order(traced: Traced, plate: &PlateFile, ordering: &OrderingPlugin) -> Result<Toolpaths> {
+    let mut start = plate.vertices.iter().fold([f64::INFINITY; 2], |lo, p| {
+        [lo[0].min(p[0]), lo[1].min(p[1])]
+    });
+    let mut ordering_s = 0.0;
+    let mut layers = traced.paths.layers;
+    for layer in &mut layers {
+        let t = Instant::now();
+        let seed = u64::from(layer.index);
+        let order = ordering.order(&layer.paths, start, "", seed)?;
+        layer.paths = apply_ordering(&layer.paths, &order);
+        ordering_s += t.elapsed().as_secs_f64();
+        if let Some(last) = layer.paths.last().and_then(|c| c.last()) {
+            start = *last;
+        }
+    }
+    Ok(Toolpaths {
+        paths: PathsFile { layers },
+        trajectory_s: traced.trajectory_s,
         ordering_s,
     })
 }
