@@ -147,8 +147,8 @@ pub fn distances_text(r: &shrink_morph::formats::Report) -> String {
 }
 
 /// Makes the design's toolpaths (its plugins, as `design` does) and predicts the plate as
-/// printed along them, with the robustness draws: `as printed avg/max % | robust p90
-/// avg/max %` and the seconds of paths, as-printed solve and draws.
+/// printed along them, with the robustness draws: `as printed avg/max % (first trace →
+/// chosen) | robust p90 avg/max %` and the seconds of paths, as-printed solves and draws.
 pub fn as_printed_text(
     design: &mut shrink_morph::commands::design::Design,
     material: &shrink_morph::profiles::Material,
@@ -172,11 +172,16 @@ pub fn as_printed_text(
     else {
         return "as printed: missing".into();
     };
+    let first = details.traces.first().map_or(String::new(), |t| {
+        format!("{:.3}/{:.3} % → ", t.distance.avg_pct, t.distance.max_pct)
+    });
     format!(
-        "as printed {:.3}/{:.3} %{} ({} face-layers filled) | robust p90 {:.3}/{:.3} % | paths {:.2} s, as printed {:.2} s, draws {:.2} s",
+        "as printed {first}{:.3}/{:.3} %{} (trace {} of {}, {} face-layers filled) | robust p90 {:.3}/{:.3} % | paths {:.2} s, as printed {:.2} s, draws {:.2} s",
         d.avg_pct,
         d.max_pct,
         if details.converged { "" } else { " UNCONVERGED" },
+        details.chosen_trace + 1,
+        details.traces.len(),
         details.faces_filled_from_nearest,
         robust.p90.avg_pct,
         robust.p90.max_pct,
