@@ -104,7 +104,7 @@ fn the_paths_are_traced_again_against_their_turn_and_the_closest_kept() {
     let r = report(&out);
     let details = r.as_printed.clone().expect("as_printed");
     let traces = &details.traces;
-    assert!(!traces.is_empty() && traces.len() <= 7, "{traces:?}");
+    assert!(!traces.is_empty() && traces.len() <= 9, "{traces:?}");
     let closest = traces
         .iter()
         .map(|t| t.distance.avg_pct)

@@ -34,13 +34,13 @@ pub struct FollowOptions {
     pub gain: f64,
 }
 
-/// Defaults measured on the paper's six models (docs/method.md).
+/// Defaults chosen on the paper's models among gains 0.64, 0.8 and 1 (docs/method.md).
 impl Default for FollowOptions {
     fn default() -> Self {
         FollowOptions {
-            max_corrections: 6,
-            patience: 2,
-            gain: 0.8,
+            max_corrections: 8,
+            patience: 3,
+            gain: 0.64,
         }
     }
 }

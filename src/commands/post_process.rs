@@ -97,10 +97,13 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
             r.distance_optimized.avg_pct, r.distance_optimized.max_pct
         ),
     ];
-    if let Some(d) = &r.distance_as_printed {
+    if let (Some(d), Some(a)) = (&r.distance_as_printed, &r.as_printed) {
         notes.push(format!(
-            "predicted distance as printed (layers along the printed curves): {:.2} % avg, {:.2} % max",
-            d.avg_pct, d.max_pct
+            "predicted distance as printed (layers along the printed curves): {:.2} % avg, {:.2} % max (trace {} of {} kept)",
+            d.avg_pct,
+            d.max_pct,
+            a.chosen_trace + 1,
+            a.traces.len()
         ));
     }
     if let Some(rb) = &r.robustness {
