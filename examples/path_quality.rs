@@ -18,23 +18,11 @@ use std::time::Instant;
 use shrink_morph::formats::{PathsFile, PlateFile};
 use shrink_morph::plugin_host::{PluginRegistry, TrajectoryRequest};
 use shrink_morph::profiles::{load_material, Material};
-use shrink_morph::toolpaths::field::{layer_field, vertex_angles_from_faces};
+use shrink_morph::toolpaths::field::layer_field;
 use shrink_morph_stripes::{layer_quality, AngleField};
 
 /// Targets of the stripes issue for a 10-layer 100 mm plate.
 const TEN_LAYER_BUDGET_S: f64 = 5.0;
-
-/// Face areas of the plate (weights of the doubled-angle average, as in the host).
-fn face_areas(plate: &PlateFile) -> Vec<f64> {
-    plate
-        .faces
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|i| plate.vertices[i]);
-            0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
-        })
-        .collect()
-}
 
 fn pass(ok: bool) -> &'static str {
     if ok {
@@ -54,12 +42,7 @@ fn measure(dir: &Path, timing: bool) -> shrink_morph::Result<bool> {
     };
     let layers = material.print.layers;
     let spacing_mm = material.print.path_spacing_mm;
-    let theta1_vertex = vertex_angles_from_faces(
-        plate.vertices.len(),
-        &plate.faces,
-        &plate.theta1,
-        &face_areas(&plate),
-    );
+    let theta1_vertex = plate.vertex_theta1();
     let registry = PluginRegistry::builtins_only();
     let stripes = registry.trajectory("stripes")?;
     println!(

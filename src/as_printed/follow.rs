@@ -10,7 +10,7 @@
 //! part of the turn that follows the field, not the forks, is much the same from one trace to
 //! the next, so feeding it back cancels it (docs/method.md, "Paths that print the field").
 
-use super::{distances, plate_model, robustness, AsPrinted, AsPrintedOptions, Measured};
+use super::{check_target, draws, plate_model, settle, AsPrinted, AsPrintedOptions, Measured};
 use crate::formats::report::Distance;
 use crate::formats::PlateFile;
 use crate::mesh::TriMesh;
@@ -109,12 +109,7 @@ pub fn follow_field(
         material,
         ..
     } = *inputs;
-    if target.vertex_count() != plate.vertices.len() || target.faces != plate.faces {
-        return Err(Error::computation(
-            "as-printed",
-            "the target and the plate do not share vertices and faces",
-        ));
-    }
+    check_target(target, plate)?;
     let layers = material.print.layers as usize;
     let designed = designed_face_angles(plate, layers);
     let areas = plate.face_areas();
@@ -138,10 +133,7 @@ pub fn follow_field(
             Some(s) => s,
             None => solver.insert(EquilibriumSolver::new(&measured.model)?),
         };
-        let zero = vec![0.0; plate.vertices.len()];
-        let equilibrium =
-            solver.solve(&measured.model, &zero, &target.positions, &printed.newton)?;
-        let distance = distances(target, &equilibrium.positions).1;
+        let (equilibrium, distance) = settle(solver, &measured, target, &printed.newton)?;
         let turns = turns(&measured.angles, &designed);
         let trace = Trace {
             distance: distance.clone(),
@@ -170,21 +162,16 @@ pub fn follow_field(
     // Only the kept trace is ordered: the printed directions do not depend on the order.
     let toolpaths = order(best.traced, plate, inputs.ordering)?;
     let draws_started = Instant::now();
-    let robustness = match &printed.robustness {
-        Some(o) => Some(robustness::run(
-            &robustness::Inputs {
-                target,
-                plate,
-                material,
-                angles: &best.measured.angles,
-                start: &best.equilibrium.positions,
-                newton: &printed.newton,
-            },
-            solver.as_mut().expect("a solve ran"),
-            o,
-        )?),
-        None => None,
-    };
+    let solver = solver.as_mut().expect("a solve ran");
+    let robustness = draws(
+        target,
+        plate,
+        material,
+        &best.measured,
+        &best.equilibrium,
+        solver,
+        printed,
+    )?;
     Ok(Followed {
         toolpaths: Toolpaths {
             trajectory_s,

@@ -130,32 +130,10 @@ pub fn solve(
     options: &AsPrintedOptions,
     started: Instant,
 ) -> Result<AsPrinted> {
-    if target.vertex_count() != plate.vertices.len() || target.faces != plate.faces {
-        return Err(Error::computation(
-            "as-printed",
-            "the target and the plate do not share vertices and faces",
-        ));
-    }
-    let model = &measured.model;
-    let mut solver = EquilibriumSolver::new(model)?;
-    let zero = vec![0.0; model.vertex_count()];
-    let eq = solver.solve(model, &zero, &target.positions, &options.newton)?;
-    let distance = distances(target, &eq.positions).1;
-    let robustness = match &options.robustness {
-        Some(o) => Some(robustness::run(
-            &robustness::Inputs {
-                target,
-                plate,
-                material,
-                angles: &measured.angles,
-                start: &eq.positions,
-                newton: &options.newton,
-            },
-            &mut solver,
-            o,
-        )?),
-        None => None,
-    };
+    check_target(target, plate)?;
+    let mut solver = EquilibriumSolver::new(&measured.model)?;
+    let (eq, distance) = settle(&mut solver, measured, target, &options.newton)?;
+    let robustness = draws(target, plate, material, measured, &eq, &mut solver, options)?;
     Ok(AsPrinted {
         equilibrium: eq,
         distance,
@@ -163,6 +141,56 @@ pub fn solve(
         seconds: started.elapsed().as_secs_f64(),
         robustness,
     })
+}
+
+/// An error unless `target` has the vertices and faces of `plate`.
+fn check_target(target: &TriMesh, plate: &PlateFile) -> Result<()> {
+    if target.vertex_count() != plate.vertices.len() || target.faces != plate.faces {
+        return Err(Error::computation(
+            "as-printed",
+            "the target and the plate do not share vertices and faces",
+        ));
+    }
+    Ok(())
+}
+
+/// The equilibrium of a measured plate solved from `target` with `solver` (one of the plate's
+/// mesh), and its distance to the target.
+fn settle(
+    solver: &mut EquilibriumSolver,
+    measured: &Measured,
+    target: &TriMesh,
+    newton: &NewtonOptions,
+) -> Result<(Equilibrium, Distance)> {
+    let zero = vec![0.0; measured.model.vertex_count()];
+    let eq = solver.solve(&measured.model, &zero, &target.positions, newton)?;
+    let distance = distances(target, &eq.positions).1;
+    Ok((eq, distance))
+}
+
+/// The robustness draws around the settled `equilibrium` of `measured`, when `options` asks
+/// for them.
+fn draws(
+    target: &TriMesh,
+    plate: &PlateFile,
+    material: &Material,
+    measured: &Measured,
+    equilibrium: &Equilibrium,
+    solver: &mut EquilibriumSolver,
+    options: &AsPrintedOptions,
+) -> Result<Option<Robustness>> {
+    let Some(o) = &options.robustness else {
+        return Ok(None);
+    };
+    let inputs = robustness::Inputs {
+        target,
+        plate,
+        material,
+        angles: &measured.angles,
+        start: &equilibrium.positions,
+        newton: &options.newton,
+    };
+    robustness::run(&inputs, solver, o).map(Some)
 }
 
 /// The shell model of `plate` with `material` (the designed stack until layer angles are set).
