@@ -16,7 +16,7 @@ use crate::formats::PlateFile;
 use crate::mesh::TriMesh;
 use crate::plugin_host::{OrderingPlugin, TrajectoryPlugin};
 use crate::profiles::Material;
-use crate::simulate::{Equilibrium, EquilibriumSolver};
+use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions};
 use crate::toolpaths::field::{designed_face_angles, wrap_line_angle};
 use crate::toolpaths::{order, trace, Toolpaths, Traced};
 use crate::{Error, Result};
@@ -119,39 +119,21 @@ pub fn follow_field(
     let mut traces = Vec::new();
     let mut best: Option<(usize, Candidate)> = None;
     for round in 0..=options.max_corrections {
-        let traced = trace(
-            plate,
-            material,
-            inputs.trajectory,
-            (round > 0).then_some(corrections.as_slice()),
-            |_| {},
-        )?;
-        trajectory_s += traced.trajectory_s;
-        let measured = super::measure(plate_model(plate, material)?, plate, &traced.paths)
-            .map_err(|m| Error::computation("as-printed", m))?;
-        let solver = match &mut solver {
-            Some(s) => s,
-            None => solver.insert(EquilibriumSolver::new(&measured.model)?),
-        };
-        let (equilibrium, distance) = settle(solver, &measured, target, &printed.newton)?;
-        let turns = turns(&measured.angles, &designed);
+        let fed = (round > 0).then_some(corrections.as_slice());
+        let candidate = trace_and_settle(inputs, fed, &mut solver, &printed.newton)?;
+        trajectory_s += candidate.traced.trajectory_s;
+        let turns = turns(&candidate.measured.angles, &designed);
         let trace = Trace {
-            distance: distance.clone(),
+            distance: candidate.distance.clone(),
             mean_turn_deg: mean_abs_deg(&turns, &areas),
         };
         on_trace(&trace);
         traces.push(trace);
+        add_turns(&mut corrections, &turns, plate, &areas, -options.gain);
         let closer = best
             .as_ref()
-            .is_none_or(|(_, b)| distance.avg_pct < b.distance.avg_pct);
-        add_turns(&mut corrections, &turns, plate, &areas, -options.gain);
+            .is_none_or(|(_, b)| candidate.distance.avg_pct < b.distance.avg_pct);
         if closer {
-            let candidate = Candidate {
-                traced,
-                measured,
-                equilibrium,
-                distance,
-            };
             best = Some((round, candidate));
         } else if round - best.as_ref().map_or(0, |b| b.0) >= options.patience {
             break;
@@ -186,6 +168,32 @@ pub fn follow_field(
         },
         traces,
         chosen,
+    })
+}
+
+/// Traces `inputs.plate` with the field `corrections` (none for the designed field),
+/// measures the printed directions and solves the printed plate from the target, with
+/// `solver` (made on first use, then reused: every trace has the plate's mesh).
+fn trace_and_settle(
+    inputs: &FollowInputs<'_>,
+    corrections: Option<&[Vec<f64>]>,
+    solver: &mut Option<EquilibriumSolver>,
+    newton: &NewtonOptions,
+) -> Result<Candidate> {
+    let (plate, material) = (inputs.plate, inputs.material);
+    let traced = trace(plate, material, inputs.trajectory, corrections, |_| {})?;
+    let measured = super::measure(plate_model(plate, material)?, plate, &traced.paths)
+        .map_err(|m| Error::computation("as-printed", m))?;
+    let solver = match solver {
+        Some(s) => s,
+        None => solver.insert(EquilibriumSolver::new(&measured.model)?),
+    };
+    let (equilibrium, distance) = settle(solver, &measured, inputs.target, newton)?;
+    Ok(Candidate {
+        traced,
+        measured,
+        equilibrium,
+        distance,
     })
 }
 
