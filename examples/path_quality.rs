@@ -1,16 +1,20 @@
-//! Quality and speed of the toolpaths of real designs against the targets of the stripes
-//! issue (METHOD.md §6): for each design directory (`plate.json` + `paths.json`, as written
-//! by `shrink-morph design`) prints per layer the alignment with the layer's field, the
-//! spacing between neighbouring curves, the coverage of the plate, points outside it, and
-//! the time the `stripes` plugin takes for that layer through the host, each with
-//! PASS/FAIL.
+//! Quality and speed of the toolpaths of real designs: for each design directory
+//! (`plate.json` and a paths file, as written by `shrink-morph design`) prints per layer the
+//! alignment of the curves with the layer's *designed* field, the spacing between
+//! neighbouring curves, the coverage of the plate, points outside it, and the time the
+//! `stripes` plugin takes for that layer through the host, each with PASS/FAIL against the
+//! targets of "Design for the printed plate" (alignment mean ≤ 1°, 95th percentile ≤ 5°,
+//! spacing in band ≥ 98.5 %, overlap ≤ 0.5 %, coverage ≥ 99.9 %, nothing outside).
 //!
-//! Run: `cargo run --release --example path_quality -- DIR [DIR ...] [--no-timing]`.
-//! The field of layer k is the host's (`toolpaths::field`): θ1 averaged to the vertices by
-//! doubled angles, then θ_k = θ1 + ((k−1)/(n−1) − ½)·θ2. Spacing and layer count come from
-//! the material stored in `plate.json` (else the default material). The metrics are those of
-//! `shrink_morph_stripes::layer_quality` (definitions in plugins/stripes/src/quality.rs).
-//! Exits with status 1 when any target fails.
+//! Run: `cargo run --release --example path_quality -- DIR [DIR ...] [--paths NAME]
+//! [--no-timing]` (`NAME` defaults to `paths.json`).
+//! The designed field of layer k at a point is the face's θ1 plus t_k·θ2 interpolated
+//! linearly, t_k = (k−1)/(n−1) − ½: the field the shell model is designed with, which the
+//! paths are corrected towards. The timing traces the field the host gives the plugin
+//! without correction (`toolpaths::field`: θ1 averaged to the vertices by doubled angles).
+//! Spacing and layer count come from the material stored in `plate.json` (else the default
+//! material). The metrics are those of `shrink_morph_stripes::layer_quality` (definitions
+//! in plugins/stripes/src/quality.rs). Exits with status 1 when any target fails.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -33,9 +37,9 @@ fn pass(ok: bool) -> &'static str {
 }
 
 /// Measures one design directory; returns whether every target held.
-fn measure(dir: &Path, timing: bool) -> shrink_morph::Result<bool> {
+fn measure(dir: &Path, paths_name: &str, timing: bool) -> shrink_morph::Result<bool> {
     let plate = PlateFile::read(&dir.join("plate.json"))?;
-    let paths = PathsFile::read(&dir.join("paths.json"))?;
+    let paths = PathsFile::read(&dir.join(paths_name))?;
     let material: Material = match &plate.material {
         Some(m) => m.clone(),
         None => load_material("polymax-pla-grey")?,
@@ -63,10 +67,15 @@ fn measure(dir: &Path, timing: bool) -> shrink_morph::Result<bool> {
     for layer in &paths.layers {
         let k = layer.index;
         let field = layer_field(&theta1_vertex, &plate.theta2, k, layers);
+        let t = layer_t(k, layers);
+        let offsets: Vec<f64> = plate.theta2.iter().map(|b| t * b).collect();
         let q = layer_quality(
             &plate.vertices,
             &plate.faces,
-            AngleField::PerVertex(&field),
+            AngleField::FacePlusVertex {
+                face: &plate.theta1,
+                vertex: &offsets,
+            },
             &layer.paths,
             spacing_mm,
         )
@@ -92,10 +101,10 @@ fn measure(dir: &Path, timing: bool) -> shrink_morph::Result<bool> {
         };
         total_s += seconds;
         let checks = [
-            q.alignment_mean_deg <= 2.0 && q.alignment_p95_deg <= 6.0,
-            q.spacing_in_range_fraction >= 0.97,
-            q.overlap_fraction <= 0.01,
-            q.coverage_fraction >= 0.98,
+            q.alignment_mean_deg <= 1.0 && q.alignment_p95_deg <= 5.0,
+            q.spacing_in_range_fraction >= 0.985,
+            q.overlap_fraction <= 0.005,
+            q.coverage_fraction >= 0.999,
             q.points_outside == 0,
             !timing || seconds <= TEN_LAYER_BUDGET_S / 10.0,
         ];
@@ -132,21 +141,34 @@ fn measure(dir: &Path, timing: bool) -> shrink_morph::Result<bool> {
     Ok(all_ok)
 }
 
+/// t_k of layer `layer` (1-based) of `layers`: −½ at the bottom, +½ at the top.
+fn layer_t(layer: u32, layers: u32) -> f64 {
+    if layers > 1 {
+        f64::from(layer - 1) / f64::from(layers - 1) - 0.5
+    } else {
+        0.0
+    }
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let timing = !args.iter().any(|a| a == "--no-timing");
-    let dirs: Vec<PathBuf> = args
-        .iter()
-        .filter(|a| !a.starts_with("--"))
-        .map(PathBuf::from)
-        .collect();
-    if dirs.is_empty() {
-        eprintln!("usage: path_quality DIR [DIR ...] [--no-timing]");
+    let mut timing = true;
+    let mut paths_name = String::from("paths.json");
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--no-timing" => timing = false,
+            "--paths" => paths_name = args.next().unwrap_or_default(),
+            _ => dirs.push(PathBuf::from(a)),
+        }
+    }
+    if dirs.is_empty() || paths_name.is_empty() {
+        eprintln!("usage: path_quality DIR [DIR ...] [--paths NAME] [--no-timing]");
         std::process::exit(2);
     }
     let mut all_ok = true;
     for dir in &dirs {
-        match measure(dir, timing) {
+        match measure(dir, &paths_name, timing) {
             Ok(ok) => all_ok &= ok,
             Err(e) => {
                 eprintln!("error: {e}");

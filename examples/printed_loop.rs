@@ -3,7 +3,8 @@
 //! as-printed distance and mean turn, the chosen one, and the robustness draws.
 //!
 //! Run: `cargo run --release --example printed_loop -- [--corrections N] [--gain G]
-//! [--patience P] [--no-robustness] DIR [DIR ...]`.
+//! [--patience P] [--no-robustness] [--save] DIR [DIR ...]`. `--save` writes the kept
+//! trace's ordered paths to `DIR/paths_corrected.json` (for `examples/path_quality.rs`).
 
 use std::path::Path;
 use std::time::Instant;
@@ -14,7 +15,15 @@ use shrink_morph::mesh::read_obj;
 use shrink_morph::plugin_host::PluginRegistry;
 use shrink_morph::profiles::load_material;
 
-fn run(dir: &Path, follow: &FollowOptions, printed: &AsPrintedOptions) -> shrink_morph::Result<()> {
+/// What to run on each directory.
+struct Settings {
+    follow: FollowOptions,
+    printed: AsPrintedOptions,
+    save: bool,
+}
+
+fn run(dir: &Path, settings: &Settings) -> shrink_morph::Result<()> {
+    let (follow, printed) = (&settings.follow, &settings.printed);
     let plate = PlateFile::read(&dir.join("plate.json"))?;
     let target = read_obj(&dir.join("target.obj"))?;
     let material = match &plate.material {
@@ -57,12 +66,21 @@ fn run(dir: &Path, follow: &FollowOptions, printed: &AsPrintedOptions) -> shrink
         followed.toolpaths.trajectory_s,
         followed.toolpaths.ordering_s
     );
+    if settings.save {
+        shrink_morph::formats::write_json(
+            &dir.join("paths_corrected.json"),
+            &followed.toolpaths.paths,
+        )?;
+    }
     Ok(())
 }
 
 fn main() {
-    let mut follow = FollowOptions::default();
-    let mut printed = AsPrintedOptions::default();
+    let mut settings = Settings {
+        follow: FollowOptions::default(),
+        printed: AsPrintedOptions::default(),
+        save: false,
+    };
     let mut dirs = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -75,15 +93,16 @@ fn main() {
                 })
         };
         match a.as_str() {
-            "--corrections" => follow.max_corrections = value() as usize,
-            "--gain" => follow.gain = value(),
-            "--patience" => follow.patience = value() as usize,
-            "--no-robustness" => printed.robustness = None,
+            "--corrections" => settings.follow.max_corrections = value() as usize,
+            "--gain" => settings.follow.gain = value(),
+            "--patience" => settings.follow.patience = value() as usize,
+            "--no-robustness" => settings.printed.robustness = None,
+            "--save" => settings.save = true,
             _ => dirs.push(a),
         }
     }
     for dir in &dirs {
-        if let Err(e) = run(Path::new(dir), &follow, &printed) {
+        if let Err(e) = run(Path::new(dir), &settings) {
             eprintln!("error: {dir}: {e}");
             std::process::exit(2);
         }

@@ -68,16 +68,16 @@ fn bad_invocation_is_exit_code_2_with_error_line() {
     let (code, _, err) = shrink_morph(&["design", "x.obj", "--copies", "0"]);
     assert_eq!(code, 2);
     assert!(err.starts_with("error:"), "{err}");
-    for bad in ["0", "-0.1", "NaN", "inf"] {
-        let option = format!("--theta2-regularization={bad}");
-        let (code, _, err) = shrink_morph(&["design", "x.obj", &option]);
-        assert_eq!(code, 2, "--theta2-regularization {bad}");
-        assert!(
-            err.starts_with("error:")
-                && err.contains("--theta2-regularization")
-                && err.lines().count() == 1,
-            "{err}"
-        );
+    for flag in ["--theta2-regularization", "--theta2-smoothness"] {
+        for bad in ["0", "-0.1", "NaN", "inf"] {
+            let option = format!("{flag}={bad}");
+            let (code, _, err) = shrink_morph(&["design", "x.obj", &option]);
+            assert_eq!(code, 2, "{flag} {bad}");
+            assert!(
+                err.starts_with("error:") && err.contains(flag) && err.lines().count() == 1,
+                "{err}"
+            );
+        }
     }
     let (code, _, err) = shrink_morph(&["frobnicate"]);
     assert_eq!(code, 2);

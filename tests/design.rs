@@ -63,19 +63,24 @@ fn design_writes_every_contract_file_and_improves_the_shape() {
     assert!(gcode.contains(";LAYER_CHANGE") && gcode.contains("M109 S190"));
 }
 
+/// The small cap designed with `extra`: its plate and report.
+fn design_cap_plate(name: &str, extra: &[&str]) -> (PlateFile, Report) {
+    let out = design_small_cap(name, "out", extra);
+    let plate = PlateFile::read(&out.join("plate.json")).unwrap();
+    let report: Report =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (plate, report)
+}
+
 #[test]
 fn theta2_regularization_trades_distance_for_smaller_theta2() {
     let design = |w: &str| {
-        let out = design_small_cap(
+        let (plate, report) = design_cap_plate(
             &format!("regularization-{w}"),
-            "out",
             &["--theta2-regularization", w],
         );
-        let plate = PlateFile::read(&out.join("plate.json")).unwrap();
-        let report: Report =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
-                .unwrap();
         assert_eq!(report.theta2_regularization, w.parse::<f64>().unwrap());
+        assert_eq!(report.theta2_smoothness, w.parse::<f64>().unwrap());
         let mean_abs =
             plate.theta2.iter().map(|t| t.abs()).sum::<f64>() / plate.theta2.len() as f64;
         (mean_abs, report.distance_optimized.avg_pct)
@@ -92,14 +97,52 @@ fn theta2_regularization_trades_distance_for_smaller_theta2() {
     );
 }
 
+/// Σ over plate faces of area · |∇θ2|², θ2 linear in each face (mm² · rad²/mm²).
+fn theta2_gradient_energy(plate: &PlateFile) -> f64 {
+    plate
+        .faces
+        .iter()
+        .map(|&[a, b, c]| {
+            let (p, q, r) = (plate.vertices[a], plate.vertices[b], plate.vertices[c]);
+            let (e1, e2) = ([q[0] - p[0], q[1] - p[1]], [r[0] - p[0], r[1] - p[1]]);
+            let det = e1[0] * e2[1] - e1[1] * e2[0];
+            let (d1, d2) = (
+                plate.theta2[b] - plate.theta2[a],
+                plate.theta2[c] - plate.theta2[a],
+            );
+            // ∇θ2 solves [e1; e2]·g = [d1; d2].
+            let g = [
+                (d1 * e2[1] - d2 * e1[1]) / det,
+                (e1[0] * d2 - e2[0] * d1) / det,
+            ];
+            0.5 * det.abs() * (g[0] * g[0] + g[1] * g[1])
+        })
+        .sum()
+}
+
+#[test]
+fn theta2_smoothness_weighs_the_gradient_alone_and_defaults_apart_from_the_mass() {
+    let (plate, report) = design_cap_plate("smoothness-default", &[]);
+    assert_eq!(report.theta2_regularization, 1e-5);
+    assert_eq!(report.theta2_smoothness, 1e-3);
+    let (smooth, smooth_report) =
+        design_cap_plate("smoothness-strong", &["--theta2-smoothness", "1"]);
+    assert_eq!(smooth_report.theta2_regularization, 1e-5);
+    assert_eq!(smooth_report.theta2_smoothness, 1.0);
+    let (default_energy, smooth_energy) = (
+        theta2_gradient_energy(&plate),
+        theta2_gradient_energy(&smooth),
+    );
+    assert!(
+        smooth_energy < 0.5 * default_energy,
+        "∫|∇θ2|² {smooth_energy} (wL = 1) vs {default_energy} (wL = 0.001)"
+    );
+}
+
 #[test]
 fn theta2_limit_bounds_the_plate_and_the_report_says_so() {
     let design = |name: &str, extra: &[&str]| {
-        let out = design_small_cap(name, "out", extra);
-        let plate = PlateFile::read(&out.join("plate.json")).unwrap();
-        let report: Report =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
-                .unwrap();
+        let (plate, report) = design_cap_plate(name, extra);
         let largest = plate.theta2.iter().fold(0.0f64, |m, t| m.max(t.abs()));
         assert_eq!(report.theta2_max_rad, largest);
         (largest, report)
@@ -202,10 +245,12 @@ fn bad_target_is_exit_2_and_writes_nothing() {
 #[test]
 fn accuracy_goal_keeps_a_far_plate_going_and_the_report_says_so() {
     // The shallow cap of `layers_auto_prints_a_shallow_target_thicker`, with 10 layers: it
-    // stays far from the target, where the 1 % stall rule stops early.
+    // stays far from the target, where the 1 % stall rule stops early. With wL = wM = 1e-5:
+    // at the default smoothness its θ2 is held by the gradient term before either rule.
     let shallow = shapes::spherical_cap_with_width(40.0, 1.5, 5).unwrap();
     let design = |name: &str, goal: &str| {
-        let out = design_40mm(name, &shallow, "out", &["--accuracy-goal", goal]);
+        let options = ["--accuracy-goal", goal, "--theta2-regularization", "1e-5"];
+        let out = design_40mm(name, &shallow, "out", &options);
         let report: Report =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
                 .unwrap();
@@ -241,10 +286,17 @@ fn accuracy_goal_keeps_a_far_plate_going_and_the_report_says_so() {
 fn max_distance_goal_runs_worst_vertex_passes_that_lower_the_farthest_vertex() {
     // The shallow cap of `layers_auto_prints_a_shallow_target_thicker`, with 10 layers: METHOD.md's
     // optimization leaves its rim 2.0 % from the target, its average 0.54 % (laminate model;
-    // the passes bring the rim to 1.89 %).
+    // the passes bring the rim to 1.89 %). With wL = wM = 1e-5: at the default smoothness
+    // the gradient term holds the rim where the passes cannot move it.
     let shallow = shapes::spherical_cap_with_width(40.0, 1.5, 5).unwrap();
     let design = |name: &str, goal: &str| {
-        let out = design_40mm(name, &shallow, "out", &["--max-distance-goal", goal]);
+        let options = [
+            "--max-distance-goal",
+            goal,
+            "--theta2-regularization",
+            "1e-5",
+        ];
+        let out = design_40mm(name, &shallow, "out", &options);
         let report: Report =
             serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
                 .unwrap();

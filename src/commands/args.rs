@@ -110,11 +110,17 @@ pub struct DesignOptions {
     /// the distortion weighed by ½·face area in mm²; 0.1 for hemisphere, face, hat).
     #[arg(long, value_name = "WD", default_value_t = 0.0)]
     pub smoothing: f64,
-    /// Weight W of the θ2 regularization, wM = wL = W (METHOD.md §4 uses 0.01; our default is
-    /// 0.00001, and `--theta2-limit` bounds θ2): smaller follows the target more closely,
-    /// larger gives a smoother θ2.
-    #[arg(long = "theta2-regularization", value_name = "W", default_value_t = crate::inverse::DEFAULT_REGULARIZATION)]
-    pub theta2_regularization: f64,
+    /// Weight W of the θ2 regularization: wM = W, and wL = W too unless `--theta2-smoothness`
+    /// is given (METHOD.md §4 uses 0.01). Without it wM = 0.00001 and wL = 0.001;
+    /// `--theta2-limit` bounds θ2. Smaller follows the target more closely, larger gives a
+    /// smaller, smoother θ2.
+    #[arg(long = "theta2-regularization", value_name = "W")]
+    pub theta2_regularization: Option<f64>,
+    /// Weight wL of θ2's gradient alone (the Laplacian term of the regularization; default
+    /// 0.001, or W when `--theta2-regularization W` is given): larger keeps θ2 smooth at the
+    /// scale of the mesh, which the printed curves can follow, without shrinking it.
+    #[arg(long = "theta2-smoothness", value_name = "W")]
+    pub theta2_smoothness: Option<f64>,
     /// Largest |θ2| (radians) the optimization may use: the layers' directions then span
     /// θ1 ± θ2/2. Beyond about 1 rad the rest curvature, linear in θ2, overstates the twist
     /// of a real print.

@@ -35,10 +35,11 @@ impl DesignCache {
         h.write(env!("CARGO_PKG_VERSION").as_bytes());
         h.write(target_bytes);
         let design = format!(
-            "width={:?};smoothing={:?};theta2_regularization={:?};theta2_limit={:?};accuracy_goal={:?};max_distance_goal={:?};layers_option={:?};min_faces={};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
+            "width={:?};smoothing={:?};theta2_regularization={:?};theta2_smoothness={:?};theta2_limit={:?};accuracy_goal={:?};max_distance_goal={:?};layers_option={:?};min_faces={};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
             options.width,
             options.smoothing,
             options.theta2_regularization,
+            options.theta2_smoothness,
             options.theta2_limit,
             options.accuracy_goal,
             options.max_distance_goal,

@@ -53,11 +53,18 @@ pub(crate) fn check_options(args: &DesignArgs) -> Result<()> {
             o.smoothing
         )));
     }
-    if !(o.theta2_regularization.is_finite() && o.theta2_regularization > 0.0) {
-        return Err(Error::usage(format!(
-            "--theta2-regularization must be a positive number, got {}",
-            o.theta2_regularization
-        )));
+    for (flag, weight) in [
+        ("--theta2-regularization", o.theta2_regularization),
+        ("--theta2-smoothness", o.theta2_smoothness),
+    ] {
+        match weight {
+            Some(w) if !(w.is_finite() && w > 0.0) => {
+                return Err(Error::usage(format!(
+                    "{flag} must be a positive number, got {w}"
+                )))
+            }
+            _ => {}
+        }
     }
     if o.theta2_limit.is_nan() || o.theta2_limit <= 0.0 {
         return Err(Error::usage(format!(
@@ -248,8 +255,8 @@ pub fn compute(
         }
         initial.push((x0, distance));
     }
-    let w = args.options.theta2_regularization;
-    let objective = objective_for_target(&target, w, w, args.options.theta2_limit);
+    let (w, w_smooth) = theta2_weights(&args.options);
+    let objective = objective_for_target(&target, w, w_smooth, args.options.theta2_limit);
     // The closest candidates by the objective's own measure, the mass-weighted squared
     // distance; with `--layers auto` the best two are optimized (the closest with θ2 = 0 is
     // not always the closest after: a thicker plate needs a larger θ2 for the same twist).
@@ -270,6 +277,7 @@ pub fn compute(
     let spinner = progress.spinner("optimize θ2");
     let t = Instant::now();
     report.theta2_regularization = w;
+    report.theta2_smoothness = w_smooth;
     report.theta2_limit_rad = args.options.theta2_limit;
     report.accuracy_goal_pct = args.options.accuracy_goal;
     let verbose = std::env::var_os("SHRINK_MORPH_VERBOSE").is_some();
@@ -395,6 +403,21 @@ pub fn compute(
         simulated_as_printed: None,
         report,
     })
+}
+
+/// The regularization weights (wM, wL) of `options`: `--theta2-regularization W` sets both
+/// unless `--theta2-smoothness` sets wL; the defaults are
+/// [`crate::inverse::DEFAULT_REGULARIZATION`] and [`crate::inverse::DEFAULT_SMOOTHNESS`].
+fn theta2_weights(options: &super::args::DesignOptions) -> (f64, f64) {
+    let mass = options
+        .theta2_regularization
+        .unwrap_or(crate::inverse::DEFAULT_REGULARIZATION);
+    let smooth = options.theta2_smoothness.unwrap_or(
+        options
+            .theta2_regularization
+            .unwrap_or(crate::inverse::DEFAULT_SMOOTHNESS),
+    );
+    (mass, smooth)
 }
 
 /// Traces the paths of `design`'s plate, correcting each layer's field until its printed

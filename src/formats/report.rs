@@ -32,9 +32,12 @@ pub struct Report {
     /// Filament mass (g).
     #[serde(default)]
     pub filament_g: f64,
-    /// Weight wM = wL of the θ2 regularization the optimization used.
+    /// Weight wM of θ2's mass in the regularization the optimization used.
     #[serde(default)]
     pub theta2_regularization: f64,
+    /// Weight wL of θ2's gradient in that regularization.
+    #[serde(default)]
+    pub theta2_smoothness: f64,
     /// Largest |θ2| the optimization was allowed (radians).
     #[serde(default)]
     pub theta2_limit_rad: f64,

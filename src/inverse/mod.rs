@@ -226,13 +226,21 @@ impl Objective {
     }
 }
 
-/// Default weight of the θ2 regularization, wM = wL. METHOD.md §4 uses 0.01; with it the
+/// Default weight wM of θ2's mass in the regularization. METHOD.md §4 uses wM = wL = 0.01; with it the
 /// regularization, not the solver, limits the accuracy (on the saddle the θ2 mass term ends as
 /// large as the distance term). What keeps θ2 where the model holds is the limit
 /// [`DEFAULT_THETA2_LIMIT`]; the regularization only smooths it. At 0.001 the hat stopped at
 /// a fold of its equilibrium branch (0.967 / 6.43 %, |θ2| ≤ 0.36 rad); at 1e-5 with the
 /// limit it reaches 0.226 / 1.068 % (`docs/method.md`).
 pub const DEFAULT_REGULARIZATION: f64 = 1e-5;
+
+/// Default weight wL of θ2's gradient (θ2ᵀLθ2, L the target's cotangent Laplacian). A θ2
+/// that turns sharply from vertex to vertex cannot be printed: straight stripe segments
+/// within a face cannot follow it, and the shape it gives at the plate's resolution does
+/// not survive a finer one. At 1e-3, with wM at its default, every Table 1 model lands
+/// closer as designed and as printed than with wL = wM = 1e-5, in fewer Gauss-Newton steps
+/// (`docs/method.md`, "θ2 smoothness").
+pub const DEFAULT_SMOOTHNESS: f64 = 1e-3;
 
 /// Largest system (unknowns) the generic sparse LU fallbacks may factorize, for equilibria
 /// whose Hessian is singular or indefinite. Its fill grows far faster than the Cholesky's: on

@@ -13,6 +13,34 @@ pub enum AngleField<'a> {
     PerVertex(&'a [f64]),
     /// One line angle (radians) per plate face.
     PerFace(&'a [f64]),
+    /// A face angle plus a vertex offset interpolated linearly inside the face (radians):
+    /// a designed layer, θ1 per face plus t_k·θ2 per vertex. Its vertex angles (for the
+    /// stripe solve) are the faces' averaged to the vertices plus the offsets.
+    FacePlusVertex { face: &'a [f64], vertex: &'a [f64] },
+}
+
+impl AngleField<'_> {
+    /// The angle at barycentric coordinates `bary` of face `face`, given the field's vertex
+    /// angles from [`vertex_angles`]; indices must be in range.
+    pub fn at(
+        &self,
+        faces: &[[usize; 3]],
+        vertex_angles: &[f64],
+        face: usize,
+        bary: [f64; 3],
+    ) -> f64 {
+        let corners = faces[face];
+        match self {
+            AngleField::PerVertex(_) => {
+                interpolate_line_angle(corners.map(|v| vertex_angles[v]), bary)
+            }
+            AngleField::PerFace(angles) => angles[face],
+            AngleField::FacePlusVertex {
+                face: angles,
+                vertex,
+            } => angles[face] + (0..3).map(|k| bary[k] * vertex[corners[k]]).sum::<f64>(),
+        }
+    }
 }
 
 /// `a − b` for line angles, wrapped into `(−π/2, π/2]`: the smallest turn taking line `b`
@@ -66,20 +94,30 @@ pub fn vertex_angles(
 ) -> Result<Vec<f64>, String> {
     match field {
         AngleField::PerVertex(angles) => {
-            if angles.len() != vertices.len() {
-                return Err(format!(
-                    "{} vertex angles given for {} vertices",
-                    angles.len(),
-                    vertices.len()
-                ));
-            }
-            if angles.iter().any(|a| !a.is_finite()) {
-                return Err("a vertex angle is not finite".into());
-            }
+            check_per_vertex(angles, vertices.len(), "vertex angle")?;
             Ok(angles.to_vec())
         }
         AngleField::PerFace(angles) => vertex_angles_from_face_angles(vertices, faces, angles),
+        AngleField::FacePlusVertex { face, vertex } => {
+            check_per_vertex(vertex, vertices.len(), "vertex offset")?;
+            let averaged = vertex_angles_from_face_angles(vertices, faces, face)?;
+            Ok(averaged.iter().zip(vertex).map(|(a, o)| a + o).collect())
+        }
     }
+}
+
+/// An error unless `values` has one finite `what` per vertex.
+fn check_per_vertex(values: &[f64], vertex_count: usize, what: &str) -> Result<(), String> {
+    if values.len() != vertex_count {
+        return Err(format!(
+            "{} {what}s given for {vertex_count} vertices",
+            values.len()
+        ));
+    }
+    if values.iter().any(|a| !a.is_finite()) {
+        return Err(format!("a {what} is not finite"));
+    }
+    Ok(())
 }
 
 /// Line angle at barycentric coordinates `bary` of a triangle with corner angles `corner`,

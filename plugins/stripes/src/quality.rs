@@ -6,7 +6,8 @@
 //! - *alignment*: curves are sampled every [`ALIGNMENT_STEP_MM`] along each segment; each
 //!   sample weighs its length and measures the line angle between the segment and the
 //!   field at the sample (vertex field: doubled angles interpolated in the triangle; face
-//!   field: the face's angle). Reported: weighted mean and weighted 95th percentile.
+//!   field: the face's angle; face plus vertex: the face's angle plus the vertex offsets
+//!   interpolated linearly). Reported: weighted mean and weighted 95th percentile.
 //! - *spacing*: samples every [`SPACING_STEP_MM`] of arc length, kept when more than
 //!   [`SPACING_BOUNDARY_MM`] from the plate outline (holes included); for each, the distance
 //!   to the nearest point of another curve, or of the same curve more than
@@ -19,7 +20,7 @@
 
 use rayon::prelude::*;
 
-use crate::field::{interpolate_line_angle, line_angle_difference, vertex_angles, AngleField};
+use crate::field::{line_angle_difference, vertex_angles, AngleField};
 use crate::isolines::point_segment_distance;
 use crate::mesh::{validate_plate, PlateMesh};
 use crate::spatial::{segment_box, BucketGrid};
@@ -195,15 +196,8 @@ pub fn layer_quality(
         return Err(format!("spacing must be positive, got {spacing_mm}"));
     }
     let vertex_field = vertex_angles(vertices, faces, field)?;
-    let face_field = match field {
-        AngleField::PerFace(angles) => Some(angles),
-        AngleField::PerVertex(_) => None,
-    };
     let plate = PlateIndex::new(vertices, faces)?;
-    let field_at = |face: usize, bary: [f64; 3]| match face_field {
-        Some(angles) => angles[face],
-        None => interpolate_line_angle(faces[face].map(|v| vertex_field[v]), bary),
-    };
+    let field_at = |face: usize, bary: [f64; 3]| field.at(faces, &vertex_field, face, bary);
 
     let mut segments = Vec::new();
     let mut curve_lengths = Vec::with_capacity(curves.len());
@@ -460,6 +454,33 @@ mod tests {
         let qf =
             layer_quality(&v, &f, AngleField::PerFace(&tilted_faces), &curves, spacing).unwrap();
         assert!((qf.alignment_mean_deg - 5.0).abs() < 1e-9);
+        // Face 2° plus vertex offsets of 3° gives the same; offsets growing with x (0 at the
+        // left, 10° at the right) average 5° with a 95th percentile near 9.5°.
+        let two = vec![2f64.to_radians(); f.len()];
+        let three = vec![3f64.to_radians(); v.len()];
+        let mixed = AngleField::FacePlusVertex {
+            face: &two,
+            vertex: &three,
+        };
+        let qm = layer_quality(&v, &f, mixed, &curves, spacing).unwrap();
+        assert!((qm.alignment_mean_deg - 5.0).abs() < 1e-9);
+        let zero = vec![0.0; f.len()];
+        let ramp: Vec<f64> = v.iter().map(|p| (p[0] / 2.0).to_radians()).collect();
+        let ramped = AngleField::FacePlusVertex {
+            face: &zero,
+            vertex: &ramp,
+        };
+        let qr = layer_quality(&v, &f, ramped, &curves, spacing).unwrap();
+        assert!(
+            (qr.alignment_mean_deg - 5.0).abs() < 0.01,
+            "{}",
+            qr.alignment_mean_deg
+        );
+        assert!(
+            (qr.alignment_p95_deg - 9.5).abs() < 0.05,
+            "{}",
+            qr.alignment_p95_deg
+        );
 
         // Too sparse: lines 0.8 apart leave gaps (coverage) and fail spacing.
         let field = vec![0.0; v.len()];
