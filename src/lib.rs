@@ -5,9 +5,10 @@
 //! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output);
 //! [`as_printed`] predicts the shape the printed curves take (from the paths, by [`simulate`]),
 //! with [`profiles`] supplying printer and material settings, [`formats`] the files of
-//! CONTRACT.md, [`slicer`] the post-processing integration and [`calibrate`] the material fit.
+//! CONTRACT.md, [`slicer`] the post-processing integration (binary G-code files through [`bgcode`]) and [`calibrate`] the material fit.
 
 pub mod as_printed;
+pub mod bgcode;
 pub mod calibrate;
 pub mod commands;
 pub mod error;
