@@ -4,10 +4,9 @@
 //! installed (`.ci/run` installs it and sets `SHRINK_MORPH_REQUIRE_PRUSA_SLICER=1`).
 
 mod common;
-use common::{shrink_morph_with_env, temp_dir};
+use common::{shrink_morph_with_env, small_target, temp_dir, temporary_files};
 
-use shrink_morph::mesh::{self, shapes};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/fixtures");
@@ -16,17 +15,6 @@ const PLACEHOLDER_LAYERS: usize = 10;
 fn fixture(name: &str) -> String {
     let path = Path::new(FIXTURES).join(name);
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// A small cap the design handles in seconds.
-fn small_target(dir: &Path) -> PathBuf {
-    let target = dir.join("cap.obj");
-    mesh::write_obj(
-        &target,
-        &shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap(),
-    )
-    .unwrap();
-    target
 }
 
 /// Options of a quick design; the tests that are not about the cache do not use it.
@@ -378,11 +366,7 @@ fn refusals_leave_the_file_untouched() {
         assert!(lines[0].starts_with("error: "), "{what}: {err}");
         assert!(lines[0].contains(needle), "{what}: {err}");
         assert_eq!(std::fs::read_to_string(&gcode).unwrap(), content, "{what}");
-        let leftovers: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-            .collect();
+        let leftovers = temporary_files(&dir);
         assert!(leftovers.is_empty(), "{what}: {leftovers:?}");
     }
 }

@@ -130,9 +130,9 @@ fn code(c: u8) -> Option<u8> {
 /// back are left out. When the decoder would also put spaces where the line has none (a
 /// macro such as `GET_POSITION`), the line goes out with a leading space, which turns the
 /// decoder's rule off and is harmless to firmware.
-fn command_chars(line: &str) -> Vec<u8> {
+fn command_chars(line: &str, drop_spaces: bool) -> Vec<u8> {
     let bytes = line.as_bytes();
-    if bytes.first() != Some(&b'G') {
+    if !drop_spaces || bytes.first() != Some(&b'G') {
         return bytes.to_vec();
     }
     let mut kept = Vec::with_capacity(bytes.len());
@@ -182,7 +182,22 @@ fn pack_line(chars: &[u8], out: &mut Vec<u8>) {
 /// Encodes one G-code block's text as libbgcode does: packing and no-spaces on, empty lines
 /// and inline comments left out, whole-line comments kept (unpacked) when `keep_comments`.
 /// Commands are trimmed and `\r\n` line ends become `\n`.
+///
+/// Prusa's decoder holds a block's text in a buffer of twice the packed size and loses
+/// characters beyond it, which G-code of short numbers without its spaces can exceed: such
+/// a block keeps its spaces (as whole bytes), which makes it larger.
 pub fn encode(text: &str, keep_comments: bool) -> Vec<u8> {
+    let packed = encode_with(text, keep_comments, true);
+    let fits = decode(&packed).is_ok_and(|t| t.len() < 2 * packed.len());
+    if fits {
+        packed
+    } else {
+        encode_with(text, keep_comments, false)
+    }
+}
+
+/// [`encode`], leaving out the spaces of `G` lines when `drop_spaces`.
+fn encode_with(text: &str, keep_comments: bool, drop_spaces: bool) -> Vec<u8> {
     let mut out = Vec::with_capacity(text.len() / 2 + 16);
     out.extend_from_slice(&[
         SIGNAL,
@@ -216,7 +231,7 @@ pub fn encode(text: &str, keep_comments: bool) -> Vec<u8> {
             out.extend_from_slice(&[SIGNAL, SIGNAL, ENABLE_PACKING]);
             packing = true;
         }
-        pack_line(&command_chars(command), &mut out);
+        pack_line(&command_chars(command, drop_spaces), &mut out);
     }
     out
 }
@@ -243,6 +258,16 @@ mod tests {
         // G1X98.082Y117.189F9000: no literal space byte.
         assert!(!packed[6..].contains(&b' '));
         assert_eq!(decode(&packed).unwrap(), text.as_bytes());
+    }
+
+    #[test]
+    fn dense_blocks_keep_their_spaces_for_prusa_s_decoder() {
+        let text = "G1 X1 Y2 E.1\n".repeat(100);
+        let packed = encode(&text, true);
+        let decoded = decode(&packed).unwrap();
+        assert_eq!(decoded, text.as_bytes());
+        assert!(decoded.len() < 2 * packed.len());
+        assert!(packed.contains(&b' '));
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! The three files Prusa's libbgcode made (`tests/fixtures/*.bgcode`), against the text its
+//! The four files Prusa's libbgcode made (`tests/fixtures/*.bgcode`), against the text its
 //! own decoder gives for them (`*.pybgcode.gcode`, from pybgcode 0.2.1's
 //! `from_binary_to_ascii`).
 
@@ -12,7 +12,7 @@ struct Fixture {
     thumbnails: usize,
 }
 
-fn fixtures() -> [Fixture; 3] {
+fn fixtures() -> [Fixture; 4] {
     [
         Fixture {
             binary: include_bytes!("../../tests/fixtures/prusaslicer_plate_marlin.bgcode"),
@@ -47,11 +47,26 @@ fn fixtures() -> [Fixture; 3] {
             ),
             layout: GcodeLayout {
                 compression: Compression::Heatshrink11,
-                encoding: GcodeEncoding::MeatPack,
+                encoding: GcodeEncoding::MeatPackComments,
                 block_text_bytes: 65535,
             },
             checksum: Checksum::None,
             thumbnails: 3,
+        },
+        Fixture {
+            binary: include_bytes!(
+                "../../tests/fixtures/prusaslicer_plate_klipper_meatpack.bgcode"
+            ),
+            ascii: include_str!(
+                "../../tests/fixtures/prusaslicer_plate_klipper_meatpack.pybgcode.gcode"
+            ),
+            layout: GcodeLayout {
+                compression: Compression::None,
+                encoding: GcodeEncoding::MeatPack,
+                block_text_bytes: 65535,
+            },
+            checksum: Checksum::Crc32,
+            thumbnails: 0,
         },
     ]
 }

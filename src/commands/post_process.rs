@@ -2,10 +2,12 @@
 //! the stage is [`crate::slicer`]). Reads the slicer's file and settings, designs the plate
 //! for the target, and rewrites the file in place with the plate's layers — atomically, and
 //! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
+//! Binary G-code goes through the same text stage and is written back as binary G-code.
 
 use super::args::{DesignArgs, LayerCount, PostProcessArgs};
 use super::cache::DesignCache;
 use super::design;
+use crate::bgcode::{self, BinaryGcode, GcodeEncoding};
 use crate::formats::Report;
 use crate::gcode::GcodeOptions;
 use crate::profiles::load_printer;
@@ -25,8 +27,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let started = Instant::now();
     let gcode_path = &args.gcode;
     let bytes = std::fs::read(gcode_path).map_err(|e| Error::io(gcode_path, &e))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|_| Error::input(gcode_path, "not a G-code text file (not UTF-8)"))?;
+    let (text, binary) = read_slicer_file(gcode_path, bytes)?;
     let printer = load_printer(&args.options.profiles.printer)?;
     let material =
         design::material_with_layers(&args.options.profiles.material, args.options.fixed_layers())?;
@@ -116,13 +117,14 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let rewritten = prepared.rewrite(&paths, &design.plate.vertices, &options, &notes)?;
     design.report.timings_s.gcode = t.elapsed().as_secs_f64();
     apply_stats(&mut design.report, &rewritten);
+    let new_file = encode_like(gcode_path, binary.as_ref(), &rewritten.text)?;
     design.report.timings_s.total = started.elapsed().as_secs_f64();
     // The design files first: if they cannot be written, the slicer's file stays as it was.
     if let Some(dir) = &args.out_dir {
         design::write_outputs(dir, &design)?;
         crate::formats::write_json(&dir.join("paths.json"), &paths)?;
     }
-    crate::formats::rewrite_in_place(gcode_path, rewritten.text.as_bytes())?;
+    crate::formats::rewrite_in_place(gcode_path, &new_file)?;
     for w in &rewritten.warnings {
         eprintln!("warning: {w}");
     }
@@ -145,6 +147,37 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The slicer's file as text: binary G-code (PrusaSlicer 2.7+) as Prusa's decoder shows it,
+/// with the decoded file to write the result back in the same form; anything else as UTF-8.
+fn read_slicer_file(path: &Path, bytes: Vec<u8>) -> Result<(String, Option<BinaryGcode>)> {
+    if !bgcode::is_binary(&bytes) {
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::input(path, "not a G-code text file (not UTF-8)"))?;
+        return Ok((text, None));
+    }
+    let binary = BinaryGcode::read(&bytes).map_err(|e| Error::input(path, e.to_string()))?;
+    if binary.gcode_layout.encoding == GcodeEncoding::MeatPack {
+        // Plain MeatPack drops every comment, and with them the layer markers.
+        return Err(Error::input(
+            path,
+            "binary G-code packed with MeatPack without comments: the slicer's layer markers are gone (write it with comments, PrusaSlicer's default, or as text)",
+        ));
+    }
+    Ok((binary.to_ascii(), Some(binary)))
+}
+
+/// The bytes to write: `text` itself, or for a binary input the binary file with the
+/// rewritten G-code and statistics and the input's block settings.
+fn encode_like(path: &Path, binary: Option<&BinaryGcode>, text: &str) -> Result<Vec<u8>> {
+    let Some(binary) = binary else {
+        return Ok(text.as_bytes().to_vec());
+    };
+    binary
+        .with_ascii(text)
+        .and_then(|b| b.to_bytes())
+        .map_err(|e| Error::input(path, e.to_string()))
 }
 
 fn apply_stats(report: &mut Report, rewritten: &crate::slicer::Rewritten) {

@@ -61,3 +61,25 @@ pub fn design_40mm(
     assert_eq!(code, 0, "{err}");
     out
 }
+
+/// A small spherical cap (40 mm wide) written as `cap.obj` into `dir`: a target the design
+/// handles in seconds.
+pub fn small_target(dir: &std::path::Path) -> PathBuf {
+    let target = dir.join("cap.obj");
+    shrink_morph::mesh::write_obj(
+        &target,
+        &shrink_morph::mesh::shapes::spherical_cap_with_width(40.0, 6.0, 5).unwrap(),
+    )
+    .unwrap();
+    target
+}
+
+/// The temporary files (`*.tmp`) an atomic rewrite would leave in `dir` if it failed badly.
+pub fn temporary_files(dir: &std::path::Path) -> Vec<std::ffi::OsString> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".tmp"))
+        .collect()
+}
