@@ -254,7 +254,8 @@ pub struct PostProcessArgs {
     #[command(flatten)]
     /// Pipeline options.
     pub options: DesignOptions,
-    /// The slicer's G-code file, rewritten in place (always the last argument).
+    /// The slicer's G-code file, text or binary (PrusaSlicer 2.7+ `.bgcode`), rewritten in
+    /// place in the same form (always the last argument).
     #[arg(value_name = "GCODE_FILE")]
     pub gcode: PathBuf,
 }
