@@ -110,7 +110,11 @@ fn run() {
                         format!(
                             "{} {}",
                             r.text(),
-                            if pass { "ok" } else { "MISSES 0.5/3 %, stable" }
+                            if pass {
+                                "ok"
+                            } else {
+                                "MISSES (0.5 / 3 %, stable)"
+                            }
                         )
                     }
                     Err(e) => format!("failed: {e}"),

@@ -4,7 +4,9 @@
 //! the mean of the edge's ends, the target's midpoints are the target edges' midpoints) and
 //! solves both plates from their targets: with the designed field, then along the printed
 //! curves (measured on each plate's own faces). A design that only holds at its own mesh
-//! moves when θ2 is really linear inside each face.
+//! moves when θ2 is really linear inside each face. The designed split plate is also
+//! solved from the coarse plate's equilibrium (split the same way): when that lands
+//! elsewhere than the solve from the target, the split plate has two equilibria.
 //!
 //! Run: `cargo run --release --example split_check -- DIR [DIR ...] [--paths NAME]`
 //! (`NAME` defaults to `paths.json`).
@@ -53,21 +55,21 @@ fn split(plate: &PlateFile, target: &TriMesh) -> (PlateFile, TriMesh) {
     (plate, TriMesh::new(positions, faces))
 }
 
-/// The designed plate solved from the target.
+/// The designed plate solved from `start`: its distance to `target` and its shape.
 fn designed(
     plate: &PlateFile,
     target: &TriMesh,
+    start: &[Vector3<f64>],
     material: &Material,
     options: &AsPrintedOptions,
-) -> shrink_morph::Result<Distance> {
+) -> shrink_morph::Result<(Distance, Vec<Vector3<f64>>)> {
     let mut model = ShellModel::of_plate(plate, material)
         .map_err(|m| shrink_morph::Error::computation("simulate", m))?;
     model.set_layer_angles(&designed_face_angles(plate, model.layer_count()))?;
     let mut solver = EquilibriumSolver::new(&model)?;
     let zero: Vec<f64> = vec![0.0; model.vertex_count()];
-    let start: &[Vector3<f64>] = &target.positions;
     let eq = solver.solve(&model, &zero, start, &options.newton)?;
-    Ok(distances(target, &eq.positions).1)
+    Ok((distances(target, &eq.positions).1, eq.positions))
 }
 
 fn row(name: &str, coarse: &Distance, fine: &Distance) {
@@ -101,9 +103,16 @@ fn measure(dir: &Path, paths_name: &str) -> shrink_morph::Result<()> {
         plate.faces.len(),
         fine_plate.faces.len()
     );
-    let coarse = designed(&plate, &target, &material, &options)?;
-    let fine = designed(&fine_plate, &fine_target, &material, &options)?;
+    let (coarse, shape) = designed(&plate, &target, &target.positions, &material, &options)?;
+    let start = &fine_target.positions;
+    let (fine, _) = designed(&fine_plate, &fine_target, start, &material, &options)?;
     row("designed", &coarse, &fine);
+    // The same split plate started from the coarse plate's shape, split: a second
+    // equilibrium there means the split plate is multistable, not that the design moved.
+    let coarse_shape = split(&plate, &TriMesh::new(shape, plate.faces.clone())).1;
+    let start = &coarse_shape.positions;
+    let (from_coarse, _) = designed(&fine_plate, &fine_target, start, &material, &options)?;
+    row("from it", &coarse, &from_coarse);
     let coarse = as_printed::predict(&target, &plate, &material, &paths, &options)?.distance;
     let fine =
         as_printed::predict(&fine_target, &fine_plate, &material, &paths, &options)?.distance;
