@@ -66,7 +66,6 @@ fn measure(dir: &Path, paths_name: &str, timing: bool) -> shrink_morph::Result<b
     let mut total_s = 0.0;
     for layer in &paths.layers {
         let k = layer.index;
-        let field = layer_field(&theta1_vertex, &plate.theta2, k, layers);
         let t = layer_t(k, layers);
         let offsets: Vec<f64> = plate.theta2.iter().map(|b| t * b).collect();
         let q = layer_quality(
@@ -82,6 +81,7 @@ fn measure(dir: &Path, paths_name: &str, timing: bool) -> shrink_morph::Result<b
         .map_err(|m| shrink_morph::Error::computation("path quality", m))?;
         // The same request the host's `toolpaths::generate` makes for this layer.
         let seconds = if timing {
+            let field = layer_field(&theta1_vertex, &plate.theta2, k, layers);
             let t = Instant::now();
             stripes.generate(&TrajectoryRequest {
                 plate_vertices: &plate.vertices,

@@ -7,7 +7,7 @@
 //! and with CRC32 the checksum of header, parameters and data together.
 
 use super::heatshrink::{self, Params};
-use super::{BlockKind, BlockProblem, Checksum, Compression, FormatError};
+use super::{BlockKind, BlockProblem, Checksum, Code, Compression, FormatError};
 use std::io::{Read, Write};
 
 /// The first four bytes of every binary G-code file.
@@ -81,11 +81,8 @@ pub fn read(bytes: &[u8]) -> Result<(Checksum, Vec<RawBlock>), FormatError> {
     if version != VERSION {
         return Err(FormatError::Version(version));
     }
-    let checksum = match c.u16("the file header")? {
-        0 => Checksum::None,
-        1 => Checksum::Crc32,
-        other => return Err(FormatError::ChecksumType(other)),
-    };
+    let code = c.u16("the file header")?;
+    let checksum = Checksum::from_code(code).ok_or(FormatError::ChecksumType(code))?;
     let mut blocks = Vec::new();
     while c.pos < bytes.len() {
         blocks.push(read_block(&mut c, checksum, blocks.len())?);

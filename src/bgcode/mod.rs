@@ -23,6 +23,57 @@ pub fn is_binary(bytes: &[u8]) -> bool {
     bytes.starts_with(MAGIC)
 }
 
+/// An enum stored in the file as a `u16`; every one counts its codes from 0.
+trait Code: Copy + 'static {
+    /// The variants in the order of their codes.
+    const ALL: &'static [Self];
+
+    /// The variant of `code`, or `None` for a code the format does not define.
+    fn from_code(code: u16) -> Option<Self> {
+        Self::ALL.get(usize::from(code)).copied()
+    }
+}
+
+impl Code for Checksum {
+    const ALL: &'static [Self] = &[Checksum::None, Checksum::Crc32];
+}
+
+impl Code for Compression {
+    const ALL: &'static [Self] = &[
+        Compression::None,
+        Compression::Deflate,
+        Compression::Heatshrink11,
+        Compression::Heatshrink12,
+    ];
+}
+
+impl Code for GcodeEncoding {
+    const ALL: &'static [Self] = &[
+        GcodeEncoding::None,
+        GcodeEncoding::MeatPack,
+        GcodeEncoding::MeatPackComments,
+    ];
+}
+
+impl Code for ThumbnailFormat {
+    const ALL: &'static [Self] = &[
+        ThumbnailFormat::Png,
+        ThumbnailFormat::Jpg,
+        ThumbnailFormat::Qoi,
+    ];
+}
+
+impl Code for BlockKind {
+    const ALL: &'static [Self] = &[
+        BlockKind::FileMetadata,
+        BlockKind::Gcode,
+        BlockKind::SlicerMetadata,
+        BlockKind::PrinterMetadata,
+        BlockKind::PrintMetadata,
+        BlockKind::Thumbnail,
+    ];
+}
+
 /// The checksum of every block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Checksum {
@@ -43,18 +94,6 @@ pub enum Compression {
     Heatshrink11 = 2,
     /// Heatshrink, window 2^12, lookahead 2^4.
     Heatshrink12 = 3,
-}
-
-impl Compression {
-    fn from_code(code: u16) -> Option<Self> {
-        Some(match code {
-            0 => Compression::None,
-            1 => Compression::Deflate,
-            2 => Compression::Heatshrink11,
-            3 => Compression::Heatshrink12,
-            _ => return None,
-        })
-    }
 }
 
 /// How the text of G-code blocks is encoded before compression.
@@ -97,18 +136,6 @@ pub enum BlockKind {
 }
 
 impl BlockKind {
-    fn from_code(code: u16) -> Option<Self> {
-        Some(match code {
-            0 => BlockKind::FileMetadata,
-            1 => BlockKind::Gcode,
-            2 => BlockKind::SlicerMetadata,
-            3 => BlockKind::PrinterMetadata,
-            4 => BlockKind::PrintMetadata,
-            5 => BlockKind::Thumbnail,
-            _ => return None,
-        })
-    }
-
     fn params_len(self) -> usize {
         match self {
             BlockKind::Thumbnail => 6,

@@ -2,7 +2,7 @@
 
 use super::blocks::{self, RawBlock};
 use super::{
-    meatpack, BinaryGcode, BlockKind, BlockProblem, FormatError, GcodeEncoding, GcodeLayout,
+    meatpack, BinaryGcode, BlockKind, BlockProblem, Code, FormatError, GcodeEncoding, GcodeLayout,
     Metadata, Thumbnail, ThumbnailFormat,
 };
 
@@ -104,12 +104,9 @@ fn read_metadata(block: &RawBlock) -> Result<Metadata, FormatError> {
 }
 
 fn read_thumbnail(block: &RawBlock) -> Result<Thumbnail, FormatError> {
-    let format = match block.param(0) {
-        0 => ThumbnailFormat::Png,
-        1 => ThumbnailFormat::Jpg,
-        2 => ThumbnailFormat::Qoi,
-        other => return Err(block.problem(BlockProblem::UnknownThumbnailFormat(other))),
-    };
+    let code = block.param(0);
+    let format = ThumbnailFormat::from_code(code)
+        .ok_or_else(|| block.problem(BlockProblem::UnknownThumbnailFormat(code)))?;
     Ok(Thumbnail {
         compression: block.compression,
         format,
@@ -124,12 +121,9 @@ fn read_gcode(gcode_blocks: &[&RawBlock]) -> Result<(String, GcodeLayout), Forma
     let mut gcode = String::new();
     let mut layout: Option<GcodeLayout> = None;
     for block in gcode_blocks {
-        let encoding = match block.param(0) {
-            0 => GcodeEncoding::None,
-            1 => GcodeEncoding::MeatPack,
-            2 => GcodeEncoding::MeatPackComments,
-            other => return Err(block.problem(BlockProblem::UnknownEncoding(other))),
-        };
+        let code = block.param(0);
+        let encoding = GcodeEncoding::from_code(code)
+            .ok_or_else(|| block.problem(BlockProblem::UnknownEncoding(code)))?;
         let bytes = match encoding {
             GcodeEncoding::None => block.data.clone(),
             _ => meatpack::decode(&block.data).map_err(|e| block.problem(e.into()))?,

@@ -166,3 +166,21 @@ fn damaged_files_are_refused_with_the_place() {
         "{e}"
     );
 }
+
+/// `Code::ALL` lists each enum's variants at the index of their code, so `from_code` reads
+/// what the writer's `as u16` writes.
+#[test]
+fn every_code_reads_back_as_its_variant() {
+    fn check<T: Code + PartialEq + std::fmt::Debug>(code_of: impl Fn(T) -> u16) {
+        for (i, &v) in T::ALL.iter().enumerate() {
+            assert_eq!(usize::from(code_of(v)), i, "{v:?}");
+            assert_eq!(T::from_code(code_of(v)), Some(v));
+        }
+        assert_eq!(T::from_code(T::ALL.len() as u16), None);
+    }
+    check(|v: Checksum| v as u16);
+    check(|v: Compression| v as u16);
+    check(|v: GcodeEncoding| v as u16);
+    check(|v: ThumbnailFormat| v as u16);
+    check(|v: BlockKind| v as u16);
+}
