@@ -16,12 +16,12 @@ use bench_common::{
     as_printed_text, bench_model, distances_text, peak_memory_mib, resimulated_distance,
 };
 
-use shrink_morph::commands::design::{compute, material_with_layers};
-use shrink_morph::progress::Progress;
+use shrink_morph::design::{compute, material_with_layers, Silent};
+use shrink_morph::profiles::DEFAULT_MATERIAL;
 
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
-    shrink_morph::commands::on_pool_thread(run);
+    shrink_morph::on_pool_thread(run);
 }
 
 fn run() {
@@ -34,18 +34,18 @@ fn run() {
     for name in models {
         let Some(bench_common::BenchModel {
             path,
-            args,
+            config,
             reference_s,
         }) = bench_model(&name)
         else {
             eprintln!("unknown model {name}");
             continue;
         };
-        let material = material_with_layers(&args.options.profiles.material, None).unwrap();
-        match compute(&path, &args, &material, Progress::new(false)) {
+        let material = material_with_layers(DEFAULT_MATERIAL, None).unwrap();
+        match compute(&path, &config, &material, &Silent) {
             Ok(mut d) => {
                 let started = std::time::Instant::now();
-                let printed = as_printed_text(&mut d, &material, &args);
+                let printed = as_printed_text(&mut d, &material, &config);
                 let after_design_s = started.elapsed().as_secs_f64();
                 let r = &d.report;
                 let resimulated = resimulated_distance(&d, &material, &path);

@@ -119,7 +119,7 @@ fn selected(name: &str) -> bool {
 
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
-    shrink_morph::commands::on_pool_thread(run_all);
+    shrink_morph::on_pool_thread(run_all);
 }
 
 fn run_all() {

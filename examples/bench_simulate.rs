@@ -12,13 +12,14 @@
 mod bench_common;
 use bench_common::{bench_model, peak_memory_mib};
 
-use shrink_morph::commands::design::{distances, material_with_layers, prepare_plate};
+use shrink_morph::design::{material_with_layers, prepare_plate};
+use shrink_morph::formats::report::distances;
 use shrink_morph::simulate::{EquilibriumSolver, NewtonOptions};
 use std::time::Instant;
 
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
-    shrink_morph::commands::on_pool_thread(run);
+    shrink_morph::on_pool_thread(run);
 }
 
 fn run() {
@@ -33,9 +34,9 @@ fn run() {
             eprintln!("unknown model {name}");
             continue;
         };
-        let material = material_with_layers(&bench.args.options.profiles.material, None)
+        let material = material_with_layers(shrink_morph::profiles::DEFAULT_MATERIAL, None)
             .expect("the default material loads");
-        let prepared = match prepare_plate(&bench.path, &bench.args.options, &material) {
+        let prepared = match prepare_plate(&bench.path, &bench.config, &material) {
             Ok(p) => p,
             Err(e) => {
                 println!("{name}: error: {e}");

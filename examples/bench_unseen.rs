@@ -12,10 +12,8 @@
 mod bench_common;
 use bench_common::{as_printed_text, distances_text, resimulated_distance};
 
-use shrink_morph::commands::args::{Cli, Command};
-use shrink_morph::commands::design::{compute, material_with_layers};
+use shrink_morph::design::{compute, material_with_layers, DesignConfig, Silent};
 use shrink_morph::mesh::{shapes, write_obj, TriMesh};
-use shrink_morph::progress::Progress;
 
 /// The 100 mm wide surfaces, from their analytic definitions (fixed, valid parameters).
 fn cap(height_mm: f64, rings: usize) -> TriMesh {
@@ -62,7 +60,7 @@ fn variants() -> Vec<(&'static str, TriMesh)> {
 
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
-    shrink_morph::commands::on_pool_thread(run);
+    shrink_morph::on_pool_thread(run);
 }
 
 fn run() {
@@ -82,24 +80,25 @@ fn run() {
         }
         let path = dir.join(format!("{name}.obj"));
         write_obj(&path, &mesh).expect("write the target");
-        let mut argv = vec!["shrink-morph", "design", path.to_str().expect("UTF-8 path")];
+        let mut config = DesignConfig::default();
         // BENCH_LAYERS=20 (or auto) measures another plate thickness than the material's.
         let layers = std::env::var("BENCH_LAYERS").unwrap_or_default();
         if !layers.is_empty() {
-            argv.extend(["--layers", layers.as_str()]);
+            bench_common::apply_flags(&mut config, &format!("--layers {layers}"));
         }
         // BENCH_ARGS="--theta2-limit 1.5 ..." passes further design options.
-        let extra = std::env::var("BENCH_ARGS").unwrap_or_default();
-        argv.extend(extra.split_whitespace());
-        let Command::Design(args) = <Cli as clap::Parser>::parse_from(argv).command else {
-            unreachable!("the argument list is a design command")
-        };
-        let material =
-            material_with_layers(&args.options.profiles.material, args.options.fixed_layers())
-                .expect("the default material loads");
-        match compute(&path, &args, &material, Progress::new(false)) {
+        bench_common::apply_flags(
+            &mut config,
+            &std::env::var("BENCH_ARGS").unwrap_or_default(),
+        );
+        let material = material_with_layers(
+            shrink_morph::profiles::DEFAULT_MATERIAL,
+            config.layers.fixed(),
+        )
+        .expect("the default material loads");
+        match compute(&path, &config, &material, &Silent) {
             Ok(mut d) => {
-                let printed = as_printed_text(&mut d, &material, &args);
+                let printed = as_printed_text(&mut d, &material, &config);
                 let r = &d.report;
                 let check = resimulated_distance(&d, &material, &path);
                 let verdict = match &check {

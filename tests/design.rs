@@ -342,7 +342,7 @@ fn max_distance_goal_runs_worst_vertex_passes_that_lower_the_farthest_vertex() {
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("saddle"), "{err}");
     let shape = mesh::read_obj(&simulated).unwrap();
-    let d = shrink_morph::commands::design::distances(&target, &shape.positions).1;
+    let d = shrink_morph::formats::report::distances(&target, &shape.positions).1;
     assert!(
         (d.max_pct - strict.distance_optimized.max_pct).abs() < 0.01,
         "{d:?} vs {:?}",

@@ -4,15 +4,15 @@
 #![allow(dead_code)]
 //! reference runs, the reference implementation's timings on this machine, and peak memory.
 
-use shrink_morph::commands::args::{Cli, Command, DesignArgs};
+use shrink_morph::design::{Design, DesignConfig, Layers};
 use std::path::PathBuf;
 
-/// A benchmark model: its target file and `design` arguments.
+/// A benchmark model: its target file and design settings.
 pub struct BenchModel {
     /// Target mesh.
     pub path: PathBuf,
-    /// `design` arguments (width, wD, min-faces as in the reference runs).
-    pub args: DesignArgs,
+    /// Design settings (width, wD, min-faces as in the reference runs).
+    pub config: DesignConfig,
     /// Reference C++ on this 2-core machine: (flattening, initial simulation) seconds.
     pub reference_s: (f64, f64),
 }
@@ -48,32 +48,23 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
     } else {
         root.join("../shared/meshes").join(file)
     };
-    let mut argv = vec![
-        "shrink-morph".to_string(),
-        "design".into(),
-        path.to_string_lossy().into_owned(),
-        "--width".into(),
-        width.to_string(),
-        "--smoothing".into(),
-        wd.to_string(),
-        "--min-faces".into(),
-        min_faces.to_string(),
-    ];
+    let mut config = DesignConfig {
+        width_mm: width,
+        smoothing: wd,
+        min_faces,
+        ..DesignConfig::default()
+    };
     // BENCH_W=0.01 measures another θ2 regularization weight than the default.
     if let Ok(w) = std::env::var("BENCH_W") {
-        argv.extend(["--theta2-regularization".to_string(), w]);
+        config.theta2_regularization = Some(w.parse().expect("BENCH_W is a number"));
     }
     // BENCH_LIMIT=1.5 measures another θ2 limit (radians).
     if let Ok(limit) = std::env::var("BENCH_LIMIT") {
-        argv.extend(["--theta2-limit".to_string(), limit]);
+        config.theta2_limit_rad = limit.parse().expect("BENCH_LIMIT is a number");
     }
-    let cli = <Cli as clap::Parser>::parse_from(argv);
-    let Command::Design(args) = cli.command else {
-        unreachable!("the argument list is a design command")
-    };
     Some(BenchModel {
         path,
-        args,
+        config,
         reference_s,
     })
 }
@@ -115,7 +106,7 @@ impl Resimulated {
 
 /// [`Resimulated`] of a design.
 pub fn resimulated_distance(
-    design: &shrink_morph::commands::design::Design,
+    design: &Design,
     material: &shrink_morph::profiles::Material,
     path: &std::path::Path,
 ) -> shrink_morph::Result<Resimulated> {
@@ -130,7 +121,7 @@ pub fn resimulated_distance(
         &NewtonOptions::default(),
     )?;
     Ok(Resimulated {
-        distance: shrink_morph::commands::design::distances(&design.target, &eq.positions).1,
+        distance: shrink_morph::formats::report::distances(&design.target, &eq.positions).1,
         stable: eq.stable,
     })
 }
@@ -150,19 +141,17 @@ pub fn distances_text(r: &shrink_morph::formats::Report) -> String {
 /// printed along them, with the robustness draws: `as printed avg/max % (first trace →
 /// chosen) | robust p90 avg/max %` and the seconds of paths, as-printed solves and draws.
 pub fn as_printed_text(
-    design: &mut shrink_morph::commands::design::Design,
+    design: &mut Design,
     material: &shrink_morph::profiles::Material,
-    args: &shrink_morph::commands::args::DesignArgs,
+    config: &DesignConfig,
 ) -> String {
-    use shrink_morph::progress::Progress;
     let material = design
         .plate
         .material
         .clone()
         .unwrap_or_else(|| material.clone());
-    let progress = Progress::new(true);
     if let Err(e) =
-        shrink_morph::commands::design::print_paths(design, &material, &args.options, progress)
+        shrink_morph::design::print_paths(design, &material, config, &shrink_morph::design::Silent)
     {
         return format!("paths and as printed failed: {e}");
     }
@@ -189,4 +178,34 @@ pub fn as_printed_text(
         r.timings_s.as_printed,
         r.timings_s.robustness
     )
+}
+
+/// `config` with the design flags of `flags` applied (`--width 120 --layers auto …`, the
+/// command line's words for [`DesignConfig`]'s fields); panics on a flag it does not know.
+pub fn apply_flags(config: &mut DesignConfig, flags: &str) {
+    let mut words = flags.split_whitespace();
+    while let Some(flag) = words.next() {
+        if flag == "--no-robustness" {
+            config.robustness = false;
+            continue;
+        }
+        let value = words
+            .next()
+            .unwrap_or_else(|| panic!("{flag} needs a value"));
+        let number = || -> f64 { value.parse().unwrap_or_else(|_| panic!("{flag} {value}")) };
+        match flag {
+            "--width" => config.width_mm = number(),
+            "--smoothing" => config.smoothing = number(),
+            "--theta2-regularization" => config.theta2_regularization = Some(number()),
+            "--theta2-smoothness" => config.theta2_smoothness = Some(number()),
+            "--theta2-limit" => config.theta2_limit_rad = number(),
+            "--accuracy-goal" => config.accuracy_goal_pct = number(),
+            "--max-distance-goal" => config.max_distance_goal_pct = number(),
+            "--min-faces" => config.min_faces = number() as usize,
+            "--path-corrections" => config.path_corrections = number() as usize,
+            "--layers" if value == "auto" => config.layers = Layers::Auto,
+            "--layers" => config.layers = Layers::Fixed(number() as u32),
+            _ => panic!("unknown design flag {flag}"),
+        }
+    }
 }

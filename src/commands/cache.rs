@@ -6,7 +6,7 @@
 //! readers; anything unreadable is treated as a miss.
 
 use super::args::DesignOptions;
-use super::design::Design;
+use crate::design::{self, Design};
 use crate::formats::{self, PlateFile, Report};
 use crate::mesh;
 use crate::profiles::Material;
@@ -89,7 +89,7 @@ impl DesignCache {
     pub fn store(&self, key: &str, design: &Design) {
         let final_dir = self.entry(key);
         let staging = self.dir.join(format!(".{key}.{}", std::process::id()));
-        let written = super::design::write_outputs(&staging, design).is_ok()
+        let written = design::write_outputs(&staging, design).is_ok()
             && (std::fs::rename(&staging, &final_dir).is_ok() || final_dir.is_dir());
         if !written || staging.exists() {
             let _ = std::fs::remove_dir_all(&staging);

@@ -4,14 +4,15 @@
 //! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
 //! Binary G-code goes through the same text stage and is written back as binary G-code.
 
-use super::args::{DesignArgs, LayerCount, PostProcessArgs};
+use super::args::{LayerCount, PostProcessArgs};
 use super::cache::DesignCache;
-use super::design;
+use super::design::CliObserver;
 use crate::bgcode::{self, BinaryGcode, GcodeEncoding};
+use crate::commands::progress::Progress;
+use crate::design;
 use crate::formats::Report;
 use crate::gcode::GcodeOptions;
 use crate::profiles::load_printer;
-use crate::progress::Progress;
 use crate::slicer::Prepared;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -36,20 +37,13 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         .collect();
     let prepared = Prepared::new(gcode_path, &text, &env, printer, material)?;
     let target = resolve_target(args, &prepared)?;
-    let design_args = DesignArgs {
-        target: target.clone(),
-        out_dir: args.out_dir.clone(),
-        // The slicer's file keeps its own format.
-        gcode_format: None,
-        options: args.options.clone(),
-    };
-    design::check_options(&design_args)?;
+    let config = args.options.checked_config()?;
     // Unknown plugins fail before minutes of computation.
-    let registry = crate::plugin_host::PluginRegistry::discover(&args.options.paths.plugin_dirs)?;
-    registry.trajectory(&args.options.paths.trajectory)?;
-    registry.ordering(&args.options.paths.ordering)?;
+    let registry = crate::plugin_host::PluginRegistry::discover(&config.paths.plugin_dirs)?;
+    registry.trajectory(&config.paths.trajectory)?;
+    registry.ordering(&config.paths.ordering)?;
 
-    let progress = Progress::new(quiet);
+    let observer = CliObserver::new(Progress::new(quiet));
     let material = &prepared.setup.material;
     // Slicers post-process every export: reuse a design computed before for the same input.
     let cache = (!args.no_cache).then(DesignCache::locate).flatten();
@@ -60,14 +54,14 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let mut design = match cached {
         Some(d) => d,
         None => {
-            let d = design::compute(&target, &design_args, material, progress)?;
+            let d = design::compute(&target, &config, material, &observer)?;
             if let Some(c) = &cache {
                 c.store(&key, &d);
             }
             d
         }
     };
-    let paths = design::print_paths(&mut design, material, &args.options, progress)?;
+    let paths = design::print_paths(&mut design, material, &config, &observer)?;
     let model = target
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

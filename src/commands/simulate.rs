@@ -111,7 +111,9 @@ fn simulate_printed(
         &args.output,
         &TriMesh::new(printed.equilibrium.positions.clone(), plate.faces.clone()),
     )?;
-    super::design::warn_unsettled(&printed, &options);
+    for warning in crate::design::unsettled(&printed, &options) {
+        eprintln!("warning: {warning}");
+    }
     if !quiet {
         let d = &printed.distance;
         eprintln!(

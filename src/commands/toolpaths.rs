@@ -1,45 +1,18 @@
-//! `shrink-morph toolpaths`, and the toolpath and G-code stages that `design` runs after it
-//! has a plate: plugins → ordered paths → G-code (METHOD.md §6–8).
+//! `shrink-morph toolpaths`: plugins → ordered paths → G-code (METHOD.md §6–8) for a plate
+//! file, through [`crate::design::write_print_files`].
 
 use super::args::{PathArgs, ToolpathsArgs};
-use crate::formats::{PathsFile, PlateFile, Report};
-use crate::gcode::{self, GcodeOptions};
+use crate::commands::progress::Progress;
+use crate::design::{write_print_files, PrintFiles, PrintJob, PrintProfiles};
+use crate::formats::{PlateFile, Report};
 use crate::plugin_host::PluginRegistry;
-use crate::profiles::{load_material, load_printer, GcodeFormat, Material, Printer};
-use crate::progress::Progress;
+use crate::profiles::{load_material, load_printer, GcodeFormat, Material};
 use crate::toolpaths;
 use crate::Result;
-use std::path::Path;
-
-/// Where the stage writes.
-pub struct Outputs<'a> {
-    /// G-code file.
-    pub gcode: &'a Path,
-    /// `paths.json`, if wanted.
-    pub paths_json: Option<&'a Path>,
-    /// Directory for `layers/layer-NN.svg`, if wanted.
-    pub pictures_dir: Option<&'a Path>,
-    /// Format of `gcode`; `None` is the printer profile's.
-    pub format: Option<GcodeFormat>,
-    /// Also the same program as binary G-code here, if wanted.
-    pub binary_copy: Option<&'a Path>,
-}
-
-/// Profiles as given on the command line, with what they loaded.
-pub struct Profiles<'a> {
-    /// The printer.
-    pub printer: &'a Printer,
-    /// The material.
-    pub material: &'a Material,
-    /// Printer name or path as given.
-    pub printer_name: &'a str,
-    /// Material name or path as given.
-    pub material_name: &'a str,
-}
 
 /// Runs the trajectory and ordering plugins of `path_args` on `plate`: the ordered layers
 /// in plate coordinates, with their timings in `report`.
-pub fn generate_paths(
+fn generate_paths(
     plate: &PlateFile,
     material: &Material,
     path_args: &PathArgs,
@@ -57,65 +30,6 @@ pub fn generate_paths(
     Ok(result.paths)
 }
 
-/// Runs trajectories, ordering and G-code on `plate`, filling `report`.
-pub fn run_stages(
-    plate: &PlateFile,
-    profiles: &Profiles,
-    path_args: &PathArgs,
-    model_name: &str,
-    outputs: &Outputs,
-    report: &mut Report,
-    progress: Progress,
-) -> Result<PathsFile> {
-    let paths = generate_paths(plate, profiles.material, path_args, report, progress)?;
-    write_stages(
-        &paths, plate, profiles, path_args, model_name, outputs, report,
-    )?;
-    Ok(paths)
-}
-
-/// Writes the G-code of `paths` on `plate` and, when asked, `paths.json` and the layer
-/// pictures, filling `report`. The G-code's checks (bed, temperatures, heights) refuse
-/// before any file is written.
-pub fn write_stages(
-    paths: &PathsFile,
-    plate: &PlateFile,
-    profiles: &Profiles,
-    path_args: &PathArgs,
-    model_name: &str,
-    outputs: &Outputs,
-    report: &mut Report,
-) -> Result<()> {
-    let options = GcodeOptions {
-        copies: path_args.copies,
-        model_name: model_name.to_string(),
-        printer_profile: profiles.printer_name.to_string(),
-        material_profile: profiles.material_name.to_string(),
-        format: outputs.format,
-        ..GcodeOptions::default()
-    };
-    let output = gcode::run_stage(
-        outputs.gcode,
-        paths,
-        plate,
-        profiles.printer,
-        profiles.material,
-        &options,
-        report,
-    )?;
-    if let Some(path) = outputs.binary_copy {
-        let bytes = gcode::to_binary(&output, profiles.printer, profiles.material, &options)?;
-        crate::formats::write_atomic(path, |w| w.write_all(&bytes))?;
-    }
-    if let Some(path) = outputs.paths_json {
-        crate::formats::write_json(path, paths)?;
-    }
-    if let Some(dir) = outputs.pictures_dir {
-        toolpaths::write_layer_pictures(dir, plate, paths)?;
-    }
-    Ok(())
-}
-
 /// Runs `toolpaths`.
 pub fn run(args: &ToolpathsArgs, quiet: bool) -> Result<()> {
     let printer = load_printer(&args.profiles.printer)?;
@@ -127,28 +41,33 @@ pub fn run(args: &ToolpathsArgs, quiet: bool) -> Result<()> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let profiles = Profiles {
+    let profiles = PrintProfiles {
         printer: &printer,
         material: &material,
         printer_name: &args.profiles.printer,
         material_name: &args.profiles.material,
     };
-    let outputs = Outputs {
+    let files = PrintFiles {
         gcode: &args.output,
         paths_json: args.paths_out.as_deref(),
         pictures_dir: None,
         format: args.gcode_format.map(GcodeFormat::from),
         binary_copy: None,
     };
-    run_stages(
+    let paths = generate_paths(
         &plate,
-        &profiles,
+        &material,
         &args.paths,
-        &model,
-        &outputs,
         &mut report,
         Progress::new(quiet),
     )?;
+    let job = PrintJob {
+        paths: &paths,
+        plate: &plate,
+        copies: args.paths.copies,
+        model_name: &model,
+    };
+    write_print_files(&job, &profiles, &files, &mut report)?;
     if !quiet {
         eprintln!(
             "{} layers, {:.0} mm of filament ({:.1} g), about {:.0} min → {}",

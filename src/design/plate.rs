@@ -1,0 +1,88 @@
+//! The flat plate of a target, ready to simulate (METHOD.md §1–2 and the print side).
+
+use super::DesignConfig;
+use crate::flatten::{self, FlattenOptions};
+use crate::formats::report;
+use crate::inverse::orientation;
+use crate::mesh::{self, Topology, TriMesh};
+use crate::profiles::Material;
+use crate::simulate::ShellModel;
+use crate::{Error, Result};
+use nalgebra::Vector2;
+use std::path::Path;
+use std::time::Instant;
+
+/// The flat plate of a target, ready to simulate.
+pub struct PreparedPlate {
+    /// Target at the final scale (same vertices and faces as the plate).
+    pub target: TriMesh,
+    /// Plate positions (mm).
+    pub plate_positions: Vec<Vector2<f64>>,
+    /// θ1 per face (radians).
+    pub theta1: Vec<f64>,
+    /// The shell model of the plate.
+    pub model: ShellModel,
+    /// Distortion figures of the flattening.
+    pub distortion: report::Distortion,
+    /// Time of the parameterization (s).
+    pub parameterization_s: f64,
+}
+
+/// Loads, scales to `config.width_mm`, subdivides to `config.min_faces` and flattens the
+/// target at `target_path`, and turns the plate the side up that curls like the target.
+/// Fails on an unreadable or invalid target file, or a flattening that does not succeed.
+pub fn prepare_plate(
+    target_path: &Path,
+    config: &DesignConfig,
+    material: &Material,
+) -> Result<PreparedPlate> {
+    let (input, _topology, _summary) = mesh::load_target(target_path)?;
+    let t = Instant::now();
+    let scaled = flatten::scale_to_width(&input, config.width_mm)?;
+    let (prepared, _subdivision) = mesh::subdivide_to_min_faces(&scaled, config.min_faces)?;
+    let prepared_topology = Topology::build(prepared.vertex_count(), &prepared.faces)
+        .map_err(|e| Error::computation("subdivide", e.to_string()))?;
+    let flat_options = FlattenOptions {
+        width_mm: config.width_mm,
+        smoothing_wd: config.smoothing,
+        ..FlattenOptions::default()
+    };
+    let flat = flatten::flatten(
+        &prepared,
+        &prepared_topology,
+        material.shrinkage.lambda1,
+        material.shrinkage.lambda2,
+        &flat_options,
+    )?;
+    let parameterization_s = t.elapsed().as_secs_f64();
+    let mut target = flat.target;
+    let mut plate_positions = flat.plate_positions;
+    let mut theta1 = flat.theta1;
+
+    let mut model = shell_model(&target, &plate_positions, &theta1, material)?;
+    // The plate curls one way only: print it the side up that bends like the target.
+    if orientation::bends_against_curl(&model, &target) {
+        orientation::flip_side(&mut plate_positions, &mut theta1, &mut target);
+        model = shell_model(&target, &plate_positions, &theta1, material)?;
+    }
+    Ok(PreparedPlate {
+        target,
+        plate_positions,
+        theta1,
+        model,
+        distortion: flat.distortion,
+        parameterization_s,
+    })
+}
+
+/// The shell model of a plate whose faces are the target's.
+pub(super) fn shell_model(
+    target: &TriMesh,
+    plate: &[Vector2<f64>],
+    theta1: &[f64],
+    material: &Material,
+) -> Result<ShellModel> {
+    let topology = Topology::build(target.vertex_count(), &target.faces)
+        .map_err(|e| Error::computation("flatten", e.to_string()))?;
+    ShellModel::new(plate, &target.faces, &topology, theta1, material)
+}
