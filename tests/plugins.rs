@@ -439,7 +439,7 @@ fn broken_plugin_files_are_refused_at_discovery() {
             .refusals()
             .iter()
             .find(|r| r.path == dir.join(file))
-            .map(|r| r.reason.clone())
+            .map(|r| r.reason.to_string())
             .unwrap_or_else(|| panic!("{file} not refused: {:?}", registry.refusals()))
     };
     assert!(reason("liba_wrong_abi.so").contains("plugin ABI version 99"));

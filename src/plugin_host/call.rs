@@ -9,6 +9,7 @@ use shrink_morph_plugin_api::{
     STATUS_OK,
 };
 
+use super::errors::InvalidOutput;
 use super::load::c_string;
 use super::PluginInfo;
 use crate::{Error, Result};
@@ -143,26 +144,24 @@ impl TrajectoryPlugin {
         let free_curves = self.descriptor.free_curves.expect("checked when loaded");
         // SAFETY: the output the plugin filled, handed back once and unchanged.
         unsafe { free_curves(&mut output) };
-        let curves = copied.map_err(|m| Error::computation(&stage, m))?;
+        let curves = copied.map_err(|m| Error::computation(&stage, m.to_string()))?;
         check_inside_plate(&curves, request.plate_vertices, request.spacing_mm)
-            .map_err(|m| Error::computation(&stage, m))?;
+            .map_err(|m| Error::computation(&stage, m.to_string()))?;
         Ok(curves)
     }
 }
 
 /// Copies the plugin's curves after checking their layout and finiteness.
-fn copy_curves(output: &CurvesOutput) -> std::result::Result<Vec<Vec<[f64; 2]>>, String> {
+fn copy_curves(output: &CurvesOutput) -> std::result::Result<Vec<Vec<[f64; 2]>>, InvalidOutput> {
     let (curves, points) = (output.curve_count, output.point_count);
     if curves > MAX_ITEMS || points > MAX_ITEMS {
-        return Err(format!(
-            "returned an implausible size ({curves} curves, {points} points)"
-        ));
+        return Err(InvalidOutput::ImplausibleSize { curves, points });
     }
     if curves == 0 {
         return Ok(Vec::new());
     }
     if output.offsets.is_null() || output.points_xy.is_null() {
-        return Err("returned curves with null arrays".to_string());
+        return Err(InvalidOutput::NullCurveArrays);
     }
     // SAFETY: the ABI gives `offsets` curve_count + 1 entries and `points_xy` 2 * point_count.
     let (offsets, xy) = unsafe {
@@ -172,28 +171,32 @@ fn copy_curves(output: &CurvesOutput) -> std::result::Result<Vec<Vec<[f64; 2]>>,
         )
     };
     if offsets[0] != 0 || offsets[curves] != points {
-        return Err(format!(
-            "returned curve offsets from {} to {} for {points} points",
-            offsets[0], offsets[curves]
-        ));
+        return Err(InvalidOutput::OffsetRange {
+            first: offsets[0],
+            last: offsets[curves],
+            points,
+        });
     }
     let mut result = Vec::with_capacity(curves);
     for i in 0..curves {
         let (a, b) = (offsets[i], offsets[i + 1]);
         if b < a + 2 || b > points {
-            return Err(format!(
-                "returned curve {i} with offsets {a}..{b} (every curve needs 2 points or more)"
-            ));
+            return Err(InvalidOutput::ShortCurve {
+                curve: i,
+                start: a,
+                end: b,
+            });
         }
         let curve: Vec<[f64; 2]> = (a..b).map(|k| [xy[2 * k], xy[2 * k + 1]]).collect();
         if let Some(k) = curve
             .iter()
             .position(|p| !(p[0].is_finite() && p[1].is_finite()))
         {
-            return Err(format!(
-                "returned a non-finite coordinate (curve {i}, point {k}: {:?})",
-                curve[k]
-            ));
+            return Err(InvalidOutput::NonFinite {
+                curve: i,
+                point: k,
+                xy: curve[k],
+            });
         }
         result.push(curve);
     }
@@ -206,7 +209,7 @@ fn check_inside_plate(
     curves: &[Vec<[f64; 2]>],
     plate_vertices: &[[f64; 2]],
     spacing_mm: f64,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), InvalidOutput> {
     if curves.is_empty() {
         return Ok(());
     }
@@ -229,11 +232,13 @@ fn check_inside_plate(
             let outside =
                 (0..2).any(|a| p[a] < lo[a] - tolerance_mm || p[a] > hi[a] + tolerance_mm);
             if outside {
-                return Err(format!(
-                    "returned a point outside the plate (curve {i}, point {k}: [{:.3}, {:.3}] mm; \
-                     plate spans [{:.3}, {:.3}]–[{:.3}, {:.3}] mm)",
-                    p[0], p[1], lo[0], lo[1], hi[0], hi[1]
-                ));
+                return Err(InvalidOutput::OutsidePlate {
+                    curve: i,
+                    point: k,
+                    xy: *p,
+                    low: lo,
+                    high: hi,
+                });
             }
         }
     }
@@ -297,23 +302,26 @@ impl OrderingPlugin {
         let free_ordering = self.descriptor.free_ordering.expect("checked when loaded");
         // SAFETY: the output the plugin filled, handed back once and unchanged.
         unsafe { free_ordering(&mut output) };
-        copied.map_err(|m| Error::computation(stage, m))
+        copied.map_err(|m| Error::computation(stage, m.to_string()))
     }
 }
 
 /// Copies the plugin's ordering after checking it is a complete permutation.
-fn copy_ordering(output: &OrderingOutput, n: usize) -> std::result::Result<Ordering, String> {
+fn copy_ordering(
+    output: &OrderingOutput,
+    n: usize,
+) -> std::result::Result<Ordering, InvalidOutput> {
     if output.count != n {
-        return Err(format!(
-            "returned an order of {} curves for {n}",
-            output.count
-        ));
+        return Err(InvalidOutput::OrderLength {
+            returned: output.count,
+            expected: n,
+        });
     }
     if n == 0 {
         return Ok(Ordering::default());
     }
     if output.order.is_null() || output.reversed.is_null() {
-        return Err("returned null arrays".to_string());
+        return Err(InvalidOutput::NullOrderArrays);
     }
     // SAFETY: the ABI gives both arrays `count` entries.
     let (order, reversed) = unsafe {
@@ -325,21 +333,24 @@ fn copy_ordering(output: &OrderingOutput, n: usize) -> std::result::Result<Order
     let mut seen = vec![false; n];
     for (k, &c) in order.iter().enumerate() {
         if c >= n {
-            return Err(format!(
-                "returned an invalid permutation: position {k} holds curve {c} of {n}"
-            ));
+            return Err(InvalidOutput::NotACurve {
+                position: k,
+                curve: c,
+                count: n,
+            });
         }
         if std::mem::replace(&mut seen[c], true) {
-            return Err(format!(
-                "returned an invalid permutation: curve {c} appears twice (again at position {k})"
-            ));
+            return Err(InvalidOutput::Repeated {
+                curve: c,
+                position: k,
+            });
         }
     }
     if let Some(c) = reversed.iter().position(|&r| r > 1) {
-        return Err(format!(
-            "returned reversal flag {} for curve {c} (expected 0 or 1)",
-            reversed[c]
-        ));
+        return Err(InvalidOutput::ReversalFlag {
+            flag: reversed[c],
+            curve: c,
+        });
     }
     Ok(Ordering {
         order: order.to_vec(),

@@ -8,6 +8,7 @@ use shrink_morph_plugin_api::{
     EntryFn, PluginDescriptor, ABI_VERSION, ENTRY_SYMBOL, KIND_ORDERING, KIND_TRAJECTORY,
 };
 
+use super::errors::RefusalReason;
 use super::{Plugin, PluginInfo, PluginKind, PluginOrigin};
 
 /// Files of `dir` with the platform's shared-library extension, sorted by name so that the
@@ -29,28 +30,26 @@ pub(super) fn library_files(dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Opens the library at `path` and validates its descriptor; the reason of a refusal.
-pub(super) fn load_library(path: &Path) -> Result<Plugin, String> {
+pub(super) fn load_library(path: &Path) -> Result<Plugin, RefusalReason> {
     // SAFETY: loading a library runs its initializers; that is what installing a plugin
     // means, and the user chose the directories searched.
     let library = unsafe { libloading::Library::new(path) }
-        .map_err(|e| format!("not a loadable shared library ({e})"))?;
+        .map_err(|e| RefusalReason::NotLoadable(e.to_string()))?;
     let descriptor_ptr = {
         // SAFETY: the symbol is declared by the ABI with this signature.
         let entry = unsafe { library.get::<EntryFn>(ENTRY_SYMBOL.as_bytes()) }
-            .map_err(|_| format!("not a shrink-morph plugin: no `{ENTRY_SYMBOL}` symbol"))?;
+            .map_err(|_| RefusalReason::NoEntryPoint)?;
         // SAFETY: the entry point takes no argument and returns a static pointer.
         unsafe { entry() }
     };
     if descriptor_ptr.is_null() {
-        return Err(format!("`{ENTRY_SYMBOL}` returned a null descriptor"));
+        return Err(RefusalReason::NullDescriptor);
     }
     // SAFETY: the ABI guarantees the first field is the u32 ABI version, whatever the version;
     // nothing else is read before it matches.
     let abi_version = unsafe { descriptor_ptr.cast::<u32>().read() };
     if abi_version != ABI_VERSION {
-        return Err(format!(
-            "plugin ABI version {abi_version}, but this shrink-morph supports version {ABI_VERSION}"
-        ));
+        return Err(RefusalReason::AbiVersion(abi_version));
     }
     // The descriptor lives as long as the library, which is never unloaded once accepted.
     // SAFETY: non-null, version checked, static per the ABI.
@@ -69,31 +68,25 @@ pub(super) fn load_library(path: &Path) -> Result<Plugin, String> {
 pub(super) unsafe fn read_descriptor(
     descriptor: &PluginDescriptor,
     origin: PluginOrigin,
-) -> Result<PluginInfo, String> {
+) -> Result<PluginInfo, RefusalReason> {
     let kind = match descriptor.kind {
         KIND_TRAJECTORY => PluginKind::Trajectory,
         KIND_ORDERING => PluginKind::Ordering,
-        other => {
-            return Err(format!(
-                "unknown plugin kind {other} (expected {KIND_TRAJECTORY} = trajectory or {KIND_ORDERING} = ordering)"
-            ))
-        }
+        other => return Err(RefusalReason::UnknownKind(other)),
     };
     // SAFETY: per this function's contract.
-    let name = unsafe { c_string(descriptor.name) }.ok_or("the descriptor has no name")?;
+    let name = unsafe { c_string(descriptor.name) }.ok_or(RefusalReason::NoName)?;
     let name_ok = !name.is_empty()
         && name.len() <= 64
         && name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
     if !name_ok {
-        return Err(format!(
-            "plugin name `{name}` is not 1 to 64 ASCII letters, digits, `-`, `_` or `.`"
-        ));
+        return Err(RefusalReason::BadName(name));
     }
     // SAFETY: per this function's contract.
     let plugin_version = unsafe { c_string(descriptor.plugin_version) }
-        .ok_or_else(|| format!("plugin `{name}` has no version string"))?;
+        .ok_or_else(|| RefusalReason::NoVersion(name.clone()))?;
     // SAFETY: per this function's contract.
     let description = unsafe { c_string(descriptor.description) }.unwrap_or_default();
     let complete = match kind {
@@ -101,9 +94,7 @@ pub(super) unsafe fn read_descriptor(
         PluginKind::Ordering => descriptor.order.is_some() && descriptor.free_ordering.is_some(),
     };
     if !complete || descriptor.free_error.is_none() {
-        return Err(format!(
-            "{kind} plugin `{name}` lacks one of its functions in the descriptor"
-        ));
+        return Err(RefusalReason::Incomplete { kind, name });
     }
     Ok(PluginInfo {
         name,

@@ -15,6 +15,7 @@
 //! thread-local destructors or a panic hook, which must not outlive its code.
 
 mod call;
+mod errors;
 mod load;
 
 use std::fmt::Write as _;
@@ -23,6 +24,7 @@ use std::path::{Path, PathBuf};
 use shrink_morph_plugin_api::PluginDescriptor;
 
 pub use call::{apply_ordering, OrderingPlugin, TrajectoryPlugin, TrajectoryRequest};
+pub use errors::{InvalidOutput, RefusalReason};
 pub use shrink_morph_plugin_api::{Ordering, ABI_VERSION};
 
 use crate::{Error, Result};
@@ -89,7 +91,7 @@ pub struct Refusal {
     /// The library file.
     pub path: PathBuf,
     /// Why it was refused.
-    pub reason: String,
+    pub reason: RefusalReason,
 }
 
 /// A usable plugin: its description and its descriptor, valid for the whole process.
@@ -189,10 +191,10 @@ impl PluginRegistry {
                     self.plugins[k] = plugin;
                 }
                 PluginOrigin::File(first) => {
-                    let reason = format!(
-                        "duplicate plugin name `{name}`, already provided by {}",
-                        first.display()
-                    );
+                    let reason = RefusalReason::Duplicate {
+                        name: name.to_string(),
+                        first: first.clone(),
+                    };
                     let path = match plugin.info.origin {
                         PluginOrigin::File(path) => path,
                         PluginOrigin::BuiltIn => PathBuf::new(),
@@ -352,11 +354,6 @@ fn builtin_descriptors() -> Vec<&'static PluginDescriptor> {
         shrink_morph_greedy::descriptor(),
         shrink_morph_two_opt::descriptor(),
     ]
-}
-
-/// Loads one plugin library without a registry (for tests and diagnostics).
-pub fn load_file(path: &Path) -> std::result::Result<PluginInfo, String> {
-    load::load_library(path).map(|p| p.info)
 }
 
 /// The trajectory plugin in the library at `path` (usage error if it is refused or is not a
