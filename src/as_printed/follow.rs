@@ -5,10 +5,10 @@
 //!
 //! Why: evenly spaced curves cannot follow a field that spreads or bends exactly, and a
 //! stripe pattern turns each layer's curves by up to a few degrees (more where stripes fork).
-//! The turn differs from layer to layer, and what differs acts as an error in θ2: on the
-//! saddle it takes the plate from 0.30 % (designed) to 1.04 % (as printed) on average. The
-//! part of the turn that follows the field, not the forks, is much the same from one trace to
-//! the next, so feeding it back cancels it (docs/method.md, "Paths that print the field").
+//! The turn differs from layer to layer, and what differs acts as an error in θ2. The part of
+//! the turn that follows the field, not the forks, is much the same from one trace to the
+//! next, so feeding it back cancels it (figures in docs/method.md, "Paths that print the
+//! field").
 
 use super::{check_target, draws, plate_model, settle, AsPrinted, AsPrintedOptions, Measured};
 use crate::formats::report::Distance;

@@ -1,5 +1,4 @@
-//! Print-time estimate from move lengths, feed rates and accelerations (METHOD.md §8,
-//! "Estimates" of the G-code issue).
+//! Print-time estimate from move lengths, feed rates and accelerations (METHOD.md §8).
 //!
 //! Firmware plans consecutive XY moves together: it accelerates and decelerates along
 //! trapezoidal velocity profiles and carries speed through gentle corners. The estimator does

@@ -1,8 +1,7 @@
 //! Where the parts of a slicer's G-code file are: header and start G-code, the toolpaths of
-//! the placeholder plate, end G-code with statistics and configuration (layouts observed in
-//! `../shared/fixtures/README.md`, Bambu Studio's and OrcaSlicer's in
-//! `docs/slicers.md`). Only byte offsets are computed: everything outside the toolpaths is
-//! kept byte for byte.
+//! the placeholder plate, end G-code with statistics and configuration (each slicer's layout
+//! is described in `docs/slicers.md`). Only byte offsets are computed: everything outside
+//! the toolpaths is kept byte for byte.
 
 use crate::{Error, Result};
 use std::path::Path;

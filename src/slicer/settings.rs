@@ -1,7 +1,7 @@
 //! What the slicer set up, mapped onto shrink-morph's printer and material settings: the
 //! configuration block of PrusaSlicer-family files (`; key = value`), the `SLIC3R_*`
 //! environment those slicers give post-processors, and for Cura the header and the machine
-//! state the start G-code leaves (observations in `../shared/fixtures/README.md`).
+//! state the start G-code leaves (observations in `docs/slicers.md`).
 //!
 //! The slicer's machine settings win over the printer profile (nozzle, filament, bed,
 //! retraction, travel speed, E mode, flavor, fan, temperatures, extrusion multiplier); the

@@ -17,10 +17,10 @@
 //! result is a deterministic function of the input, the options and the seed unless the time
 //! budget cuts the search short.
 //!
-//! Options: `time_budget_ms` (default 180: a safety limit so that a layer never takes more
-//! than about 0.2 s), `kicks` (default 2000, which a layer of a 100 mm plate — a few hundred
-//! curves — finishes in well under 0.1 s, so the default result is deterministic),
-//! `neighbors` (k, default 10).
+//! Options: `time_budget_ms` (default 180: a safety limit on the time per layer), `kicks`
+//! (default 2000: few enough that a layer of a few hundred curves, a 100 mm plate's, finishes
+//! them well inside the budget, so the default result is deterministic), `neighbors` (k,
+//! default 10).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
