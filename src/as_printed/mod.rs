@@ -6,7 +6,7 @@
 //! shell model ([`ShellModel::set_layer_angles`]), and solves the equilibrium from the target.
 //! With [`RobustnessOptions`], it then solves perturbed copies of that plate (direction noise
 //! per face and layer, scatter of λ1 and λ2), warm-started at the as-printed shape, and gives
-//! the 90th percentile of their distances ([`robustness`]).
+//! the 90th percentile of their distances (module `robustness`).
 
 mod follow;
 mod robustness;

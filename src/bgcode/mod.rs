@@ -6,7 +6,7 @@
 //!
 //! A file is, in this order: an optional file-metadata block, the printer metadata, any
 //! thumbnails, the print metadata, the slicer metadata, then one or more G-code blocks.
-//! Metadata are INI text (`key=value` lines). [`blocks`] is the block layer; G-code blocks
+//! Metadata are INI text (`key=value` lines). `blocks` is the block layer; G-code blocks
 //! may be packed with [`meatpack`] and any block compressed with deflate (zlib) or
 //! [`heatshrink`].
 

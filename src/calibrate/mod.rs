@@ -1,4 +1,4 @@
-//! Calibration (METHOD.md "Calibration", paper §4): test bars to print ([`print`]) and
+//! Calibration (METHOD.md "Calibration", paper §4): test bars to print ([`print`](mod@print)) and
 //! fitting a material profile from the bars measured after activation ([`fit`]).
 
 pub mod fit;

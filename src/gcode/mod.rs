@@ -2,7 +2,7 @@
 //!
 //! Turns ordered layers (`paths.json`, plate coordinates) into a G-code file driven only by
 //! the printer and material profiles: [`plan`] checks and lays the plate (and its copies) out
-//! on the bed with a skirt, [`body`] writes the layers for the firmware flavor ([`flavor`])
+//! on the bed with a skirt, [`body`] writes the layers for the firmware flavor (`flavor`)
 //! with the comments viewers read and the time estimate of [`estimate`], and this module
 //! wraps the body in a header and the profile's start and end templates ([`template`]).
 //! [`write_gcode`] builds the text; [`write_gcode_file`] also writes it atomically;

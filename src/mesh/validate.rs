@@ -9,7 +9,7 @@
 //! connected components → closed surface → genus (handles).
 //!
 //! Unreferenced vertices are **rejected** here, because an in-memory mesh with isolated
-//! vertices would give singular systems later; [`read_mesh`](super::read_mesh) already **drops** them from files
+//! vertices would give singular systems later; [`read_mesh`] already **drops** them from files
 //! (counted in [`MeshSummary::unreferenced_vertices_dropped`] by [`load_target`]).
 //!
 //! Several boundary loops are allowed: the longest by perimeter is the plate outline, the

@@ -6,8 +6,8 @@
 //! [`layout`] finds the parts of the file (PrusaSlicer, SuperSlicer, OrcaSlicer, Bambu
 //! Studio, Cura) and interprets the G-code the slicer wrote; [`settings`] maps the slicer's
 //! configuration onto printer and material settings; [`rewrite`] assembles the new file,
-//! with our layers in the file's markers ([`markers`]) and labelled as the placeholder was
-//! ([`labels`]). [`Prepared`] is the whole stage in two steps, so every refusal about the
+//! with our layers in the file's markers (`markers`) and labelled as the placeholder was
+//! (`labels`). [`Prepared`] is the whole stage in two steps, so every refusal about the
 //! file happens before the design computation starts.
 
 mod labels;
