@@ -6,7 +6,7 @@
 /// of loops per design. Called from outside the pool, each loop hands its work to the pool
 /// and sleeps until it is done (a futex wake and wait, tens of µs on this VM); from a worker
 /// it starts at once on the calling thread, which saves that hand-off per loop (see
-/// docs/benchmarks.md).
+/// docs/method.md).
 ///
 /// It first makes the allocator keep freed memory ([`keep_freed_memory`]).
 pub fn on_pool_thread<R: Send>(work: impl FnOnce() -> R + Send) -> R {

@@ -282,14 +282,13 @@ pub fn print_summary(report: &Report, dir: &Path) {
 /// The summary's suggestion of `--layers auto`, when the layers were not already chosen by
 /// it and the plate ends far from the target: on average beyond the accuracy goal, or at
 /// some vertex beyond the farthest-vertex goal, which the worst-vertex passes did not reach
-/// (the 100 × 10 mm cap of 24 rings: 0.26 / 4.20 % with 10 layers, 0.15 / 1.69 % with 20).
+/// (docs/method.md, "Figures behind settings in the code", has the caps that motivate it).
 fn thicker_plate_note(report: &Report) -> Option<String> {
     if !report.layer_candidates.is_empty() {
         return None;
     }
     let d = &report.distance_optimized;
     let why = if d.avg_pct > report.accuracy_goal_pct {
-        // Measured on the 100 × 10 mm cap: 0.30 / 4.08 % with 10 layers, 0.14 / 1.32 % with 20.
         format!(
             "the plate ends above the accuracy goal ({:.2} % average)",
             report.accuracy_goal_pct
