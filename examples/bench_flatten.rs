@@ -3,8 +3,8 @@
 //! (2112 faces, wD 0) and face (3996 faces, wD 0.1), then every shared mesh at its paper
 //! width and wD to show that all of them flatten.
 //!
-//! Run: `cargo run --release --example bench_flatten [MESH_DIR]` (default
-//! `../shared/meshes`, resolved from the crate root). Environment: `BENCH_REPEAT=n` reports
+//! Run: `cargo run --release --example bench_flatten [MESH_DIR]` (default: the paper's
+//! meshes, `$SHRINK_MORPH_PAPER_MESHES` or `../shared/meshes` beside the crate). Environment: `BENCH_REPEAT=n` reports
 //! the fastest of n runs per mesh (the machine is shared), `BENCH_ONLY=name` one mesh,
 //! `BENCH_HANDOFF=x` the local/global → Newton hand-off, `BENCH_ANDERSON=m` the Anderson
 //! memory (0: plain local/global), `BENCH_NEWTON_TOL=t` the Newton tolerance, `BENCH_BASELINE=1` adds a local/global-only run.
@@ -117,20 +117,29 @@ fn selected(name: &str) -> bool {
     std::env::var("BENCH_ONLY").map_or(true, |only| only == name)
 }
 
+/// Where the paper's meshes are, as the tests find them.
+#[allow(dead_code)] // this example needs only `paper_meshes_dir`
+mod paper {
+    include!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/common/paper_meshes.rs"
+    ));
+}
+use paper::paper_meshes_dir;
+
 fn main() {
     // As the command line runs: on a worker thread of the pool (see `on_pool_thread`).
     shrink_morph::commands::on_pool_thread(run_all);
 }
 
 fn run_all() {
-    let dir = std::env::args()
+    let Some(dir) = std::env::args()
         .nth(1)
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes"));
-    let dir = if dir.exists() {
-        dir
-    } else {
-        PathBuf::from("/work/shared/meshes")
+        .or_else(paper_meshes_dir)
+    else {
+        eprintln!("paper meshes not found: pass MESH_DIR or set SHRINK_MORPH_PAPER_MESHES");
+        std::process::exit(2);
     };
     println!("benchmark (reference C++, 2 cores: saddle 0.10 s, beetle 1.24 s, face 7.1 s)");
     let mut failed = false;

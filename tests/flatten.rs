@@ -3,7 +3,6 @@
 //! line field, meshes with holes, and every shared mesh producing a valid plate.
 
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3x2, Vector2, Vector3};
 use shrink_morph::flatten::geometry::{signed_area_2d, singular_values, SurfaceFrames};
@@ -15,16 +14,16 @@ use shrink_morph::flatten::{
 use shrink_morph::mesh::{Topology, TriMesh};
 use shrink_morph::Error;
 
+mod common;
+
 const LAMBDA1: f64 = 0.58;
 const LAMBDA2: f64 = 1.08;
 
-fn meshes_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes")
-}
-
-fn load(name: &str, width_mm: f64) -> TriMesh {
-    let mesh = shrink_morph::mesh::read_obj(&meshes_dir().join(format!("{name}.obj"))).unwrap();
-    scale_to_width(&mesh, width_mm).unwrap()
+/// The paper's mesh `name` scaled to `width_mm`, or `None` (skip noted) without them.
+fn load(name: &str, width_mm: f64) -> Option<TriMesh> {
+    let dir = common::paper_meshes_or_skip()?;
+    let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj"))).unwrap();
+    Some(scale_to_width(&mesh, width_mm).unwrap())
 }
 
 fn run(mesh: &TriMesh, width_mm: f64, wd: f64) -> Flattening {
@@ -117,7 +116,9 @@ fn anderson_accelerated_local_global_reaches_the_plain_fixed_point_in_fewer_iter
     // ARAP on a doubly curved patch (the hemisphere): the fixed point is not isometric.
     // (Anisotropic targets from this start have several fixed points, one per anisotropy
     // layout, so which one a run reaches is not a property of the acceleration.)
-    let mesh = load("hemisphere", 150.0);
+    let Some(mesh) = load("hemisphere", 150.0) else {
+        return;
+    };
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
     let frames = SurfaceFrames::new(&mesh.positions, &mesh.faces).unwrap();
     let start = tutte_embedding(&mesh.positions, &mesh.faces, &topology.boundary_loops).unwrap();
@@ -152,7 +153,9 @@ fn hemisphere_anisotropic_singular_values_within_measured_tolerance() {
     // |σ_big − 1/λ1| mean 0.00943, max 0.0736; |σ_small − 1/λ2| mean 0.00465, max 0.0220.
     // Bounds are these plus 20 %: a hemisphere is not reachable exactly (its area and
     // curvature cannot all come from one in-plane shrink field), so they are not zero.
-    let mesh = load("hemisphere", 150.0);
+    let Some(mesh) = load("hemisphere", 150.0) else {
+        return;
+    };
     let result = run(&mesh, 150.0, 0.0);
     assert_valid_plate(&result, 150.0);
     let d = &result.distortion;
@@ -173,7 +176,9 @@ fn hemisphere_anisotropic_singular_values_within_measured_tolerance() {
 
 #[test]
 fn smoothing_lowers_theta_dirichlet_energy_and_keeps_distortion_bounded() {
-    let mesh = load("hemisphere", 150.0);
+    let Some(mesh) = load("hemisphere", 150.0) else {
+        return;
+    };
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
     let plain = run(&mesh, 150.0, 0.0);
     // wD in the paper's units (mm² of target area): 1000 here is about the weight the
@@ -198,8 +203,12 @@ fn smoothing_weight_is_in_the_papers_area_units() {
     // The paper's energy Σ ½A_f·distortion² + wD Σ w_e sin²: lengths ×2 make areas ×4, so
     // the same plate (up to scale) needs wD ×4, and the paper's wD = 0.1 is a light touch
     // on a 150 mm model.
-    let big = load("hemisphere", 150.0);
-    let small = load("hemisphere", 75.0);
+    let Some(big) = load("hemisphere", 150.0) else {
+        return;
+    };
+    let Some(small) = load("hemisphere", 75.0) else {
+        return;
+    };
     let plain = run(&big, 150.0, 0.0);
     let light = run(&big, 150.0, 0.1);
     let a = run(&big, 150.0, 1000.0);
@@ -232,7 +241,9 @@ fn smoothing_weight_is_in_the_papers_area_units() {
 
 #[test]
 fn mirrored_or_rewound_input_still_gives_counter_clockwise_plates() {
-    let mesh = load("hemisphere", 150.0);
+    let Some(mesh) = load("hemisphere", 150.0) else {
+        return;
+    };
     let original = run(&mesh, 150.0, 0.0);
     // Mirror image of the target (same faces, x → −x).
     let mut mirrored = mesh.clone();
@@ -257,7 +268,9 @@ fn mirrored_or_rewound_input_still_gives_counter_clockwise_plates() {
 
 #[test]
 fn theta1_is_the_smallest_eigenvector_of_ftf_as_a_line() {
-    let mesh = load("saddle", 100.0);
+    let Some(mesh) = load("saddle", 100.0) else {
+        return;
+    };
     let result = run(&mesh, 100.0, 0.0);
     assert_valid_plate(&result, 100.0);
     let p = &result.plate_positions;
@@ -288,7 +301,9 @@ fn theta1_is_the_smallest_eigenvector_of_ftf_as_a_line() {
 
 #[test]
 fn theta_energy_treats_theta_and_theta_plus_pi_alike() {
-    let mesh = load("saddle", 100.0);
+    let Some(mesh) = load("saddle", 100.0) else {
+        return;
+    };
     let topology = Topology::build(mesh.positions.len(), &mesh.faces).unwrap();
     let result = run(&mesh, 100.0, 0.0);
     let shifted: Vec<f64> = result
@@ -355,7 +370,9 @@ fn every_shared_mesh_gives_a_valid_plate() {
         ("top", 250.0, 0.0),
         ("hat", 100.0, 0.1),
     ] {
-        let mesh = load(name, width);
+        let Some(mesh) = load(name, width) else {
+            return;
+        };
         let result = run(&mesh, width, wd);
         assert_valid_plate(&result, width);
         let d = &result.distortion;

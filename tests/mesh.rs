@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use shrink_morph::mesh::obj::{read_obj, write_obj};
 use shrink_morph::mesh::validate::load_target;
 
-const SHARED_MESHES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/meshes/");
+mod common;
 
 /// A fresh directory under the system temp dir, unique to this test and process.
 fn scratch_dir(test: &str) -> PathBuf {
@@ -42,13 +42,13 @@ fn assert_rejected(test: &str, text: &str, expected: &[&str]) {
     std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
 }
 
-fn shared(name: &str) -> PathBuf {
-    Path::new(SHARED_MESHES).join(name)
-}
-
 #[test]
 fn all_shared_meshes_load_and_validate() {
-    let mut names: Vec<String> = std::fs::read_dir(SHARED_MESHES)
+    let Some(dir) = common::paper_meshes_or_skip() else {
+        return;
+    };
+    let shared = |name: &str| dir.join(name);
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
@@ -229,9 +229,11 @@ fn a_mesh_with_a_hole_is_accepted() {
 
 #[test]
 fn obj_write_read_round_trip_is_exact() {
-    let (mesh, _, _) = load_target(&shared("hat.obj")).unwrap();
+    // The bundled example target: a mesh file in the repository, not a generated one.
+    let cap = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/meshes/cap.obj");
+    let (mesh, _, _) = load_target(&cap).unwrap();
     let dir = scratch_dir("round_trip");
-    let path = dir.join("hat-copy.obj");
+    let path = dir.join("cap-copy.obj");
     write_obj(&path, &mesh).unwrap();
     let back = read_obj(&path).unwrap();
     assert_eq!(back.faces, mesh.faces);

@@ -1,8 +1,9 @@
 //! What the benchmark examples share: the paper's models with the settings of the issues'
+//! reference runs, the reference implementation's timings on this machine, and peak memory.
+//! The paper's meshes are found as the tests find them (`SHRINK_MORPH_PAPER_MESHES`).
 //!
 //! Each example uses part of this module.
 #![allow(dead_code)]
-//! reference runs, the reference implementation's timings on this machine, and peak memory.
 
 use shrink_morph::commands::args::{Cli, Command, DesignArgs};
 use std::path::PathBuf;
@@ -16,6 +17,11 @@ pub struct BenchModel {
     /// Reference C++ on this 2-core machine: (flattening, initial simulation) seconds.
     pub reference_s: (f64, f64),
 }
+
+include!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/common/paper_meshes.rs"
+));
 
 /// The model called `name` (saddle, beetle, face, top, hat, hemisphere, hemisphere-big and
 /// beetle-8448 (the paper's Table 1 meshes for those two), or cap: the bundled
@@ -46,7 +52,8 @@ pub fn bench_model(name: &str) -> Option<BenchModel> {
     let path = if name == "cap" {
         root.join("examples/meshes").join(file)
     } else {
-        root.join("../shared/meshes").join(file)
+        // Without the paper's meshes the path names a missing file, and the run says so.
+        paper_meshes_dir().unwrap_or_default().join(file)
     };
     let mut argv = vec![
         "shrink-morph".to_string(),

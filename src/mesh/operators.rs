@@ -1,5 +1,6 @@
 //! Discrete operators on triangle meshes: per-face areas and corner cotangents, the cotangent
-//! Laplacian and the lumped (barycentric) vertex mass. They are what the harmonic and ARAP
+//! Laplacian and the lumped (barycentric) vertex mass (the areas, cotangents and masses come
+//! from `shrink-morph-geometry`, shared with the stripes plugin). They are what the harmonic and ARAP
 //! solves of flattening (METHOD.md §2), the inverse-design regularizer and masses (§4) and the
 //! stripe-pattern mass matrix (§6) are assembled from.
 //!
@@ -20,62 +21,9 @@
 
 use faer::sparse::{SparseColMat, Triplet};
 use nalgebra::SVector;
-use rayon::prelude::*;
-
-/// Twice the area of the triangle `p` and, per corner k, the dot product of the two edge
-/// vectors leaving corner k. Area by the Gram determinant so it works in any dimension.
-fn double_area_and_corner_dots<const D: usize>(p: [&SVector<f64, D>; 3]) -> (f64, [f64; 3]) {
-    let mut dots = [0.0; 3];
-    for (k, dot) in dots.iter_mut().enumerate() {
-        let u = p[(k + 1) % 3] - p[k];
-        let v = p[(k + 2) % 3] - p[k];
-        *dot = u.dot(&v);
-    }
-    let e1 = p[1] - p[0];
-    let e2 = p[2] - p[0];
-    let gram = e1.norm_squared() * e2.norm_squared() - dots[0] * dots[0];
-    (gram.max(0.0).sqrt(), dots)
-}
-
-fn corners<'a, const D: usize>(
-    positions: &'a [SVector<f64, D>],
-    face: &[usize; 3],
-) -> [&'a SVector<f64, D>; 3] {
-    [
-        &positions[face[0]],
-        &positions[face[1]],
-        &positions[face[2]],
-    ]
-}
-
-/// Area of every face (mm² when positions are in mm).
-pub fn face_areas<const D: usize>(positions: &[SVector<f64, D>], faces: &[[usize; 3]]) -> Vec<f64> {
-    faces
-        .par_iter()
-        .map(|face| 0.5 * double_area_and_corner_dots(corners(positions, face)).0)
-        .collect()
-}
-
-/// Cotangent of the interior angle at each corner of every face: `cot[f][k]` is the angle at
-/// vertex `faces[f][k]`, i.e. the angle opposite the edge opposite corner k (the
-/// [`Topology`](super::Topology) convention). Zero-area faces get zeros (see module docs).
-pub fn face_cotangents<const D: usize>(
-    positions: &[SVector<f64, D>],
-    faces: &[[usize; 3]],
-) -> Vec<[f64; 3]> {
-    faces
-        .par_iter()
-        .map(|face| {
-            let (double_area, dots) = double_area_and_corner_dots(corners(positions, face));
-            if double_area > 0.0 && double_area.is_finite() {
-                // cot θ = (u·v) / |u × v| and |u × v| = 2·area for every corner.
-                dots.map(|d| d / double_area)
-            } else {
-                [0.0; 3]
-            }
-        })
-        .collect()
-}
+pub use shrink_morph_geometry::operators::{
+    face_areas, face_cotangents, lumped_mass, lumped_mass_from_areas,
+};
 
 /// Cotangent Laplacian (positive semi-definite convention of the module docs) assembled from
 /// precomputed corner cotangents, for callers that already have them.
@@ -153,31 +101,6 @@ pub fn cotangent_laplacian<const D: usize>(
 ) -> SparseColMat<usize, f64> {
     let cotangents = face_cotangents(positions, faces);
     cotangent_laplacian_from_cotangents(positions.len(), faces, &cotangents)
-}
-
-/// Lumped (barycentric) vertex mass: each face gives a third of its area to each of its
-/// corners. Sums to the total area; vertices used by no face get 0.
-pub fn lumped_mass<const D: usize>(
-    positions: &[SVector<f64, D>],
-    faces: &[[usize; 3]],
-) -> Vec<f64> {
-    let areas = face_areas(positions, faces);
-    lumped_mass_from_areas(positions.len(), faces, &areas)
-}
-
-/// Lumped vertex mass from precomputed face areas (see [`lumped_mass`]).
-pub fn lumped_mass_from_areas(
-    vertex_count: usize,
-    faces: &[[usize; 3]],
-    face_areas: &[f64],
-) -> Vec<f64> {
-    let mut mass = vec![0.0; vertex_count];
-    for (face, area) in faces.iter().zip(face_areas) {
-        for &v in face {
-            mass[v] += area / 3.0;
-        }
-    }
-    mass
 }
 
 /// `matrix · values` for any per-vertex value type that is a vector space over f64.

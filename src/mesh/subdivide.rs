@@ -332,10 +332,17 @@ mod tests {
         assert!(subdivide_to_min_faces(&mesh, usize::MAX).is_err());
     }
 
+    include!(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/common/paper_meshes.rs"
+    ));
+
     #[test]
     fn shared_saddle_subdivides_to_8192_faces() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/meshes/saddle.obj");
-        let saddle = read_obj(std::path::Path::new(path)).unwrap();
+        let Some(dir) = paper_meshes_or_skip() else {
+            return;
+        };
+        let saddle = read_obj(&dir.join("saddle.obj")).unwrap();
         assert_eq!(saddle.face_count(), 2048);
         let (finer, s) = subdivide_to_min_faces(&saddle, 8000).unwrap();
         assert_eq!(finer.face_count(), 8192);

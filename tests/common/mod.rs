@@ -1,6 +1,10 @@
-//! Helpers shared by the integration tests: running the built binary and scratch folders.
+//! Helpers shared by the integration tests: running the built binary, scratch folders and
+//! where the paper's meshes are ([`paper_meshes_or_skip`]).
 // Each test file uses only some of them.
 #![allow(dead_code)]
+
+mod paper_meshes;
+pub use paper_meshes::{paper_meshes_dir, paper_meshes_or_skip};
 
 use std::path::PathBuf;
 use std::process::Command;

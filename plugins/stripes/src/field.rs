@@ -1,10 +1,10 @@
-//! Line fields on the plate (METHOD.md §6): angles θ with θ ≡ θ + π, conversion from face to
-//! vertex angles by averaging doubled angles, interpolation inside a triangle, and the
-//! per-layer blend θ_k = θ1 + ((k−1)/(n−1) − ½)·θ2.
+//! Line fields on the plate (METHOD.md §6): angles θ with θ ≡ θ + π, where the samples of a
+//! layer's field live ([`AngleField`]), their conversion to vertex angles and interpolation
+//! inside a triangle. The line-field arithmetic itself (wrapping, doubled-angle averaging,
+//! the per-layer blend) is `shrink-morph-geometry`'s, the same the host uses.
 
-use std::f64::consts::{FRAC_PI_2, PI};
-
-use crate::mesh::triangle_area;
+pub use shrink_morph_geometry::{layer_angle, line_angle_difference};
+use shrink_morph_geometry::{plate_face_areas, vertex_angles_from_faces};
 
 /// Where the samples of an angle field live.
 #[derive(Debug, Clone, Copy)]
@@ -43,20 +43,12 @@ impl AngleField<'_> {
     }
 }
 
-/// `a − b` for line angles, wrapped into `(−π/2, π/2]`: the smallest turn taking line `b`
-/// onto line `a`.
-pub fn line_angle_difference(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(PI);
-    if d > FRAC_PI_2 {
-        d - PI
-    } else {
-        d
-    }
-}
-
-/// Vertex line angles from face line angles: the area-weighted average of `e^{2iθ}` over the
-/// faces around each vertex, halved back to an angle. Averaging raw angles would break where
-/// θ wraps at ±π/2 (METHOD.md §6).
+/// Vertex line angles from face line angles (radians, one per face): the area-weighted
+/// average of `e^{2iθ}` over the faces around each vertex, halved back to an angle in
+/// (−π/2, π/2]. Averaging raw angles would break where θ wraps at ±π/2 (METHOD.md §6).
+/// Where the doubled angles cancel, the vertex takes its largest face's angle, as the host's
+/// plate fields do ([`vertex_angles_from_faces`]). Fails when the counts differ or an angle
+/// is not finite.
 pub fn vertex_angles_from_face_angles(
     vertices: &[[f64; 2]],
     faces: &[[usize; 3]],
@@ -69,20 +61,16 @@ pub fn vertex_angles_from_face_angles(
             faces.len()
         ));
     }
-    let mut doubled = vec![[0.0f64; 2]; vertices.len()];
-    for (face, &theta) in faces.iter().zip(face_angles_rad) {
-        if !theta.is_finite() {
-            return Err("a face angle is not finite".into());
-        }
-        let area = triangle_area(vertices[face[0]], vertices[face[1]], vertices[face[2]]);
-        let (s, c) = (2.0 * theta).sin_cos();
-        for &v in face {
-            doubled[v][0] += area * c;
-            doubled[v][1] += area * s;
-        }
+    if face_angles_rad.iter().any(|theta| !theta.is_finite()) {
+        return Err("a face angle is not finite".into());
     }
-    // A vertex whose faces cancel exactly (or belongs to no face) gets angle 0.
-    Ok(doubled.iter().map(|d| 0.5 * d[1].atan2(d[0])).collect())
+    let areas = plate_face_areas(vertices, faces);
+    Ok(vertex_angles_from_faces(
+        vertices.len(),
+        faces,
+        face_angles_rad,
+        &areas,
+    ))
 }
 
 /// Per-vertex angles of `field`, converting face samples when needed; checks the length and
@@ -132,27 +120,10 @@ pub fn interpolate_line_angle(corner: [f64; 3], bary: [f64; 3]) -> f64 {
     0.5 * s.atan2(c)
 }
 
-/// Angle of layer `layer` (1-based, of `layer_count`) from θ1 and θ2:
-/// θ_k = θ1 + ((k−1)/(n−1) − ½)·θ2. A single layer uses θ1.
-pub fn layer_angle(theta1_rad: f64, theta2_rad: f64, layer: usize, layer_count: usize) -> f64 {
-    if layer_count <= 1 {
-        return theta1_rad;
-    }
-    let t = (layer.saturating_sub(1)) as f64 / (layer_count - 1) as f64 - 0.5;
-    theta1_rad + t * theta2_rad
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn line_difference_wraps_at_half_turns() {
-        assert!((line_angle_difference(0.1, PI - 0.1) - 0.2).abs() < 1e-12);
-        assert!((line_angle_difference(-1.5, 1.5) - (PI - 3.0)).abs() < 1e-12);
-        assert!((line_angle_difference(2.0 * PI + 0.3, 0.0) - 0.3).abs() < 1e-12);
-        assert!(line_angle_difference(1.0, 1.0).abs() < 1e-15);
-    }
+    use std::f64::consts::FRAC_PI_2;
 
     #[test]
     fn doubled_angle_average_survives_the_wrap() {
@@ -183,5 +154,20 @@ mod tests {
         assert!((layer_angle(0.2, 1.0, 1, 10) - (0.2 - 0.5)).abs() < 1e-12);
         assert!((layer_angle(0.2, 1.0, 10, 10) - (0.2 + 0.5)).abs() < 1e-12);
         assert!((layer_angle(0.2, 1.0, 1, 1) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cancelling_face_angles_take_the_largest_face() {
+        // Vertices 0 and 2 see a 0° face and a 90° face of equal area: the doubled angles
+        // cancel and they take the first face's angle (the host's rule), not 0 by accident.
+        let vertices = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let faces = [[0, 1, 2], [0, 2, 3]];
+        let v = vertex_angles_from_face_angles(&vertices, &faces, &[FRAC_PI_2, 0.0]).unwrap();
+        assert_eq!(v[0], FRAC_PI_2);
+        assert_eq!(v[2], FRAC_PI_2);
+        // Host and plugin agree on the same plate.
+        let areas = [0.5, 0.5];
+        let host = vertex_angles_from_faces(4, &faces, &[FRAC_PI_2, 0.0], &areas);
+        assert_eq!(v, host);
     }
 }

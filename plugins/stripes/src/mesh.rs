@@ -1,18 +1,14 @@
 //! Flat plate meshes for the stripe solver (METHOD.md §6): input validation, edge
 //! connectivity, adaptive refinement to the chosen resolution, cotangent weights and lumped
-//! vertex areas.
-//!
-//! This crate must not depend on the host crate, so it keeps its own small edge table
-//! instead of the host's `Topology`.
+//! vertex areas. Connectivity, areas and cotangents come from `shrink-morph-geometry`, the
+//! same code the host uses.
 
-use std::collections::HashMap;
+use shrink_morph_geometry::{
+    line_angle_difference, lumped_mass_from_areas, plate_corner_cotangents, plate_face_areas,
+    triangle_area, EdgeTable, TopologyError,
+};
 
-use crate::field::line_angle_difference;
-
-/// Sentinel for "no face" across a boundary edge.
-pub(crate) const NO_FACE: usize = usize::MAX;
-
-/// A triangulated flat plate with per-vertex line-field angles and edge connectivity.
+/// A triangulated flat plate with edge connectivity.
 #[derive(Debug, Clone)]
 pub(crate) struct PlateMesh {
     /// Plate positions in mm.
@@ -23,13 +19,8 @@ pub(crate) struct PlateMesh {
     pub edges: Vec<[usize; 2]>,
     /// Edge opposite each corner: `face_edges[f][k]` joins corners `k+1` and `k+2`.
     pub face_edges: Vec<[usize; 3]>,
-    /// Faces on each side of an edge; the second is [`NO_FACE`] on the boundary.
-    pub edge_faces: Vec<[usize; 2]>,
-}
-
-/// Unsigned area of a plate triangle.
-pub(crate) fn triangle_area(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
+    /// Faces on each side of an edge; the second is `None` on the boundary.
+    pub edge_faces: Vec<[Option<usize>; 2]>,
 }
 
 fn edge_length(positions: &[[f64; 2]], [a, b]: [usize; 2]) -> f64 {
@@ -70,39 +61,20 @@ pub(crate) fn validate_plate(vertices: &[[f64; 2]], faces: &[[usize; 3]]) -> Res
 impl PlateMesh {
     /// Builds the edge table; fails when an edge is shared by more than two faces.
     pub fn new(positions: Vec<[f64; 2]>, faces: Vec<[usize; 3]>) -> Result<Self, String> {
-        let mut index: HashMap<(usize, usize), usize> = HashMap::with_capacity(faces.len() * 2);
-        let mut edges = Vec::with_capacity(faces.len() * 3 / 2 + 8);
-        let mut edge_faces: Vec<[usize; 2]> = Vec::with_capacity(edges.capacity());
-        let mut face_edges = vec![[0usize; 3]; faces.len()];
-        for (f, face) in faces.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (face[(k + 1) % 3], face[(k + 2) % 3]);
-                let key = (a.min(b), a.max(b));
-                let e = *index.entry(key).or_insert_with(|| {
-                    edges.push([key.0, key.1]);
-                    edge_faces.push([NO_FACE, NO_FACE]);
-                    edges.len() - 1
-                });
-                if edge_faces[e][0] == NO_FACE {
-                    edge_faces[e][0] = f;
-                } else if edge_faces[e][1] == NO_FACE {
-                    edge_faces[e][1] = f;
-                } else {
-                    return Err(format!(
-                        "plate edge between vertices {} and {} is shared by more than two faces",
-                        key.0 + 1,
-                        key.1 + 1
-                    ));
-                }
-                face_edges[f][k] = e;
-            }
-        }
+        let table = EdgeTable::build(&faces).map_err(|e| match e {
+            TopologyError::NonManifoldEdge { a, b } => format!(
+                "plate edge between vertices {} and {} is shared by more than two faces",
+                a + 1,
+                b + 1
+            ),
+            other => other.to_string(),
+        })?;
         Ok(PlateMesh {
             positions,
             faces,
-            edges,
-            face_edges,
-            edge_faces,
+            edges: table.edges,
+            face_edges: table.face_edges,
+            edge_faces: table.edge_faces,
         })
     }
 
@@ -113,7 +85,7 @@ impl PlateMesh {
 
     /// True when edge `e` has a face on one side only.
     pub fn is_boundary_edge(&self, e: usize) -> bool {
-        self.edge_faces[e][1] == NO_FACE
+        self.edge_faces[e][1].is_none()
     }
 
     /// Cotangent weight per edge, `(cot α + cot β)/2`, clamped at zero so the connection
@@ -143,14 +115,9 @@ impl PlateMesh {
                     *p = [along / along_weight, across];
                 }
             }
+            let cot = plate_corner_cotangents(corners);
             for k in 0..3 {
-                let p = corners[k];
-                let a = corners[(k + 1) % 3];
-                let b = corners[(k + 2) % 3];
-                let (u, v) = ([a[0] - p[0], a[1] - p[1]], [b[0] - p[0], b[1] - p[1]]);
-                let dot = u[0] * v[0] + u[1] * v[1];
-                let cross = (u[0] * v[1] - u[1] * v[0]).abs();
-                weights[fe[k]] += 0.5 * dot / cross;
+                weights[fe[k]] += 0.5 * cot[k];
             }
         }
         weights.iter_mut().for_each(|w| *w = w.max(0.0));
@@ -159,16 +126,8 @@ impl PlateMesh {
 
     /// Lumped (barycentric) vertex areas in mm².
     pub fn vertex_areas(&self) -> Vec<f64> {
-        let mut areas = vec![0.0; self.positions.len()];
-        for face in &self.faces {
-            let a = triangle_area(
-                self.positions[face[0]],
-                self.positions[face[1]],
-                self.positions[face[2]],
-            ) / 3.0;
-            face.iter().for_each(|&v| areas[v] += a);
-        }
-        areas
+        let areas = plate_face_areas(&self.positions, &self.faces);
+        lumped_mass_from_areas(self.positions.len(), &self.faces, &areas)
     }
 }
 
