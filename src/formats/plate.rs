@@ -64,13 +64,7 @@ impl PlateFile {
 
     /// Area of each face (mm²).
     pub fn face_areas(&self) -> Vec<f64> {
-        self.faces
-            .iter()
-            .map(|f| {
-                let [a, b, c] = f.map(|i| self.vertices[i]);
-                0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs()
-            })
-            .collect()
+        shrink_morph_geometry::plate_face_areas(&self.vertices, &self.faces)
     }
 
     /// Reads and validates a plate file.

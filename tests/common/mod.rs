@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 mod paper_meshes;
-pub use paper_meshes::{paper_meshes_dir, paper_meshes_or_skip};
+pub use paper_meshes::paper_meshes_or_skip;
 
 use std::path::PathBuf;
 use std::process::Command;

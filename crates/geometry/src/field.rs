@@ -57,6 +57,20 @@ pub fn vertex_angles_from_faces(
         .collect()
 }
 
+/// Line angle at barycentric coordinates `bary` of a triangle with corner angles `corner`
+/// (radians): the `bary`-weighted mean of the corners' doubled-angle unit vectors, halved
+/// back to an angle in (−π/2, π/2]. Weights `[1.0; 3]` give the corners' plain mean.
+/// Where the weighted vectors cancel the angle is that of `atan2` of rounding noise.
+pub fn interpolate_line_angle(corner: [f64; 3], bary: [f64; 3]) -> f64 {
+    let (mut c, mut s) = (0.0, 0.0);
+    for k in 0..3 {
+        let (sk, ck) = (2.0 * corner[k]).sin_cos();
+        c += bary[k] * ck;
+        s += bary[k] * sk;
+    }
+    0.5 * s.atan2(c)
+}
+
 /// The layer offset t_k of 0-based layer `k` of `n`: `k/(n−1) − ½`, from −½ (bottom) to
 /// +½ (top); 0 for a single layer.
 pub fn layer_fraction(k: usize, n: usize) -> f64 {

@@ -14,8 +14,8 @@ pub mod operators;
 pub mod topology;
 
 pub use field::{
-    layer_angle, layer_field, layer_fraction, line_angle_difference, vertex_angles_from_faces,
-    wrap_line_angle,
+    interpolate_line_angle, layer_angle, layer_field, layer_fraction, line_angle_difference,
+    vertex_angles_from_faces, wrap_line_angle,
 };
 pub use operators::{
     face_areas, face_cotangents, lumped_mass, lumped_mass_from_areas, plate_corner_cotangents,

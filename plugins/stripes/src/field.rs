@@ -108,18 +108,6 @@ fn check_per_vertex(values: &[f64], vertex_count: usize, what: &str) -> Result<(
     Ok(())
 }
 
-/// Line angle at barycentric coordinates `bary` of a triangle with corner angles `corner`,
-/// interpolating doubled-angle unit vectors (the field the stripes are asked to follow).
-pub fn interpolate_line_angle(corner: [f64; 3], bary: [f64; 3]) -> f64 {
-    let (mut c, mut s) = (0.0, 0.0);
-    for k in 0..3 {
-        let (sk, ck) = (2.0 * corner[k]).sin_cos();
-        c += bary[k] * ck;
-        s += bary[k] * sk;
-    }
-    0.5 * s.atan2(c)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,8 +4,8 @@
 //! same code the host uses.
 
 use shrink_morph_geometry::{
-    line_angle_difference, lumped_mass_from_areas, plate_corner_cotangents, plate_face_areas,
-    triangle_area, EdgeTable, TopologyError,
+    interpolate_line_angle, line_angle_difference, lumped_mass_from_areas, plate_corner_cotangents,
+    plate_face_areas, triangle_area, EdgeTable, TopologyError,
 };
 
 /// A triangulated flat plate with edge connectivity.
@@ -101,13 +101,7 @@ impl PlateMesh {
         for (face, fe) in self.faces.iter().zip(&self.face_edges) {
             let mut corners = face.map(|v| self.positions[v]);
             if let Some((angles, along_weight)) = anisotropy {
-                let (mut c, mut s) = (0.0, 0.0);
-                for &v in face {
-                    let (sv, cv) = (2.0 * angles[v]).sin_cos();
-                    c += cv;
-                    s += sv;
-                }
-                let theta = 0.5 * s.atan2(c);
+                let theta = interpolate_line_angle(face.map(|v| angles[v]), [1.0; 3]);
                 let (sin, cos) = theta.sin_cos();
                 for p in &mut corners {
                     let along = cos * p[0] + sin * p[1];
