@@ -3,7 +3,7 @@
 //! inside a triangle. The line-field arithmetic itself (wrapping, doubled-angle averaging,
 //! the per-layer blend) is `shrink-morph-geometry`'s, the same the host uses.
 
-pub use shrink_morph_geometry::{layer_angle, line_angle_difference};
+pub use shrink_morph_geometry::{interpolate_line_angle, layer_angle, line_angle_difference};
 use shrink_morph_geometry::{plate_face_areas, vertex_angles_from_faces};
 
 /// Where the samples of an angle field live.
