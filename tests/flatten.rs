@@ -21,7 +21,7 @@ const LAMBDA2: f64 = 1.08;
 
 /// The paper's mesh `name` scaled to `width_mm`, or `None` (skip noted) without them.
 fn load(name: &str, width_mm: f64) -> Option<TriMesh> {
-    let dir = common::paper_meshes_or_skip()?;
+    let dir = common::paper_meshes::paper_meshes_or_skip()?;
     let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj"))).unwrap();
     Some(scale_to_width(&mesh, width_mm).unwrap())
 }

@@ -44,7 +44,7 @@ fn assert_rejected(test: &str, text: &str, expected: &[&str]) {
 
 #[test]
 fn all_shared_meshes_load_and_validate() {
-    let Some(dir) = common::paper_meshes_or_skip() else {
+    let Some(dir) = common::paper_meshes::paper_meshes_or_skip() else {
         return;
     };
     let shared = |name: &str| dir.join(name);

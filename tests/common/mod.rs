@@ -1,10 +1,9 @@
 //! Helpers shared by the integration tests: running the built binary, scratch folders and
-//! where the paper's meshes are ([`paper_meshes_or_skip`]).
+//! where the paper's meshes are ([`paper_meshes`]).
 // Each test file uses only some of them.
 #![allow(dead_code)]
 
-mod paper_meshes;
-pub use paper_meshes::paper_meshes_or_skip;
+pub mod paper_meshes;
 
 use std::path::PathBuf;
 use std::process::Command;
