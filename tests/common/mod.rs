@@ -1,6 +1,9 @@
-//! Helpers shared by the integration tests: running the built binary and scratch folders.
+//! Helpers shared by the integration tests: running the built binary, scratch folders and
+//! where the paper's meshes are ([`paper_meshes`]).
 // Each test file uses only some of them.
 #![allow(dead_code)]
+
+pub mod paper_meshes;
 
 use std::path::PathBuf;
 use std::process::Command;
