@@ -107,7 +107,7 @@ fn adjoint_gradient_matches_finite_differences_of_the_full_objective() {
 /// The free block of a full matrix (rows, and with `square` columns, of free coordinates) as
 /// dense rows.
 fn free_block(
-    m: &shrink_morph::linalg::SparseMatrix,
+    m: &shrink_morph::numerics::SparseMatrix,
     fixed: &[usize],
     square: bool,
 ) -> Vec<Vec<f64>> {
@@ -123,7 +123,7 @@ fn free_block(
         .collect()
 }
 
-fn assert_same_dense(a: &[Vec<f64>], b: &shrink_morph::linalg::SparseMatrix, what: &str) {
+fn assert_same_dense(a: &[Vec<f64>], b: &shrink_morph::numerics::SparseMatrix, what: &str) {
     let dense = b.to_dense();
     assert_eq!(
         (a.len(), a[0].len()),
@@ -182,7 +182,7 @@ fn optimization_approaches_a_reachable_target() {
         &zero,
         &target_x,
         &InverseOptions::default(),
-        |_, _, _, _| {},
+        |_| {},
     )
     .unwrap();
     let fin = objective.distance_term(&result.positions);

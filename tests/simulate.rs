@@ -945,7 +945,7 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
         .map(|k| ((k * 7) % 11) as f64 - 5.0)
         .collect();
     let mut hv = vec![0.0; free.len()];
-    for (r, c, a) in shrink_morph::linalg::entries(&model.hessian_xx(x, &theta2).unwrap()) {
+    for (r, c, a) in shrink_morph::numerics::entries(&model.hessian_xx(x, &theta2).unwrap()) {
         if slot[r] != usize::MAX && slot[c] != usize::MAX {
             hv[slot[r]] += (a + if r == c { 1e-10 } else { 0.0 }) * v[slot[c]];
         }
@@ -963,7 +963,7 @@ fn a_flat_strained_saddle_of_the_energy_is_reported_unstable_and_the_dome_stable
 
 #[test]
 fn a_refused_solve_stops_before_its_last_iteration_and_an_accepted_one_is_unchanged() {
-    use shrink_morph::simulate::newton::REFUSAL_DECREMENT;
+    use shrink_morph::simulate::REFUSAL_DECREMENT;
     let model = circular_path_disc(&material());
     let pos = model.plate_positions();
     let theta2 = vec![0.1; pos.len()];

@@ -345,7 +345,8 @@ pub fn compute(
             ..inverse_options
         },
         gauss_newton_reporter(verbose, "worst-vertex pass: ", Instant::now(), &spinner),
-        |pass, average, max, kept| {
+        |report| {
+            let (pass, average, max, kept) = (report.pass, report.average, report.max, report.kept);
             if verbose {
                 eprintln!(
                     "worst-vertex pass {pass}: {:.3} / {:.3} % ({})",
@@ -538,8 +539,14 @@ fn gauss_newton_reporter<'a>(
     prefix: &'a str,
     started: Instant,
     spinner: &'a indicatif::ProgressBar,
-) -> impl FnMut(usize, f64, f64, f64) + 'a {
-    move |i, f, dec, step| {
+) -> impl FnMut(inverse::StepReport) + 'a {
+    move |report| {
+        let (i, f, dec, step) = (
+            report.step,
+            report.objective,
+            report.decrement,
+            report.step_length,
+        );
         if verbose {
             eprintln!(
                 "{prefix}gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {step}, {:.2} s",

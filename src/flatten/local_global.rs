@@ -10,13 +10,14 @@ use rayon::prelude::*;
 
 use super::geometry::{invariants_to_jacobian, SurfaceFrames};
 use super::sparse::{CholeskyVariant, Factor, SymmetricPattern};
+use crate::numerics::FreeDofs;
 
 /// A local/global solver bound to one surface, its Laplacian factorized once.
 #[derive(Debug)]
 pub struct LocalGlobalSolver<'a> {
     frames: &'a SurfaceFrames,
     factor: Factor,
-    free_index: Vec<Option<usize>>,
+    free: FreeDofs,
     pinned_vertex: usize,
     /// L[free, pinned] column: moves the pinned vertex's contribution to the right side.
     pinned_coupling: Vec<f64>,
@@ -40,25 +41,18 @@ impl<'a> LocalGlobalSolver<'a> {
     /// vertices, with one vertex pinned to remove the translation.
     pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, String> {
         let pinned_vertex = frames.faces.first().ok_or("the mesh has no faces")?[0];
-        let mut free_index = vec![None; vertex_count];
-        let mut next = 0;
-        for (v, slot) in free_index.iter_mut().enumerate() {
-            if v != pinned_vertex {
-                *slot = Some(next);
-                next += 1;
-            }
-        }
+        let free = FreeDofs::new(vertex_count, |v| v != pinned_vertex);
         let elements: Vec<Vec<usize>> = frames.faces.iter().map(|f| f.to_vec()).collect();
         let pattern =
-            SymmetricPattern::with_variant(&free_index, &elements, CholeskyVariant::Simplicial)?;
+            SymmetricPattern::with_variant(&free, &elements, CholeskyVariant::Simplicial)?;
         let mut values = pattern.zero_values();
-        let mut pinned_coupling = vec![0.0; next];
+        let mut pinned_coupling = vec![0.0; free.count()];
         for (f, face) in frames.faces.iter().enumerate() {
             let block = frames.laplacian_block(f);
             pattern.add_element(&mut values, f, &block);
             for i in 0..3 {
                 for j in 0..3 {
-                    if let (Some(r), true) = (free_index[face[i]], face[j] == pinned_vertex) {
+                    if let (Some(r), true) = (free.get(face[i]), face[j] == pinned_vertex) {
                         pinned_coupling[r] += block[3 * i + j];
                     }
                 }
@@ -71,7 +65,7 @@ impl<'a> LocalGlobalSolver<'a> {
         Ok(LocalGlobalSolver {
             frames,
             factor,
-            free_index,
+            free,
             pinned_vertex,
             pinned_coupling,
             anderson_memory: 0,
@@ -183,7 +177,7 @@ impl<'a> LocalGlobalSolver<'a> {
                 let [a, b, c, d] = local[f].1;
                 let area = frames.areas[f];
                 for (k, &v) in face.iter().enumerate() {
-                    if let Some(r) = self.free_index[v] {
+                    if let Some(r) = self.free.get(v) {
                         let g = frames.grads[f][k];
                         rhs[(r, 0)] += area * (a * g.x + b * g.y);
                         rhs[(r, 1)] += area * (c * g.x + d * g.y);
@@ -194,7 +188,7 @@ impl<'a> LocalGlobalSolver<'a> {
             report.iterations += 1;
             if memory == 0 {
                 for (v, p) in plate.iter_mut().enumerate() {
-                    if let Some(r) = self.free_index[v] {
+                    if let Some(r) = self.free.get(v) {
                         *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
                     }
                 }
@@ -205,7 +199,7 @@ impl<'a> LocalGlobalSolver<'a> {
                 plate
                     .iter()
                     .enumerate()
-                    .map(|(v, p)| match self.free_index[v] {
+                    .map(|(v, p)| match self.free.get(v) {
                         Some(r) => Vector2::new(rhs[(r, 0)], rhs[(r, 1)]),
                         None => *p,
                     }),
@@ -275,7 +269,8 @@ impl Anderson {
             return false;
         }
         let differences: Vec<&[f64]> = self.history.iter().map(|(d, _)| d.as_slice()).collect();
-        let Some(gamma) = crate::linalg::anderson_coefficients(&differences, &self.residual, None)
+        let Some(gamma) =
+            crate::numerics::anderson_coefficients(&differences, &self.residual, None)
         else {
             return false;
         };

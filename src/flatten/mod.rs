@@ -15,8 +15,8 @@
 
 pub mod geometry;
 pub mod local_global;
-pub mod smoothing;
-pub mod sparse;
+mod smoothing;
+mod sparse;
 pub mod tutte;
 
 use std::time::Instant;

@@ -27,6 +27,7 @@ use rayon::prelude::*;
 
 use super::geometry::{singular_values, SurfaceFrames};
 use super::sparse::SymmetricPattern;
+use crate::numerics::FreeDofs;
 
 /// Maps a face's six plate coordinates (x0, y0, x1, y1, x2, y2) to `[E, H, F, G]`.
 type InvariantMap = SMatrix<f64, 4, 6>;
@@ -136,7 +137,9 @@ impl<'a> SmoothingEnergy<'a> {
         self.maps[f] * self.face_variables(f, plate)
     }
 
-    /// Distortion term of face `f` in its six plate coordinates.
+    /// Distortion term of face `f` in its six plate coordinates (the reference the batched
+    /// assembly is tested against).
+    #[cfg(test)]
     pub fn face_element(
         &self,
         f: usize,
@@ -161,6 +164,7 @@ impl<'a> SmoothingEnergy<'a> {
 
     /// Smoothness term of interior edge term `e` in the twelve coordinates of its two faces
     /// (face f's corners, then face g's; shared vertices appear twice).
+    #[cfg(test)]
     pub fn edge_element(
         &self,
         e: usize,
@@ -185,6 +189,7 @@ impl<'a> SmoothingEnergy<'a> {
     }
 
     /// Number of interior-edge smoothness terms.
+    #[cfg(test)]
     pub fn edge_term_count(&self) -> usize {
         self.edge_terms.len()
     }
@@ -338,7 +343,7 @@ impl<'a> SmoothingEnergy<'a> {
         out.gradient.iter_mut().for_each(|g| *g = 0.0);
         for (f, term) in terms.iter().enumerate() {
             for (&u, &g) in system.face_unknowns[f].iter().zip(term.gradient.iter()) {
-                if let Some(r) = system.free_index[u] {
+                if let Some(r) = system.free.get(u) {
                     out.gradient[r] += g;
                 }
             }
@@ -411,14 +416,9 @@ impl<'a> SmoothingEnergy<'a> {
             })
             .unwrap_or(pinned);
         let pin_rotation = far != pinned && plate[far].x != plate[pinned].x;
-        let mut free_index = vec![None; 2 * n_vertices];
-        let mut next = 0;
-        for (u, slot) in free_index.iter_mut().enumerate() {
-            if u / 2 != pinned && !(pin_rotation && u == 2 * far + 1) {
-                *slot = Some(next);
-                next += 1;
-            }
-        }
+        let free = FreeDofs::new(2 * n_vertices, |u| {
+            u / 2 != pinned && !(pin_rotation && u == 2 * far + 1)
+        });
         let face_unknowns: Vec<[usize; 6]> = frames
             .faces
             .iter()
@@ -433,11 +433,10 @@ impl<'a> SmoothingEnergy<'a> {
             unknowns.extend(face_unknowns[g]);
             elements.push(unknowns);
         }
-        let pattern = SymmetricPattern::new(&free_index, &elements)?;
+        let pattern = SymmetricPattern::new(&free, &elements)?;
         Ok(NewtonSystem {
             pattern,
-            free_index,
-            n_free: next,
+            free,
             face_unknowns,
         })
     }
@@ -454,15 +453,15 @@ impl<'a> SmoothingEnergy<'a> {
         let frames = self.frames;
         let system = self.newton_system(plate)?;
         let pattern = &system.pattern;
-        let free_index = &system.free_index;
+        let free = &system.free;
         let mut factor = pattern.new_factor()?;
         let mut assembled = Assembled {
-            gradient: vec![0.0; system.n_free],
+            gradient: vec![0.0; system.free.count()],
             exact: pattern.zero_values(),
             projected: pattern.zero_values(),
         };
         let mut matrix = pattern.zero_values();
-        let mut direction = vec![0.0; system.n_free];
+        let mut direction = vec![0.0; system.free.count()];
 
         let mut energy = self.energy(plate);
         let mut report = NewtonReport {
@@ -562,8 +561,8 @@ impl<'a> SmoothingEnergy<'a> {
             let mut accepted = false;
             for _ in 0..50 {
                 for (v, p) in plate.iter_mut().enumerate() {
-                    let dx = free_index[2 * v].map_or(0.0, |r| direction[r]);
-                    let dy = free_index[2 * v + 1].map_or(0.0, |r| direction[r]);
+                    let dx = free.get(2 * v).map_or(0.0, |r| direction[r]);
+                    let dy = free.get(2 * v + 1).map_or(0.0, |r| direction[r]);
                     *p = start[v] + step * Vector2::new(dx, dy);
                 }
                 let no_flip = (0..frames.face_count())
@@ -652,8 +651,7 @@ struct Assembled {
 /// The sparsity pattern and unknown numbering of a Newton run.
 struct NewtonSystem {
     pattern: SymmetricPattern,
-    free_index: Vec<Option<usize>>,
-    n_free: usize,
+    free: FreeDofs,
     face_unknowns: Vec<[usize; 6]>,
 }
 
@@ -774,6 +772,7 @@ fn angle_derivatives(x: f64, y: f64) -> (Vector2<f64>, Matrix2<f64>) {
 }
 
 /// PSD part of a symmetric 2×2 matrix (negative eigenvalue clamped to zero).
+#[cfg(test)]
 fn psd_part_2x2(m: Matrix2<f64>) -> Matrix2<f64> {
     let eig = m.symmetric_eigen();
     let mut out = Matrix2::zeros();
@@ -790,6 +789,7 @@ fn psd_part_2x2(m: Matrix2<f64>) -> Matrix2<f64> {
 /// weight · sin²(α_f − α_g) = weight · (1 − cos(2α_f − 2α_g))/2 in the invariants of the two
 /// faces (`[E, H, F, G]_f` then `_g`). The projected Hessian keeps the PSD part of each
 /// summand (cos Φ clamped at 0 on the rank-one term, each 2×2 angle block projected).
+#[cfg(test)]
 pub fn alignment_in_invariants(
     inv_f: Vector4<f64>,
     inv_g: Vector4<f64>,
@@ -988,17 +988,17 @@ mod tests {
         assert!(energy.edge_term_count() > 10);
         let system = energy.newton_system(&plate).unwrap();
         let mut fast = Assembled {
-            gradient: vec![0.0; system.n_free],
+            gradient: vec![0.0; system.free.count()],
             exact: system.pattern.zero_values(),
             projected: system.pattern.zero_values(),
         };
         energy.assemble(&plate, &system, &mut fast, true);
         for project in [false, true] {
-            let mut gradient = vec![0.0; system.n_free];
+            let mut gradient = vec![0.0; system.free.count()];
             let mut values = system.pattern.zero_values();
             let mut scatter = |element: usize, unknowns: &[usize], g: &[f64], h: &[f64]| {
                 for (&u, &gu) in unknowns.iter().zip(g) {
-                    if let Some(r) = system.free_index[u] {
+                    if let Some(r) = system.free.get(u) {
                         gradient[r] += gu;
                     }
                 }
@@ -1046,7 +1046,7 @@ mod tests {
             }
         }
         // The rotation gauge is pinned: one vertex fully, one more coordinate.
-        assert_eq!(system.n_free, 2 * pos.len() - 3);
+        assert_eq!(system.free.count(), 2 * pos.len() - 3);
     }
 
     #[test]

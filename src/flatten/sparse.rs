@@ -7,6 +7,8 @@
 
 use std::sync::Arc;
 
+use crate::numerics::FreeDofs;
+
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -50,20 +52,20 @@ const DROPPED: usize = usize::MAX;
 const SEQUENTIAL_UP_TO: usize = 20_000;
 
 impl SymmetricPattern {
-    /// Builds the pattern. `free_index[u]` is the free position of global unknown `u` (None
-    /// when pinned); `elements` lists each element's global unknowns (repeats are allowed:
+    /// Builds the pattern over the free unknowns of `free`; `elements` lists each element's global unknowns (repeats are allowed:
     /// their contributions add up).
-    pub fn new(free_index: &[Option<usize>], elements: &[Vec<usize>]) -> Result<Self, String> {
-        Self::with_variant(free_index, elements, CholeskyVariant::Supernodal)
+    pub fn new(free: &FreeDofs, elements: &[Vec<usize>]) -> Result<Self, String> {
+        Self::with_variant(free, elements, CholeskyVariant::Supernodal)
     }
 
     /// [`Self::new`] with the factorization variant chosen by the caller.
     pub fn with_variant(
-        free_index: &[Option<usize>],
+        free: &FreeDofs,
         elements: &[Vec<usize>],
         variant: CholeskyVariant,
     ) -> Result<Self, String> {
-        let n = free_index.iter().flatten().count();
+        let free_index = free.as_slice();
+        let n = free.count();
         let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (c, column) in columns.iter_mut().enumerate() {
             column.push(c);
@@ -266,6 +268,7 @@ impl Factor {
     }
 
     /// Solves one right-hand side.
+    #[cfg(test)]
     pub fn solve(&mut self, rhs: &[f64]) -> Vec<f64> {
         let mut b = rhs.to_vec();
         self.solve_slice_in_place(&mut b);
@@ -280,7 +283,7 @@ mod tests {
     #[test]
     fn assembled_system_solves_a_small_chain() {
         // Three unknowns, the first pinned; elements are springs (1,−1;−1,1) on (0,1), (1,2).
-        let free = [None, Some(0), Some(1)];
+        let free = FreeDofs::all_but(3, &[0]);
         let elements = vec![vec![0, 1], vec![1, 2]];
         let pattern = SymmetricPattern::new(&free, &elements).unwrap();
         let mut values = pattern.zero_values();
@@ -295,7 +298,7 @@ mod tests {
 
     #[test]
     fn indefinite_matrix_is_rejected() {
-        let free = [Some(0), Some(1)];
+        let free = FreeDofs::all_but(2, &[]);
         let pattern = SymmetricPattern::new(&free, &[vec![0, 1]]).unwrap();
         let mut values = pattern.zero_values();
         pattern.add_element(&mut values, 0, &[1.0, 2.0, 2.0, 1.0]);

@@ -7,6 +7,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::geometry::SurfaceFrames;
 use super::sparse::SymmetricPattern;
+use crate::numerics::FreeDofs;
 
 /// Why a Tutte embedding could not be computed.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,19 +73,13 @@ pub fn tutte_embedding(
         arc += edge_length(i);
     }
 
-    let mut free_index = vec![None; n];
-    let mut free_count = 0;
-    for v in 0..n {
-        if !pinned[v] {
-            free_index[v] = Some(free_count);
-            free_count += 1;
-        }
-    }
+    let free = FreeDofs::new(n, |v| !pinned[v]);
+    let free_count = free.count();
     if free_count == 0 {
         return Ok(plate[..positions.len()].to_vec());
     }
     let elements: Vec<Vec<usize>> = all_faces.iter().map(|f| f.to_vec()).collect();
-    let pattern = SymmetricPattern::new(&free_index, &elements).map_err(TutteError::Solver)?;
+    let pattern = SymmetricPattern::new(&free, &elements).map_err(TutteError::Solver)?;
     let mut values = pattern.zero_values();
     // Right-hand side: −L_free,pinned · x_pinned, per coordinate.
     let mut rhs = faer::Mat::<f64>::zeros(free_count, 2);
@@ -92,7 +87,7 @@ pub fn tutte_embedding(
         let block = frames.laplacian_block(f);
         pattern.add_element(&mut values, f, &block);
         for i in 0..3 {
-            let Some(r) = free_index[face[i]] else {
+            let Some(r) = free.get(face[i]) else {
                 continue;
             };
             for j in 0..3 {
@@ -107,7 +102,7 @@ pub fn tutte_embedding(
     let mut factor = pattern.factorize(&values).map_err(TutteError::Solver)?;
     factor.solve_in_place(rhs.as_mut());
     for v in 0..n {
-        if let Some(r) = free_index[v] {
+        if let Some(r) = free.get(v) {
             plate[v] = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
         }
     }

@@ -220,13 +220,12 @@ pub fn distances(target: &TriMesh, shape: &[Vector3<f64>]) -> (Vec<f64>, Distanc
         .map(|(a, b)| (a - b).norm())
         .collect();
     let diag = target.bounding_box_diagonal();
-    let avg = d.iter().sum::<f64>() / d.len().max(1) as f64;
-    let max = d.iter().copied().fold(0.0, f64::max);
+    let stats = crate::numerics::DistanceStats::of(&d);
     (
         d,
         Distance {
-            avg_pct: 100.0 * avg / diag,
-            max_pct: 100.0 * max / diag,
+            avg_pct: 100.0 * stats.average / diag,
+            max_pct: 100.0 * stats.max / diag,
         },
     )
 }

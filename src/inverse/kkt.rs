@@ -11,7 +11,7 @@
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
 //! symmetrically to unit diagonal before factorizing; one solve gives the step.
 
-use crate::linalg::SparseMatrix;
+use crate::numerics::SparseMatrix;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
@@ -446,7 +446,7 @@ impl KktSolver {
         let mu = &z[m..];
         let h = self.hessian.as_ref().expect("factorized before solving");
         let mut h_mu = vec![0.0; mu.len()];
-        for (r, c, v) in crate::linalg::entries(h) {
+        for (r, c, v) in crate::numerics::entries(h) {
             h_mu[r] += v * mu[c];
         }
         KktSolution {
@@ -463,7 +463,7 @@ impl KktSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::linalg::from_triplets;
+    use crate::numerics::from_triplets;
     use nalgebra::{DMatrix, DVector};
 
     /// A symmetric positive definite H coupling each coordinate to those `band` apart and to
@@ -512,14 +512,14 @@ mod tests {
         for (i, w) in two_mass.iter().enumerate() {
             k[(i, i)] = *w;
         }
-        for (i, j, v) in crate::linalg::entries(h) {
+        for (i, j, v) in crate::numerics::entries(h) {
             k[(i, nf + m + j)] += v;
             k[(nf + m + i, j)] += v;
         }
-        for (i, j, v) in crate::linalg::entries(r) {
+        for (i, j, v) in crate::numerics::entries(r) {
             k[(nf + i, nf + j)] += v;
         }
-        for (i, p, v) in crate::linalg::entries(c) {
+        for (i, p, v) in crate::numerics::entries(c) {
             k[(nf + m + i, nf + p)] += v;
             k[(nf + p, nf + m + i)] += v;
         }

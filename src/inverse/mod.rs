@@ -5,7 +5,9 @@
 //! The gradient comes from the adjoint method; steps from Sparse Gauss-Newton (Zehnder et al.
 //! 2021): the symmetric indefinite system
 //! `[[2M, 0, Hxx], [0, R, Hxθᵀ], [Hxx, Hxθ, 0]] · [Δx; Δθ; μ] = [0; −g; 0]`, R = 2wM·Mθ + 2wL·L,
-//! over the free coordinates, factorized by LU with its symbolic analysis reused. The line
+//! over the free coordinates. Δx is eliminated and the remaining quasi-definite system is
+//! factorized by a sparse LDLᵀ whose symbolic analysis is reused (`kkt`); a general sparse LU
+//! of the full system is the fallback when the equilibrium Hessian is singular. The line
 //! search re-solves the equilibrium warm-started at x + s·Δx for each trial θ + s·Δθ.
 //!
 //! The forward model is reached through [`EquilibriumModel`], so the optimizer is tested on
@@ -16,7 +18,7 @@ pub mod orientation;
 pub mod shell;
 pub mod worst;
 
-use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
+use crate::numerics::{self, CholeskySolver, DistanceStats, FreeDofs, LuSolver, SparseMatrix};
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -57,7 +59,7 @@ pub trait EquilibriumModel {
         x: &[f64],
         theta: &[f64],
     ) -> Result<(SparseMatrix, SparseMatrix)> {
-        let free = FreeMap::new(self.position_count(), &self.fixed_coordinates());
+        let free = FreeDofs::all_but(self.position_count(), &self.fixed_coordinates());
         let (hxx, hxt) = self.second_derivatives(x, theta)?;
         Ok((free.restrict(&hxx, true), free.restrict(&hxt, false)))
     }
@@ -156,8 +158,12 @@ impl Objective {
     /// Average of [`Objective::vertex_distances`], unweighted: the average that report.json
     /// gives (in % of the bbox diagonal).
     pub fn average_vertex_distance(&self, x: &[f64]) -> f64 {
-        let d = self.vertex_distances(x);
-        d.iter().sum::<f64>() / d.len().max(1) as f64
+        self.distance_stats(x).average
+    }
+
+    /// Average and largest of [`Objective::vertex_distances`] (the positions' unit).
+    pub fn distance_stats(&self, x: &[f64]) -> DistanceStats {
+        DistanceStats::of(&self.vertex_distances(x))
     }
 
     /// Regularization wM θᵀMθθ + wL θᵀLθ.
@@ -167,7 +173,7 @@ impl Objective {
             .zip(&self.parameter_mass)
             .map(|(t, m)| m * t * t)
             .sum();
-        let lap = linalg::dot(theta, &linalg::mul_vec(&self.laplacian, theta));
+        let lap = numerics::dot(theta, &numerics::mul_vec(&self.laplacian, theta));
         let beyond: f64 = theta
             .iter()
             .zip(&self.parameter_mass)
@@ -185,7 +191,7 @@ impl Objective {
     /// Hessian of the regularization at `theta` (full symmetric storage; the same pattern for
     /// every θ).
     pub fn regularization_matrix(&self, theta: &[f64]) -> SparseMatrix {
-        let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
+        let mut e: Vec<(usize, usize, f64)> = numerics::entries(&self.laplacian)
             .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
             .collect();
         e.extend(
@@ -202,12 +208,12 @@ impl Objective {
                     (i, i, 2.0 * (self.w_mass + beyond) * w)
                 }),
         );
-        linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
+        numerics::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
 
     /// Gradient of the regularization.
     fn regularization_gradient(&self, theta: &[f64]) -> Vec<f64> {
-        let lap = linalg::mul_vec(&self.laplacian, theta);
+        let lap = numerics::mul_vec(&self.laplacian, theta);
         theta
             .iter()
             .zip(&self.parameter_mass)
@@ -367,63 +373,6 @@ pub struct InverseTimings {
     pub trials_s: f64,
 }
 
-/// Free-coordinate bookkeeping: position in the reduced system of each coordinate.
-struct FreeMap {
-    reduced: Vec<Option<usize>>,
-    count: usize,
-}
-
-impl FreeMap {
-    fn new(n: usize, fixed: &[usize]) -> Self {
-        let mut reduced = vec![None; n];
-        let mut count = 0;
-        let mut is_fixed = vec![false; n];
-        for &f in fixed {
-            is_fixed[f] = true;
-        }
-        for (i, r) in reduced.iter_mut().enumerate() {
-            if !is_fixed[i] {
-                *r = Some(count);
-                count += 1;
-            }
-        }
-        FreeMap { reduced, count }
-    }
-
-    /// Keeps the free rows (and, when `square`, free columns) of `m`.
-    fn restrict(&self, m: &SparseMatrix, square: bool) -> SparseMatrix {
-        let entries: Vec<(usize, usize, f64)> = linalg::entries(m)
-            .filter_map(|(r, c, v)| {
-                let r = self.reduced[r]?;
-                let c = if square { self.reduced[c]? } else { c };
-                Some((r, c, v))
-            })
-            .collect();
-        let ncols = if square { self.count } else { m.ncols() };
-        linalg::from_triplets(self.count, ncols, &entries)
-    }
-
-    fn gather(&self, v: &[f64]) -> Vec<f64> {
-        let mut out = vec![0.0; self.count];
-        for (i, r) in self.reduced.iter().enumerate() {
-            if let Some(r) = r {
-                out[*r] = v[i];
-            }
-        }
-        out
-    }
-
-    fn scatter(&self, reduced: &[f64], n: usize) -> Vec<f64> {
-        let mut out = vec![0.0; n];
-        for (i, r) in self.reduced.iter().enumerate() {
-            if let Some(r) = r {
-                out[i] = reduced[*r];
-            }
-        }
-        out
-    }
-}
-
 /// Which factorization of the free block of ∂²W/∂x² the adjoint equation uses.
 #[derive(Default, Clone, Copy, PartialEq)]
 enum HessianFactor {
@@ -461,7 +410,7 @@ impl HessianSolver {
 /// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(
     model: &mut M,
-    free: &FreeMap,
+    free: &FreeDofs,
     hxx_free: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
@@ -472,9 +421,9 @@ fn factorize_hessian<M: EquilibriumModel>(
         return Ok(());
     }
     let shifted = |m: &SparseMatrix| {
-        let mut e: Vec<(usize, usize, f64)> = linalg::entries(m).collect();
+        let mut e: Vec<(usize, usize, f64)> = numerics::entries(m).collect();
         e.extend((0..m.nrows()).map(|i| (i, i, 1e-10)));
-        linalg::from_triplets(m.nrows(), m.ncols(), &e)
+        numerics::from_triplets(m.nrows(), m.ncols(), &e)
     };
     let exact = shifted(hxx_free);
     solver.factor = HessianFactor::Cholesky;
@@ -504,7 +453,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
     x: &[f64],
     theta: &[f64],
 ) -> Result<Vec<f64>> {
-    let free = FreeMap::new(model.position_count(), &model.fixed_coordinates());
+    let free = FreeDofs::all_but(model.position_count(), &model.fixed_coordinates());
     let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
     let mut solver = HessianSolver::default();
     factorize_hessian(model, &free, &hxx_free, x, theta, &mut solver)?;
@@ -515,7 +464,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
 
 fn gradient_with<M: EquilibriumModel>(
     objective: &Objective,
-    free: &FreeMap,
+    free: &FreeDofs,
     hessian: &HessianSolver,
     model: &mut M,
     hxt_free: &SparseMatrix,
@@ -530,7 +479,7 @@ fn gradient_with<M: EquilibriumModel>(
         .map(|((xi, ti), mi)| mi * (xi - ti))
         .collect();
     let adjoint = hessian.solve(model, &free.gather(&residual));
-    let coupling = linalg::mul_transpose_vec(hxt_free, &adjoint);
+    let coupling = numerics::mul_transpose_vec(hxt_free, &adjoint);
     objective
         .regularization_gradient(theta)
         .iter()
@@ -544,11 +493,11 @@ fn kkt_matrix(
     objective: &Objective,
     theta: &[f64],
     shape_damping: f64,
-    free: &FreeMap,
+    free: &FreeDofs,
     hxx_free: &SparseMatrix,
     hxt_free: &SparseMatrix,
 ) -> SparseMatrix {
-    let nf = free.count;
+    let nf = free.count();
     let m = hxt_free.ncols();
     let (theta0, mu0) = (nf, nf + m);
     let mut e: Vec<(usize, usize, f64)> =
@@ -560,18 +509,18 @@ fn kkt_matrix(
             .enumerate()
             .map(|(i, w)| (i, i, 2.0 * (1.0 + shape_damping) * w)),
     );
-    for (r, c, v) in linalg::entries(hxx_free) {
+    for (r, c, v) in numerics::entries(hxx_free) {
         e.push((r, mu0 + c, v));
         e.push((mu0 + r, c, v));
     }
-    for (r, c, v) in linalg::entries(&objective.regularization_matrix(theta)) {
+    for (r, c, v) in numerics::entries(&objective.regularization_matrix(theta)) {
         e.push((theta0 + r, theta0 + c, v));
     }
-    for (r, c, v) in linalg::entries(hxt_free) {
+    for (r, c, v) in numerics::entries(hxt_free) {
         e.push((mu0 + r, theta0 + c, v));
         e.push((theta0 + c, mu0 + r, v));
     }
-    linalg::from_triplets(2 * nf + m, 2 * nf + m, &e)
+    numerics::from_triplets(2 * nf + m, 2 * nf + m, &e)
 }
 
 /// One Sparse Gauss-Newton step at an equilibrium (x, θ): the objective's gradient, the
@@ -627,7 +576,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     solvers: &mut StepSolvers,
 ) -> Result<GaussNewtonStep> {
     let n = model.position_count();
-    let free = FreeMap::new(n, &model.fixed_coordinates());
+    let free = FreeDofs::all_but(n, &model.fixed_coordinates());
     let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
     factorize_hessian(model, &free, &hxx_free, x, theta, &mut solvers.hessian)?;
     let g = gradient_with(
@@ -654,9 +603,9 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     ) {
         Ok(()) => {
             let solution = solvers.kkt.solve(&g);
-            (free.scatter(&solution.dx_free, n), solution.dtheta)
+            (free.scatter(&solution.dx_free), solution.dtheta)
         }
-        Err(_) if 2 * free.count + theta.len() > GENERIC_LU_MAX_UNKNOWNS => {
+        Err(_) if 2 * free.count() + theta.len() > GENERIC_LU_MAX_UNKNOWNS => {
             // Too large for a general LU: the steepest-descent fallback below.
             (vec![0.0; n], vec![f64::NAN; theta.len()])
         }
@@ -672,22 +621,22 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
             }
             let mut rhs = vec![0.0; kkt.nrows()];
             for (i, gi) in g.iter().enumerate() {
-                rhs[free.count + i] = -gi;
+                rhs[free.count() + i] = -gi;
             }
             let step = solvers.kkt_lu.solve(&rhs);
             let m = theta.len();
             (
-                free.scatter(&step[..free.count], n),
-                step[free.count..free.count + m].to_vec(),
+                free.scatter(&step[..free.count()]),
+                step[free.count()..free.count() + m].to_vec(),
             )
         }
     };
     solvers.kkt_seconds += kkt_started.elapsed().as_secs_f64();
     // A NaN slope (no step was computed) also takes the steepest-descent fallback.
-    let slope = linalg::dot(&g, &dtheta);
+    let slope = numerics::dot(&g, &dtheta);
     if !slope.is_finite() || slope >= 0.0 {
         // Not a descent direction (indefinite model): fall back to steepest descent.
-        let slope = -linalg::dot(&g, &g);
+        let slope = -numerics::dot(&g, &g);
         return Ok(GaussNewtonStep {
             dtheta: g.iter().map(|v| -v).collect(),
             dx: vec![0.0; n],
@@ -767,7 +716,7 @@ impl GaussNewtonAnderson {
             .map(|i| diff(&self.entries[i + 1].dtheta, &self.entries[i].dtheta))
             .collect();
         let differences: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
-        let gamma = linalg::anderson_coefficients(&differences, &last.dtheta, Some(theta_mass))?;
+        let gamma = numerics::anderson_coefficients(&differences, &last.dtheta, Some(theta_mass))?;
         // θ_acc = θ_k + Δθ_k − Σ γ_i ((θ_{i+1} + Δθ_{i+1}) − (θ_i + Δθ_i)), same for x.
         let sum =
             |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p + q).collect() };
@@ -786,8 +735,13 @@ impl GaussNewtonAnderson {
     }
 }
 
-/// A plate whose equilibrium solved from the target is known: (θ, x, E).
-type VerifiedPlate = (Vec<f64>, Vec<f64>, f64);
+/// A design θ with one of its equilibria and the objective there.
+#[derive(Debug, Clone)]
+struct Plate {
+    theta: Vec<f64>,
+    positions: Vec<f64>,
+    objective: f64,
+}
 
 /// Solves from the target at most this many plates along a chain, looking for the last one
 /// the solve from the target agrees with.
@@ -797,7 +751,7 @@ const CHAIN_SEARCH_SOLVES: usize = 4;
 /// equilibrium than the chain's (a multistable plate), the last plate along the chain that the
 /// solve from the target still agrees with: a bisection over the chain's path, its steps
 /// joined by straight segments in θ, whose start is known to agree (θ2 = 0 or a previous solve
-/// from the target). Returns (θ, its equilibrium from the target, E). Measured on a
+/// from the target). Returns the plate at that θ with its equilibrium from the target. Measured on a
 /// 100 × 15 mm saddle at wM = wL = 1e-5: the chain reached E = 0.138, where the solve from the
 /// target landed at E = 1.09, and the optimization continued from there to a plate
 /// 1.21 % / 7.88 % from the target.
@@ -805,7 +759,7 @@ fn last_verified_on_chain<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     chain: &[(Vec<f64>, f64)],
-) -> Result<Option<VerifiedPlate>> {
+) -> Result<Option<Plate>> {
     // Point s ∈ [0, steps] of the path: θ and the chain's objective, interpolated.
     let at = |s: f64| {
         let i = (s.floor() as usize).min(chain.len() - 2);
@@ -829,7 +783,11 @@ fn last_verified_on_chain<M: EquilibriumModel>(
         match landed {
             Some((f, x)) if f <= chain_f * (1.0 + TARGET_RESTART_TOLERANCE) => {
                 agrees = mid;
-                best = Some((theta, x, f));
+                best = Some(Plate {
+                    theta,
+                    positions: x,
+                    objective: f,
+                });
             }
             _ => disagrees = mid,
         }
@@ -849,7 +807,7 @@ fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
     if theta_mass.is_nan() || theta_mass <= 0.0 {
         return objective.w_mass;
     }
-    let laplacian = linalg::dot(dtheta, &linalg::mul_vec(&objective.laplacian, dtheta));
+    let laplacian = numerics::dot(dtheta, &numerics::mul_vec(&objective.laplacian, dtheta));
     (mass_norm_squared(dx, &objective.position_mass)
         + objective.w_mass * theta_mass
         + objective.w_laplacian * laplacian)
@@ -926,14 +884,29 @@ fn stall_fraction_at(options: &InverseOptions, objective: &Objective, x: &[f64])
     }
 }
 
+/// What [`optimize`] tells its caller after each accepted Gauss-Newton step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Steps accepted so far, this one included (from 1).
+    pub step: usize,
+    /// Objective E after the step.
+    pub objective: f64,
+    /// Gauss-Newton decrement ½|gᵀΔθ| of the step, before it was taken.
+    pub decrement: f64,
+    /// Length s ∈ (0, 1] of the accepted step along Δθ (line search or Anderson trial).
+    pub step_length: f64,
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
+/// `on_step` is called after every accepted step. Errors: the forward model's (the first
+/// equilibrium, or a Gauss-Newton step's derivatives and factorizations).
 pub fn optimize<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     theta_start: &[f64],
     x_start: &[f64],
     options: &InverseOptions,
-    mut on_step: impl FnMut(usize, f64, f64, f64),
+    mut on_step: impl FnMut(StepReport),
 ) -> Result<InverseResult> {
     let started = Instant::now();
     let mut theta = theta_start.to_vec();
@@ -942,7 +915,11 @@ pub fn optimize<M: EquilibriumModel>(
     let mut history = vec![f];
     // Multistable shells: a chain of warm-started equilibria can end on a plate that, solved
     // from the target, does worse than the start (measured on the face). Never return that.
-    let start = (theta.clone(), x.clone(), f);
+    let start = Plate {
+        theta: theta.clone(),
+        positions: x.clone(),
+        objective: f,
+    };
     let mut solvers = StepSolvers::default();
     let mut decrement = f64::INFINITY;
     let mut converged = false;
@@ -955,8 +932,8 @@ pub fn optimize<M: EquilibriumModel>(
     let mut failed_searches = 0;
     let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
     let mut previous_decrement = f64::INFINITY;
-    // Best plate so far whose equilibrium solved from the target is known: (θ, x, E).
-    let mut verified: Option<VerifiedPlate> = None;
+    // Best plate so far whose equilibrium solved from the target is known.
+    let mut verified: Option<Plate> = None;
     let mut timings = InverseTimings::default();
     let mut steps_s = 0.0;
     // A line-search (or Anderson) trial: the equilibrium warm-started at `warm`, timed.
@@ -1106,7 +1083,12 @@ pub fn optimize<M: EquilibriumModel>(
             f = new_f;
             history.push(f);
             iterations += 1;
-            on_step(iterations, f, decrement, s);
+            on_step(StepReport {
+                step: iterations,
+                objective: f,
+                decrement,
+                step_length: s,
+            });
             recent.push(f);
             chain.push((theta.clone(), f));
             if recent.len() > options.stall_window {
@@ -1126,7 +1108,10 @@ pub fn optimize<M: EquilibriumModel>(
         let same = check_f <= f * (1.0 + TARGET_RESTART_TOLERANCE);
         if !same {
             if let Some(found) = last_verified_on_chain(model, objective, &chain)? {
-                if verified.as_ref().is_none_or(|v| found.2 < v.2) {
+                if verified
+                    .as_ref()
+                    .is_none_or(|v| found.objective < v.objective)
+                {
                     verified = Some(found);
                 }
             }
@@ -1143,15 +1128,15 @@ pub fn optimize<M: EquilibriumModel>(
         converged = false;
     }
 
-    if let Some((v_theta, v_x, v_f)) = verified {
-        if v_f < f {
-            (theta, x, f) = (v_theta, v_x, v_f);
+    if let Some(v) = verified {
+        if v.objective < f {
+            (theta, x, f) = (v.theta, v.positions, v.objective);
             converged = false;
         }
     }
-    let kept_start = f > start.2;
+    let kept_start = f > start.objective;
     if kept_start {
-        (theta, x) = (start.0, start.1);
+        (theta, x) = (start.theta, start.positions);
         converged = false;
     }
     Ok(InverseResult {
@@ -1201,7 +1186,7 @@ mod tests {
             ToyModel {
                 stiffness: (0..n).map(|i| 1.0 + (i % 3) as f64).collect(),
                 cubic: 0.3,
-                coupling: linalg::from_triplets(n, m, &e),
+                coupling: numerics::from_triplets(n, m, &e),
                 fixed: vec![0],
                 far_branch_from: None,
                 far_beyond: 0.0,
@@ -1221,7 +1206,7 @@ mod tests {
             self.fixed.clone()
         }
         fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
-            let force = linalg::mul_vec(&self.coupling, theta);
+            let force = numerics::mul_vec(&self.coupling, theta);
             let mut x = x_start.to_vec();
             for i in 0..x.len() {
                 if self.fixed.contains(&i) {
@@ -1255,12 +1240,12 @@ mod tests {
             let hxx: Vec<_> = (0..n)
                 .map(|i| (i, i, self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i]))
                 .collect();
-            let hxt: Vec<_> = linalg::entries(&self.coupling)
+            let hxt: Vec<_> = numerics::entries(&self.coupling)
                 .map(|(r, c, v)| (r, c, -v))
                 .collect();
             Ok((
-                linalg::from_triplets(n, n, &hxx),
-                linalg::from_triplets(n, self.coupling.ncols(), &hxt),
+                numerics::from_triplets(n, n, &hxx),
+                numerics::from_triplets(n, self.coupling.ncols(), &hxt),
             ))
         }
         fn is_stable(&mut self, _x: &[f64], theta: &[f64]) -> bool {
@@ -1288,7 +1273,7 @@ mod tests {
             target,
             position_mass: vec![1.0 / n as f64; n],
             parameter_mass: vec![1.0; m],
-            laplacian: linalg::from_triplets(m, m, &lap),
+            laplacian: numerics::from_triplets(m, m, &lap),
             w_mass: w,
             w_laplacian: w,
             theta_limit: f64::INFINITY,
@@ -1325,7 +1310,7 @@ mod tests {
         );
         let dense = |m: &SparseMatrix| {
             let mut d = nalgebra::DMatrix::<f64>::zeros(4, 4);
-            for (r, c, v) in linalg::entries(m) {
+            for (r, c, v) in numerics::entries(m) {
                 d[(r, c)] += v;
             }
             d
@@ -1410,7 +1395,7 @@ mod tests {
             .unwrap();
             assert!(!step.steepest_descent);
             // Reference: LU of the full KKT matrix.
-            let free = FreeMap::new(16, &model.fixed_coordinates());
+            let free = FreeDofs::all_but(16, &model.fixed_coordinates());
             let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
             let kkt = kkt_matrix(
                 &objective,
@@ -1424,23 +1409,23 @@ mod tests {
             assert!(lu.factorize(&kkt));
             let mut rhs = vec![0.0; kkt.nrows()];
             for (i, g) in step.gradient.iter().enumerate() {
-                rhs[free.count + i] = -g;
+                rhs[free.count() + i] = -g;
             }
             let reference = lu.solve(&rhs);
-            let dx_ref = free.scatter(&reference[..free.count], 16);
-            for (a, b) in step.dtheta.iter().zip(&reference[free.count..]) {
+            let dx_ref = free.scatter(&reference[..free.count()]);
+            for (a, b) in step.dtheta.iter().zip(&reference[free.count()..]) {
                 assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
             }
             for (a, b) in step.dx.iter().zip(&dx_ref) {
                 assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
             }
             // Δx is the linearized equilibrium change: H Δx + C Δθ = 0 on free coordinates.
-            let h_dx = linalg::mul_vec(&hxx, &step.dx);
-            let c_dt = linalg::mul_vec(&hxt, &step.dtheta);
+            let h_dx = numerics::mul_vec(&hxx, &step.dx);
+            let c_dt = numerics::mul_vec(&hxt, &step.dtheta);
             for i in 1..16 {
                 assert!((h_dx[i] + c_dt[i]).abs() < 1e-10, "row {i}");
             }
-            step_norms.push(linalg::dot(&step.dtheta, &step.dtheta).sqrt());
+            step_norms.push(numerics::dot(&step.dtheta, &step.dtheta).sqrt());
         }
         // Damping shortens the step.
         assert!(step_norms[1] < 0.9 * step_norms[0], "{step_norms:?}");
@@ -1457,7 +1442,7 @@ mod tests {
             &[0.0; 5],
             &[0.0; 20],
             &InverseOptions::default(),
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
         assert!(result.converged, "decrement {}", result.decrement);
@@ -1498,7 +1483,7 @@ mod tests {
                 &[0.0; 5],
                 &start_x,
                 &InverseOptions::default(),
-                |_, _, _, _| {},
+                |_| {},
             )
             .unwrap()
         };
@@ -1532,7 +1517,7 @@ mod tests {
             &[0.0; 5],
             &start_x,
             &InverseOptions::default(),
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
         assert!(!result.kept_start);
@@ -1570,15 +1555,7 @@ mod tests {
                 decrement_tolerance: 1e-12,
                 ..InverseOptions::default()
             };
-            optimize(
-                model,
-                &objective,
-                &[0.0; 5],
-                &[0.0; 20],
-                &options,
-                |_, _, _, _| {},
-            )
-            .unwrap()
+            optimize(model, &objective, &[0.0; 5], &[0.0; 20], &options, |_| {}).unwrap()
         };
         let plain = run(&mut model, 0);
         let accelerated = run(&mut model, 4);
@@ -1612,12 +1589,11 @@ mod tests {
             &[0.0; 5],
             &[0.0; 21],
             &options,
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
-        let distances = objective.vertex_distances(&optimized.positions);
-        let max0 = distances.iter().copied().fold(0.0, f64::max);
-        let avg0 = distances.iter().sum::<f64>() / distances.len() as f64;
+        let before = objective.distance_stats(&optimized.positions);
+        let (max0, avg0) = (before.max, before.average);
 
         // Within the goal: nothing runs, the plate is the optimized one.
         let within = worst::reduce_worst_distance(
@@ -1626,8 +1602,8 @@ mod tests {
             optimized.clone(),
             1.01 * max0,
             &options,
-            |_, _, _, _| panic!("no step within the goal"),
-            |_, _, _, _| panic!("no pass within the goal"),
+            |_| panic!("no step within the goal"),
+            |_| panic!("no pass within the goal"),
         )
         .unwrap();
         assert_eq!(within.passes, 0);
@@ -1643,21 +1619,20 @@ mod tests {
             optimized.clone(),
             0.5 * max0,
             &options,
-            |_, _, _, _| steps_reported += 1,
-            |pass, average, worst, kept| reported.push((pass, average, worst, kept)),
+            |_| steps_reported += 1,
+            |pass| reported.push(pass),
         )
         .unwrap();
         // The goal is out of reach: every pass runs.
         assert_eq!(passes.passes, worst::MAX_PASSES);
         assert_eq!(reported.len(), passes.passes);
         assert_eq!((passes.max_before, passes.average_before), (max0, avg0));
-        let after = objective.vertex_distances(&passes.result.positions);
-        let max1 = after.iter().copied().fold(0.0, f64::max);
-        let avg1 = after.iter().sum::<f64>() / after.len() as f64;
+        let after = objective.distance_stats(&passes.result.positions);
+        let (max1, avg1) = (after.max, after.average);
         let best_kept = reported
             .iter()
-            .filter(|r| r.3)
-            .map(|r| r.2)
+            .filter(|r| r.kept)
+            .map(|r| r.max)
             .fold(f64::INFINITY, f64::min);
         assert_eq!(max1, best_kept);
         assert!(max1 < 0.95 * max0, "largest distance {max0} → {max1}");
@@ -1687,8 +1662,8 @@ mod tests {
             optimized.clone(),
             0.5 * max0,
             &options,
-            |_, _, _, _| {},
-            |_, _, _, kept| assert!(!kept),
+            |_| {},
+            |pass| assert!(!pass.kept),
         )
         .unwrap();
         assert_eq!(unstable.passes, worst::MAX_PASSES);
@@ -1723,7 +1698,7 @@ mod tests {
         let run = |model: &mut ToyModel, far_distance: f64| {
             let zero = [0.0; 21];
             let o = options(far_distance);
-            optimize(model, &objective, &[0.0; 5], &zero, &o, |_, _, _, _| {}).unwrap()
+            optimize(model, &objective, &[0.0; 5], &zero, &o, |_| {}).unwrap()
         };
         let value = |r: &InverseResult| objective.value(&r.positions, &r.theta);
         let lenient = run(&mut model, f64::INFINITY);
@@ -1762,24 +1737,8 @@ mod tests {
         let weak = objective_for(&mut model, &theta_true, 1e-6);
         let strong = objective_for(&mut model, &theta_true, 1.0);
         let opts = InverseOptions::default();
-        let a = optimize(
-            &mut model,
-            &weak,
-            &[0.0; 5],
-            &[0.0; 20],
-            &opts,
-            |_, _, _, _| {},
-        )
-        .unwrap();
-        let b = optimize(
-            &mut model,
-            &strong,
-            &[0.0; 5],
-            &[0.0; 20],
-            &opts,
-            |_, _, _, _| {},
-        )
-        .unwrap();
+        let a = optimize(&mut model, &weak, &[0.0; 5], &[0.0; 20], &opts, |_| {}).unwrap();
+        let b = optimize(&mut model, &strong, &[0.0; 5], &[0.0; 20], &opts, |_| {}).unwrap();
         let norm = |t: &[f64]| t.iter().map(|v| v * v).sum::<f64>();
         assert!(norm(&b.theta) < 0.8 * norm(&a.theta));
         assert!(b.converged && a.converged);

@@ -2,8 +2,8 @@
 //! built from the target as METHOD.md §4 defines it.
 
 use super::{EquilibriumModel, Objective};
-use crate::linalg::SparseMatrix;
 use crate::mesh::{operators, TriMesh};
+use crate::numerics::SparseMatrix;
 use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, Refusal, ShellModel};
 use crate::{Error, Result};
 use nalgebra::Vector3;

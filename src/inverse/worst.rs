@@ -16,7 +16,7 @@
 //! Shallow targets at 10 layers are multistable (their rims roll one way or the other), and
 //! which pass succeeds varies with the mesh: see `docs/method.md`.
 
-use super::{optimize, EquilibriumModel, InverseOptions, InverseResult, Objective};
+use super::{optimize, EquilibriumModel, InverseOptions, InverseResult, Objective, StepReport};
 use crate::Result;
 
 /// Default goal for the farthest vertex (% of the target's bounding-box diagonal): the
@@ -55,27 +55,33 @@ pub struct WorstVertexPasses {
     pub average_before: f64,
 }
 
-/// Largest and average vertex distance of `x` to the objective's target.
-fn worst_and_average(objective: &Objective, x: &[f64]) -> (f64, f64) {
-    let d = objective.vertex_distances(x);
-    let worst = d.iter().copied().fold(0.0, f64::max);
-    (worst, d.iter().sum::<f64>() / d.len().max(1) as f64)
+/// What [`reduce_worst_distance`] tells its caller after each pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassReport {
+    /// Passes run so far, this one included (from 1).
+    pub pass: usize,
+    /// Average vertex distance of the pass's plate (the positions' unit).
+    pub average: f64,
+    /// Largest vertex distance of the pass's plate.
+    pub max: f64,
+    /// Whether the pass's plate became the best so far.
+    pub kept: bool,
 }
 
 /// Runs worst-vertex passes on `optimized` (the result of [`optimize`] on `objective`) while
 /// its farthest vertex is beyond `goal` (the positions' unit). `on_step` gets each pass's
-/// Gauss-Newton steps as [`optimize`] reports them; `on_pass(pass, average, worst, kept)`
-/// each pass's distances and whether its plate became the best.
+/// Gauss-Newton steps as [`optimize`] reports them, `on_pass` each pass's outcome.
 pub fn reduce_worst_distance<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     optimized: InverseResult,
     goal: f64,
     options: &InverseOptions,
-    mut on_step: impl FnMut(usize, f64, f64, f64),
-    mut on_pass: impl FnMut(usize, f64, f64, bool),
+    mut on_step: impl FnMut(StepReport),
+    mut on_pass: impl FnMut(PassReport),
 ) -> Result<WorstVertexPasses> {
-    let (max_before, average_before) = worst_and_average(objective, &optimized.positions);
+    let before = objective.distance_stats(&optimized.positions);
+    let (max_before, average_before) = (before.max, before.average);
     let threshold = REWEIGHT_FROM * goal;
     let base_total: f64 = objective.position_mass.iter().step_by(3).sum();
     // Per-vertex weight factors over METHOD.md's lumped areas, kept across passes.
@@ -130,12 +136,18 @@ pub fn reduce_worst_distance<M: EquilibriumModel>(
         timings.kkt_s += next.timings.kkt_s;
         timings.trials += next.timings.trials;
         timings.trials_s += next.timings.trials_s;
-        let (worst, average) = worst_and_average(objective, &next.positions);
+        let stats = objective.distance_stats(&next.positions);
+        let (worst, average) = (stats.max, stats.average);
         // A plate that would not stay in that shape is no plate.
         let stable = model.is_stable(&next.positions, &next.theta);
         let kept_average = average <= AVERAGE_GROWTH_LIMIT * average_before;
         let kept = stable && kept_average && worst < best_max;
-        on_pass(passes, average, worst, kept);
+        on_pass(PassReport {
+            pass: passes,
+            average,
+            max: worst,
+            kept,
+        });
         if kept {
             best_max = worst;
             best = next;

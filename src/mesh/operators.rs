@@ -274,7 +274,7 @@ mod tests {
             .unwrap()
             .boundary_vertex_mask(mesh.vertex_count());
         let u: Vec<f64> = flat.iter().map(|p| 2.0 * p.x - 3.0 * p.y + 0.7).collect();
-        let lu = crate::linalg::mul_vec(&l, &u);
+        let lu = crate::numerics::mul_vec(&l, &u);
         for (v, value) in lu.iter().enumerate() {
             if !boundary[v] {
                 assert!(value.abs() < 1e-12, "interior vertex {v}: (L u) = {value}");
@@ -298,7 +298,7 @@ mod tests {
             .iter()
             .map(|p| 3.0 * p.x + 4.0 * p.y)
             .collect();
-        let energy = dot(&u, &crate::linalg::mul_vec(&l, &u));
+        let energy = dot(&u, &crate::numerics::mul_vec(&l, &u));
         assert!((energy - 25.0).abs() < 1e-11, "energy {energy}");
     }
 
@@ -311,7 +311,7 @@ mod tests {
             let u: Vec<f64> = (0..mesh.vertex_count())
                 .map(|_| rng.uniform(-1.0, 1.0))
                 .collect();
-            assert!(dot(&u, &crate::linalg::mul_vec(&l, &u)) > 0.0);
+            assert!(dot(&u, &crate::numerics::mul_vec(&l, &u)) > 0.0);
         }
     }
 
@@ -336,8 +336,8 @@ mod tests {
         let u: Vec<f64> = (0..mesh.vertex_count())
             .map(|_| rng.uniform(-1.0, 1.0))
             .collect();
-        let energy = |x: &[f64]| dot(x, &crate::linalg::mul_vec(&l, x));
-        let gradient: Vec<f64> = crate::linalg::mul_vec(&l, &u)
+        let energy = |x: &[f64]| dot(x, &crate::numerics::mul_vec(&l, x));
+        let gradient: Vec<f64> = crate::numerics::mul_vec(&l, &u)
             .iter()
             .map(|g| 2.0 * g)
             .collect();

@@ -171,7 +171,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn row_sums(matrix: &SparseColMat<usize, f64>) -> Vec<f64> {
-        crate::linalg::mul_vec(matrix, &vec![1.0; matrix.ncols()])
+        crate::numerics::mul_vec(matrix, &vec![1.0; matrix.ncols()])
     }
 
     fn entries(matrix: &SparseColMat<usize, f64>, row: usize) -> Vec<(usize, f64)> {

@@ -22,8 +22,6 @@ pub trait Real:
 {
     /// A constant (zero derivatives).
     fn constant(value: f64) -> Self;
-    /// The value without derivatives.
-    fn value(&self) -> f64;
     /// Square root.
     fn sqrt(self) -> Self;
     /// Four-quadrant arctangent of `self / x`.
@@ -36,10 +34,6 @@ impl Real for f64 {
     #[inline]
     fn constant(value: f64) -> Self {
         value
-    }
-    #[inline]
-    fn value(&self) -> f64 {
-        *self
     }
     #[inline]
     fn sqrt(self) -> Self {
@@ -164,10 +158,6 @@ impl<const N: usize> Real for Dual<N> {
             re: value,
             eps: [0.0; N],
         }
-    }
-    #[inline]
-    fn value(&self) -> f64 {
-        self.re
     }
     #[inline]
     fn sqrt(self) -> Self {

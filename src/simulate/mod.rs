@@ -14,15 +14,17 @@
 //! its +z normal: its ends rise to +z, the centre of curvature lies on the top side and the
 //! bottom layer (on the bed, z = −h/2, which shrinks less) is on the convex side.
 
-pub mod dual;
+mod dual;
 pub mod element;
 pub mod laminate;
-pub mod model;
-pub mod newton;
-pub mod pattern;
+mod model;
+mod newton;
+mod pattern;
 
 pub use model::ShellModel;
-pub use newton::{solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions, Refusal};
+pub use newton::{
+    solve_equilibrium, Equilibrium, EquilibriumSolver, NewtonOptions, Refusal, REFUSAL_DECREMENT,
+};
 
 use nalgebra::Vector3;
 

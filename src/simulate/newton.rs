@@ -17,6 +17,7 @@
 use super::element::project_psd;
 use super::model::ShellModel;
 use super::pattern::{MixedPattern, Pattern, SymmetricExpansion};
+use crate::numerics::FreeDofs;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
@@ -109,7 +110,7 @@ pub struct Equilibrium {
 /// Hessian and its symbolic Cholesky factorization.
 pub struct EquilibriumSolver {
     /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
-    free_index: Vec<Option<usize>>,
+    free: FreeDofs,
     pattern: Pattern,
     symbolic: SymbolicCholesky<usize>,
     /// Numeric factor values, reused across factorizations.
@@ -149,16 +150,9 @@ impl EquilibriumSolver {
     pub fn new(model: &ShellModel) -> Result<Self> {
         let n = model.vertex_count();
         let fixed = model.fixed_vertices();
-        let mut free_index = vec![None; 3 * n];
-        let mut next = 0;
-        for (i, slot) in free_index.iter_mut().enumerate() {
-            if !fixed.contains(&(i / 3)) {
-                *slot = Some(next);
-                next += 1;
-            }
-        }
-        let dofs = model.stencil_dofs(|i| free_index[i]);
-        let pattern = Pattern::build(next, &dofs, true);
+        let free = FreeDofs::new(3 * n, |i| !fixed.contains(&(i / 3)));
+        let dofs = model.stencil_dofs(|i| free.get(i));
+        let pattern = Pattern::build(free.count(), &dofs, true);
         let symbolic = factorize_symbolic_cholesky(
             pattern.symbolic(),
             Side::Lower,
@@ -180,7 +174,7 @@ impl EquilibriumSolver {
         let scratch = MemBuffer::try_new(req)
             .map_err(|_| Error::computation("simulate", "out of memory for the factorization"))?;
         Ok(EquilibriumSolver {
-            free_index,
+            free,
             pattern,
             symbolic,
             factor_values,
@@ -192,16 +186,6 @@ impl EquilibriumSolver {
             mixed: None,
             vertex_count: n,
         })
-    }
-
-    /// Number of stored entries of the Cholesky factor.
-    pub fn factor_nonzeros(&self) -> usize {
-        self.symbolic.len_val()
-    }
-
-    /// Number of free unknowns of the reduced system.
-    pub fn free_unknowns(&self) -> usize {
-        self.pattern.dim
     }
 
     /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal into
@@ -256,7 +240,7 @@ impl EquilibriumSolver {
     /// y = H·v with H the last factorized matrix (`shifted`, stored as its lower triangle).
     fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
         let p = &self.pattern;
-        crate::linalg::mul_symmetric_lower(&p.col_ptr, &p.row_idx, &self.shifted, v)
+        crate::numerics::mul_symmetric_lower(&p.col_ptr, &p.row_idx, &self.shifted, v)
     }
 
     /// The matrix the last factorization read, without its diagonal shift, over the free
@@ -309,10 +293,10 @@ impl EquilibriumSolver {
         x: &[Vector3<f64>],
         theta2: &[f64],
     ) -> SparseColMat<usize, f64> {
-        let free_index = &self.free_index;
+        let free = &self.free;
         let pattern = self
             .mixed
-            .get_or_insert_with(|| model.mixed_pattern(self.pattern.dim, |i| free_index[i]));
+            .get_or_insert_with(|| model.mixed_pattern(self.pattern.dim, |i| free.get(i)));
         let values = model.assemble_mixed(pattern, x, theta2);
         SparseColMat::new(
             SymbolicSparseColMat::new_checked(
@@ -478,12 +462,7 @@ impl EquilibriumSolver {
             }
             let clock = Instant::now();
             let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
-            let mut g = vec![0.0; dim];
-            for (i, r) in self.free_index.iter().enumerate() {
-                if let Some(r) = r {
-                    g[*r] = full_gradient[i];
-                }
-            }
+            let g = self.free.gather(&full_gradient);
             let shift = options.regularization;
             t_deriv += clock.elapsed().as_secs_f64();
             let mut clock = Instant::now();
@@ -542,10 +521,8 @@ impl EquilibriumSolver {
             let mut accepted = false;
             let mut trial = x.clone();
             for _ in 0..60 {
-                for (i, r) in self.free_index.iter().enumerate() {
-                    if let Some(r) = r {
-                        trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[*r];
-                    }
+                for (i, r) in self.free.iter() {
+                    trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[r];
                 }
                 let e = model.energy_unchecked(&trial, theta2);
                 if e.is_finite() && e <= energy + 1e-4 * t * slope {

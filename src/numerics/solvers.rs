@@ -1,103 +1,11 @@
-//! Sparse linear algebra shared by the solvers: triplet assembly, products, and faer
-//! factorizations that keep their symbolic analysis across numeric refactorizations (the
-//! sparsity of a Hessian or a KKT matrix is fixed for a given mesh, only values change).
+//! Factorizations of matrices in full storage ([`SparseMatrix`]) that keep their symbolic
+//! analysis while the sparsity pattern stays the same: Cholesky for positive definite
+//! systems, LU for the general (singular or indefinite) fallbacks.
 
+use super::sparse::SparseMatrix;
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
-use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
-
-/// Sparse matrix type used across the crate.
-pub type SparseMatrix = SparseColMat<usize, f64>;
-
-/// Builds an `nrows × ncols` matrix from (row, col, value) entries; duplicates are summed.
-pub fn from_triplets(nrows: usize, ncols: usize, entries: &[(usize, usize, f64)]) -> SparseMatrix {
-    let triplets: Vec<Triplet<usize, usize, f64>> = entries
-        .iter()
-        .map(|&(r, c, v)| Triplet::new(r, c, v))
-        .collect();
-    SparseColMat::try_new_from_triplets(nrows, ncols, &triplets)
-        .expect("triplet indices are in range")
-}
-
-/// Iterates the stored entries of `m` as (row, col, value).
-pub fn entries(m: &SparseMatrix) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
-    m.triplet_iter().map(|t| (t.row, t.col, *t.val))
-}
-
-/// y = A·x.
-pub fn mul_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
-    let mut y = vec![0.0; a.nrows()];
-    for (r, c, v) in entries(a) {
-        y[r] += v * x[c];
-    }
-    y
-}
-
-/// y = S·v for a symmetric S stored as its lower triangle in compressed columns
-/// (`col_ptr`, `row_idx`, `values`), as the sparse LDLᵀ/LLᵀ factorizations read it.
-pub fn mul_symmetric_lower(
-    col_ptr: &[usize],
-    row_idx: &[usize],
-    values: &[f64],
-    v: &[f64],
-) -> Vec<f64> {
-    let mut y = vec![0.0; v.len()];
-    for j in 0..col_ptr.len() - 1 {
-        for p in col_ptr[j]..col_ptr[j + 1] {
-            let (i, a) = (row_idx[p], values[p]);
-            y[i] += a * v[j];
-            if i != j {
-                y[j] += a * v[i];
-            }
-        }
-    }
-    y
-}
-
-/// y = Aᵀ·x.
-pub fn mul_transpose_vec(a: &SparseMatrix, x: &[f64]) -> Vec<f64> {
-    let mut y = vec![0.0; a.ncols()];
-    for (r, c, v) in entries(a) {
-        y[c] += v * x[r];
-    }
-    y
-}
-
-/// Dot product.
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// Anderson mixing coefficients γ = argmin |r − Σ γ_i Δr_i| (in the norm weighted by
-/// `weights`, or the Euclidean one), by the normal equations with a Tikhonov term of 1e-10
-/// times the largest Gram diagonal: the differences become nearly dependent as a fixed-point
-/// iteration converges. None when the system is degenerate or the result is not finite.
-pub fn anderson_coefficients(
-    differences: &[&[f64]],
-    residual: &[f64],
-    weights: Option<&[f64]>,
-) -> Option<Vec<f64>> {
-    let inner = |a: &[f64], b: &[f64]| -> f64 {
-        match weights {
-            Some(w) => a.iter().zip(b).zip(w).map(|((x, y), m)| x * y * m).sum(),
-            None => dot(a, b),
-        }
-    };
-    let m = differences.len();
-    let gram = nalgebra::DMatrix::from_fn(m, m, |i, j| inner(differences[i], differences[j]));
-    let scale = (0..m).map(|i| gram[(i, i)]).fold(0.0, f64::max);
-    if !(scale > 0.0 && scale.is_finite()) {
-        return None;
-    }
-    let regularized = gram + nalgebra::DMatrix::identity(m, m) * (1e-10 * scale);
-    let right = nalgebra::DVector::from_fn(m, |i, _| inner(differences[i], residual));
-    let gamma = regularized.cholesky()?.solve(&right);
-    gamma
-        .iter()
-        .all(|g| g.is_finite())
-        .then(|| gamma.iter().copied().collect())
-}
 
 fn column(values: &[f64]) -> Mat<f64> {
     Mat::from_fn(values.len(), 1, |i, _| values[i])
@@ -193,6 +101,7 @@ impl LuSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::numerics::sparse::{from_triplets, mul_transpose_vec, mul_vec};
 
     #[test]
     fn cholesky_and_lu_solve_small_systems_and_refactorize() {
