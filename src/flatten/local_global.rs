@@ -9,14 +9,19 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use super::geometry::{invariants_to_jacobian, SurfaceFrames};
-use super::sparse::{CholeskyVariant, Factor, SymmetricPattern};
-use crate::numerics::FreeDofs;
+use crate::numerics::{
+    parallelism_for, CholeskyVariant, FactorParams, FreeDofs, Storage, SymmetricFactor,
+    SymmetricPattern,
+};
+use faer::Par;
 
 /// A local/global solver bound to one surface, its Laplacian factorized once.
 #[derive(Debug)]
 pub struct LocalGlobalSolver<'a> {
     frames: &'a SurfaceFrames,
-    factor: Factor,
+    factor: SymmetricFactor,
+    /// Parallelism of the factorization and its solves.
+    par: Par,
     free: FreeDofs,
     pinned_vertex: usize,
     /// L[free, pinned] column: moves the pinned vertex's contribution to the right side.
@@ -42,9 +47,8 @@ impl<'a> LocalGlobalSolver<'a> {
     pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, String> {
         let pinned_vertex = frames.faces.first().ok_or("the mesh has no faces")?[0];
         let free = FreeDofs::new(vertex_count, |v| v != pinned_vertex);
-        let elements: Vec<Vec<usize>> = frames.faces.iter().map(|f| f.to_vec()).collect();
-        let pattern =
-            SymmetricPattern::with_variant(&free, &elements, CholeskyVariant::Simplicial)?;
+        let elements: Vec<_> = frames.faces.iter().map(|f| free.of_element(f)).collect();
+        let pattern = SymmetricPattern::new(free.count(), &elements, Storage::Lower);
         let mut values = pattern.zero_values();
         let mut pinned_coupling = vec![0.0; free.count()];
         for (f, face) in frames.faces.iter().enumerate() {
@@ -59,12 +63,20 @@ impl<'a> LocalGlobalSolver<'a> {
             }
         }
         // A vertex without faces or a second component makes this singular: say so.
-        let factor = pattern
-            .factorize(&values)
+        let par = parallelism_for(free.count());
+        let params = FactorParams {
+            variant: CholeskyVariant::Simplicial,
+            rhs_columns: 2,
+            max_parallelism: par,
+        };
+        let mut factor = SymmetricFactor::new(&pattern, &params).map_err(|e| e.to_string())?;
+        factor
+            .llt(&values, par)
             .map_err(|e| format!("{e} (is the mesh one connected piece?)"))?;
         Ok(LocalGlobalSolver {
             frames,
             factor,
+            par,
             free,
             pinned_vertex,
             pinned_coupling,
@@ -113,27 +125,7 @@ impl<'a> LocalGlobalSolver<'a> {
         let mut accepted_energy = f64::INFINITY;
         let mut accelerated = false;
         loop {
-            // Local step: nearest matrix with the target singular values, same singular
-            // vectors (and the orientation-preserving one when the face is flipped). The
-            // singular values and energy of the current plate come out of the same pass.
-            let local: Vec<((f64, f64), [f64; 4])> = (0..frames.face_count())
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|f| {
-                    let [e, h, ff, g] = frames.invariants(f, plate);
-                    let q = (e * e + h * h).sqrt();
-                    let r = (ff * ff + g * g).sqrt();
-                    let (ce, ch) = if q > 0.0 { (e / q, h / q) } else { (1.0, 0.0) };
-                    let (cf, cg) = if r > 0.0 { (ff / r, g / r) } else { (1.0, 0.0) };
-                    let target = invariants_to_jacobian([
-                        half_sum * ce,
-                        half_sum * ch,
-                        half_diff * cf,
-                        half_diff * cg,
-                    ]);
-                    ((q + r, q - r), target)
-                })
-                .collect();
+            let local = self.local_step(plate, half_sum, half_diff);
             if memory > 0 {
                 let energy: f64 = local
                     .iter()
@@ -167,24 +159,7 @@ impl<'a> LocalGlobalSolver<'a> {
                 break;
             }
             previous = Some(current);
-            // Global step: L x = Σ_f A_f ∇φ_i · T_f row, per coordinate.
-            let pinned = plate[self.pinned_vertex];
-            for r in 0..n_free {
-                rhs[(r, 0)] = -self.pinned_coupling[r] * pinned.x;
-                rhs[(r, 1)] = -self.pinned_coupling[r] * pinned.y;
-            }
-            for (f, face) in frames.faces.iter().enumerate() {
-                let [a, b, c, d] = local[f].1;
-                let area = frames.areas[f];
-                for (k, &v) in face.iter().enumerate() {
-                    if let Some(r) = self.free.get(v) {
-                        let g = frames.grads[f][k];
-                        rhs[(r, 0)] += area * (a * g.x + b * g.y);
-                        rhs[(r, 1)] += area * (c * g.x + d * g.y);
-                    }
-                }
-            }
-            self.factor.solve_in_place(rhs.as_mut());
+            self.global_step(plate, &local, &mut rhs);
             report.iterations += 1;
             if memory == 0 {
                 for (v, p) in plate.iter_mut().enumerate() {
@@ -207,6 +182,64 @@ impl<'a> LocalGlobalSolver<'a> {
             accelerated = anderson.extrapolate(plate, &plain_image);
         }
         report
+    }
+
+    /// Local step: per face, the nearest matrix with the singular values (`half_sum` ±
+    /// `half_diff`), same singular vectors (and the orientation-preserving one when the face
+    /// is flipped), with the face's current singular values (big, small), from one pass.
+    fn local_step(
+        &self,
+        plate: &[Vector2<f64>],
+        half_sum: f64,
+        half_diff: f64,
+    ) -> Vec<((f64, f64), [f64; 4])> {
+        let frames = self.frames;
+        (0..frames.face_count())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|f| {
+                let [e, h, ff, g] = frames.invariants(f, plate);
+                let q = (e * e + h * h).sqrt();
+                let r = (ff * ff + g * g).sqrt();
+                let (ce, ch) = if q > 0.0 { (e / q, h / q) } else { (1.0, 0.0) };
+                let (cf, cg) = if r > 0.0 { (ff / r, g / r) } else { (1.0, 0.0) };
+                let target = invariants_to_jacobian([
+                    half_sum * ce,
+                    half_sum * ch,
+                    half_diff * cf,
+                    half_diff * cg,
+                ]);
+                ((q + r, q - r), target)
+            })
+            .collect()
+    }
+
+    /// Global step: solves L x = Σ_f A_f ∇φ_i · T_f row for the local step's targets, per
+    /// coordinate, into `rhs` (free unknowns × 2).
+    fn global_step(
+        &mut self,
+        plate: &[Vector2<f64>],
+        local: &[((f64, f64), [f64; 4])],
+        rhs: &mut Mat<f64>,
+    ) {
+        let frames = self.frames;
+        let pinned = plate[self.pinned_vertex];
+        for r in 0..self.pinned_coupling.len() {
+            rhs[(r, 0)] = -self.pinned_coupling[r] * pinned.x;
+            rhs[(r, 1)] = -self.pinned_coupling[r] * pinned.y;
+        }
+        for (f, face) in frames.faces.iter().enumerate() {
+            let [a, b, c, d] = local[f].1;
+            let area = frames.areas[f];
+            for (k, &v) in face.iter().enumerate() {
+                if let Some(r) = self.free.get(v) {
+                    let g = frames.grads[f][k];
+                    rhs[(r, 0)] += area * (a * g.x + b * g.y);
+                    rhs[(r, 1)] += area * (c * g.x + d * g.y);
+                }
+            }
+        }
+        self.factor.solve_in_place(rhs.as_mut(), self.par);
     }
 }
 

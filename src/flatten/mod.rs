@@ -16,7 +16,6 @@
 pub mod geometry;
 pub mod local_global;
 mod smoothing;
-mod sparse;
 pub mod tutte;
 
 use std::time::Instant;
@@ -190,18 +189,9 @@ fn check_options(lambda1: f64, lambda2: f64, options: &FlattenOptions) -> Result
     Ok(())
 }
 
-/// Flattens `target` (prepared: scaled to the width and subdivided; `topology` built from
-/// its faces) into a plate whose in-plane shrinkage by (λ1 along θ1, λ2 across) reproduces
-/// the target's metric as closely as possible (METHOD.md §2).
-pub fn flatten(
-    target: &TriMesh,
-    topology: &Topology,
-    lambda1: f64,
-    lambda2: f64,
-    options: &FlattenOptions,
-) -> Result<Flattening> {
-    check_options(lambda1, lambda2, options)?;
-    let start = Instant::now();
+/// Rejects a target without faces, with non-finite positions or with faces that refer to
+/// missing vertices.
+fn check_target(target: &TriMesh) -> Result<()> {
     let positions = &target.positions;
     if target.faces.is_empty() || positions.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(Error::computation(
@@ -215,20 +205,32 @@ pub fn flatten(
             "a face refers to a missing vertex",
         ));
     }
-    let frames = SurfaceFrames::new(positions, &target.faces)
-        .map_err(|f| Error::computation(STAGE, format!("face {} has zero area", f + 1)))?;
-    let mut loops = topology.clone();
-    loops.sort_loops_by_length(|a, b| (positions[a] - positions[b]).norm());
-    if loops.boundary_loops.is_empty() {
-        return Err(Error::computation(
-            STAGE,
-            "the target is closed (no boundary loop): it cannot be flattened",
-        ));
-    }
+    Ok(())
+}
 
-    let mut timings = FlattenTimings::default();
-    let mut iterations = FlattenIterations::default();
+/// Timings and iteration counts the flattening steps add to.
+#[derive(Default)]
+struct Counters {
+    timings: FlattenTimings,
+    iterations: FlattenIterations,
+}
 
+/// The plate of the local/global stages: Tutte embedding, isometric ARAP, then the
+/// anisotropic local/global solve for `lambdas` (λ1, λ2) up to the Newton hand-off,
+/// centred and aligned.
+fn local_global_plate(
+    target: &TriMesh,
+    frames: &SurfaceFrames,
+    loops: &Topology,
+    (lambda1, lambda2): (f64, f64),
+    options: &FlattenOptions,
+    counters: &mut Counters,
+) -> Result<Vec<Vector2<f64>>> {
+    let positions = &target.positions;
+    let Counters {
+        timings,
+        iterations,
+    } = counters;
     let t = Instant::now();
     let mut plate = tutte::tutte_embedding(positions, &target.faces, &loops.boundary_loops)
         .map_err(|e| Error::computation(STAGE, format!("Tutte embedding: {e}")))?;
@@ -269,8 +271,26 @@ pub fn flatten(
     iterations.anisotropic_converged = aniso.converged;
     timings.anisotropic_s = t.elapsed().as_secs_f64();
     center_and_align(positions, &mut plate);
+    Ok(plate)
+}
 
-    iterations.newton_converged = true;
+/// The Newton stages after the local/global ones, on `plate` in place: finishing the
+/// anisotropic map (distortion only, when the hand-off tolerance is looser than the
+/// tolerance), then the smoothing (when wD > 0).
+fn newton_stages(
+    target: &TriMesh,
+    topology: &Topology,
+    frames: &SurfaceFrames,
+    plate: &mut [Vector2<f64>],
+    (lambda1, lambda2): (f64, f64),
+    options: &FlattenOptions,
+    counters: &mut Counters,
+) -> Result<()> {
+    let positions = &target.positions;
+    let Counters {
+        timings,
+        iterations,
+    } = counters;
     // Newton, first finishing the anisotropic step (distortion only, as converged
     // local/global would), then the smoothing from that converged map, as the reference
     // orders them.
@@ -305,7 +325,7 @@ pub fn flatten(
         );
         let newton = energy
             .minimize(
-                &mut plate,
+                plate,
                 options.newton_tolerance,
                 options.max_newton_iterations,
             )
@@ -322,6 +342,54 @@ pub fn flatten(
             iterations.anisotropic_converged = newton.converged;
         }
     }
+
+    Ok(())
+}
+
+/// Flattens `target` (prepared: scaled to the width and subdivided; `topology` built from
+/// its faces) into a plate whose in-plane shrinkage by (λ1 along θ1, λ2 across) reproduces
+/// the target's metric as closely as possible (METHOD.md §2).
+pub fn flatten(
+    target: &TriMesh,
+    topology: &Topology,
+    lambda1: f64,
+    lambda2: f64,
+    options: &FlattenOptions,
+) -> Result<Flattening> {
+    check_options(lambda1, lambda2, options)?;
+    let start = Instant::now();
+    let positions = &target.positions;
+    check_target(target)?;
+    let frames = SurfaceFrames::new(positions, &target.faces)
+        .map_err(|f| Error::computation(STAGE, format!("face {} has zero area", f + 1)))?;
+    let mut loops = topology.clone();
+    loops.sort_loops_by_length(|a, b| (positions[a] - positions[b]).norm());
+    if loops.boundary_loops.is_empty() {
+        return Err(Error::computation(
+            STAGE,
+            "the target is closed (no boundary loop): it cannot be flattened",
+        ));
+    }
+
+    let mut counters = Counters::default();
+    let mut plate = local_global_plate(
+        target,
+        &frames,
+        &loops,
+        (lambda1, lambda2),
+        options,
+        &mut counters,
+    )?;
+    counters.iterations.newton_converged = true;
+    newton_stages(
+        target,
+        topology,
+        &frames,
+        &mut plate,
+        (lambda1, lambda2),
+        options,
+        &mut counters,
+    )?;
 
     // Final scale: the plate's largest extent is the width; the target follows.
     let extent = plate_extent(&plate);
@@ -353,6 +421,10 @@ pub fn flatten(
             "the plate has non-finite positions",
         ));
     }
+    let Counters {
+        mut timings,
+        iterations,
+    } = counters;
     timings.total_s = start.elapsed().as_secs_f64();
     Ok(Flattening {
         target: scaled,

@@ -26,8 +26,11 @@ use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector2, Vector4};
 use rayon::prelude::*;
 
 use super::geometry::{singular_values, SurfaceFrames};
-use super::sparse::SymmetricPattern;
-use crate::numerics::FreeDofs;
+use crate::numerics::{
+    parallelism_for, CholeskyVariant, FactorParams, FreeDofs, Storage, SymmetricFactor,
+    SymmetricPattern,
+};
+use faer::Par;
 
 /// Maps a face's six plate coordinates (x0, y0, x1, y1, x2, y2) to `[E, H, F, G]`.
 type InvariantMap = SMatrix<f64, 4, 6>;
@@ -369,9 +372,9 @@ impl<'a> SmoothingEnergy<'a> {
                 for j in 0..6 {
                     let product = pf[i] * pg[j];
                     for slot in [slots[i * 12 + 6 + j], slots[(6 + j) * 12 + i]] {
-                        if slot != usize::MAX {
-                            out.exact[slot] += exact_c * product;
-                            out.projected[slot] += projected_c * product;
+                        if slot != u32::MAX {
+                            out.exact[slot as usize] += exact_c * product;
+                            out.projected[slot as usize] += projected_c * product;
                         }
                     }
                 }
@@ -383,14 +386,14 @@ impl<'a> SmoothingEnergy<'a> {
     /// Newton decrement −gᵀd/2.
     fn solve_direction(
         &self,
-        factor: &mut super::sparse::Factor,
+        factor: &mut SymmetricFactor,
         assembled: &Assembled,
         direction: &mut [f64],
     ) -> f64 {
         for (d, g) in direction.iter_mut().zip(&assembled.gradient) {
             *d = -g;
         }
-        factor.solve_slice_in_place(direction);
+        factor.solve_slice_in_place(direction, parallelism_for(factor.dimension()));
         let slope: f64 = assembled
             .gradient
             .iter()
@@ -427,13 +430,13 @@ impl<'a> SmoothingEnergy<'a> {
                 [2 * a, 2 * a + 1, 2 * b, 2 * b + 1, 2 * c, 2 * c + 1]
             })
             .collect();
-        let mut elements: Vec<Vec<usize>> = face_unknowns.iter().map(|u| u.to_vec()).collect();
+        let mut elements: Vec<_> = face_unknowns.iter().map(|u| free.of_element(u)).collect();
         for &(f, g, _) in &self.edge_terms {
             let mut unknowns = face_unknowns[f].to_vec();
             unknowns.extend(face_unknowns[g]);
-            elements.push(unknowns);
+            elements.push(free.of_element(&unknowns));
         }
-        let pattern = SymmetricPattern::new(&free, &elements)?;
+        let pattern = SymmetricPattern::new(free.count(), &elements, Storage::Lower);
         Ok(NewtonSystem {
             pattern,
             free,
@@ -450,11 +453,15 @@ impl<'a> SmoothingEnergy<'a> {
         tolerance: f64,
         max_iterations: usize,
     ) -> Result<NewtonReport, String> {
-        let frames = self.frames;
         let system = self.newton_system(plate)?;
         let pattern = &system.pattern;
-        let free = &system.free;
-        let mut factor = pattern.new_factor()?;
+        let par = parallelism_for(system.free.count());
+        let params = FactorParams {
+            variant: CholeskyVariant::Supernodal,
+            rhs_columns: 2,
+            max_parallelism: par,
+        };
+        let mut factor = SymmetricFactor::new(pattern, &params).map_err(|e| e.to_string())?;
         let mut assembled = Assembled {
             gradient: vec![0.0; system.free.count()],
             exact: pattern.zero_values(),
@@ -472,11 +479,18 @@ impl<'a> SmoothingEnergy<'a> {
             converged: false,
             stalled: false,
         };
-        let mut shift_scale = 1e-10;
+        // Convergence is relative to the energy: its scale depends on wD and on how far the
+        // target is from developable.
+        let converged = |decrement: f64, energy: f64| {
+            decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE)
+        };
+        let mut blend = Blend {
+            beta: 0.0,
+            floor: 0.0,
+            shift_scale: 1e-10,
+        };
         let mut previous_energy = energy;
         let mut stagnant_steps = 0;
-        let mut beta: f64 = 0.0;
-        let mut beta_floor: f64 = 0.0;
         let mut start = plate.to_vec();
         // The factor of the last Newton matrix stays usable for the next iterate: after a
         // full step it tests convergence there (saving the factorization that would only
@@ -485,7 +499,7 @@ impl<'a> SmoothingEnergy<'a> {
         // for as long as those steps are taken in full.
         let mut stale_usable = false;
         while report.iterations < max_iterations {
-            let chord = stale_usable && beta_floor > 0.0 && beta <= beta_floor;
+            let chord = stale_usable && blend.floor > 0.0 && blend.beta <= blend.floor;
             let mut fresh = true;
             let mut factorization_failed = false;
             let near_tolerance =
@@ -496,7 +510,7 @@ impl<'a> SmoothingEnergy<'a> {
                 if !decrement.is_finite() {
                     return Err("Newton direction is not finite".into());
                 }
-                if decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
+                if converged(decrement, energy) {
                     report.decrement = decrement;
                     report.converged = true;
                     break;
@@ -507,102 +521,36 @@ impl<'a> SmoothingEnergy<'a> {
                 }
             }
             if fresh {
-                // Newton matrix (1 − β)·exact + β·projected: β = 0 is the exact Hessian
-                // (quadratic convergence near the optimum), β = 1 the sum of PSD-projected
-                // element Hessians with a gauge shift raised until it factorizes. β adapts
-                // across iterations: it grows when the matrix does not factorize or the step
-                // had to be cut, and shrinks after full steps, so the exact Hessian takes
-                // over near the optimum.
                 self.assemble(plate, &system, &mut assembled, true);
-                loop {
-                    for ((m, e), p) in matrix
-                        .iter_mut()
-                        .zip(&assembled.exact)
-                        .zip(&assembled.projected)
-                    {
-                        *m = e + beta * (p - e);
-                    }
-                    let scale = pattern.mean_diagonal(&matrix).abs().max(f64::MIN_POSITIVE);
-                    let shift = if beta >= 1.0 { shift_scale } else { 1e-10 };
-                    pattern.shift_diagonal(&mut matrix, shift * scale);
-                    if factor.refactorize(&matrix).is_ok() {
-                        break;
-                    }
-                    factorization_failed = true;
-                    if beta >= 1.0 {
-                        if shift_scale > 1.0 {
-                            return Err("the Newton matrix cannot be factorized".into());
-                        }
-                        shift_scale *= 100.0;
-                    } else if report.iterations == 0 {
-                        // Nothing is known about this energy yet: rather than climbing the
-                        // blend ladder (a failed factorization per rung), take the projected
-                        // matrix, which is where the ladder ends on every mesh measured.
-                        beta = 1.0;
-                    } else {
-                        beta = raise_blend(beta);
-                    }
-                }
+                let first = report.iterations == 0;
+                factorization_failed =
+                    blend.factorize(pattern, &assembled, &mut matrix, &mut factor, par, first)?;
                 report.decrement = self.solve_direction(&mut factor, &assembled, &mut direction);
                 if !report.decrement.is_finite() {
                     return Err("Newton direction is not finite".into());
                 }
-                // Relative to the energy: its scale depends on wD and on how far the target
-                // is from developable.
-                if report.decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE) {
+                if converged(report.decrement, energy) {
                     report.converged = true;
                     break;
                 }
             }
             let slope = -2.0 * report.decrement;
-            // Backtracking: sufficient decrease and no face turned over.
             start.copy_from_slice(plate);
-            let mut step = 1.0;
-            let mut accepted = false;
-            for _ in 0..50 {
-                for (v, p) in plate.iter_mut().enumerate() {
-                    let dx = free.get(2 * v).map_or(0.0, |r| direction[r]);
-                    let dy = free.get(2 * v + 1).map_or(0.0, |r| direction[r]);
-                    *p = start[v] + step * Vector2::new(dx, dy);
-                }
-                let no_flip = (0..frames.face_count())
-                    .into_par_iter()
-                    .with_min_len(512)
-                    .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0);
-                if no_flip {
-                    let trial = self.energy(plate);
-                    if trial <= energy + 1e-4 * step * slope {
-                        energy = trial;
-                        accepted = true;
-                        break;
-                    }
-                }
-                step *= 0.5;
-            }
+            let accepted = self.backtrack(plate, &start, &direction, &system.free, energy, slope);
             report.iterations += 1;
-            stale_usable = accepted && step == 1.0;
-            if !fresh {
+            stale_usable = accepted.is_some_and(|(step, _)| step == 1.0);
+            let Some((step, trial_energy)) = accepted else {
+                plate.copy_from_slice(&start);
                 // A chord step that had to be cut: the next iteration refactorizes (and the
                 // blend is left as it was, it was not what failed).
-                if !accepted {
-                    plate.copy_from_slice(&start);
-                }
-                continue;
-            }
-            if !accepted {
-                plate.copy_from_slice(&start);
-                // The local model is poor (a face about to turn over, or round-off): move
-                // towards the projected Hessian, then towards gradient descent by raising the
-                // shift; stop when that fails too.
-                if beta < 1.0 {
-                    beta = raise_blend(beta);
-                    continue;
-                }
-                if shift_scale >= 1e2 {
+                if fresh && !blend.after_rejected_step() {
                     report.stalled = true;
                     break;
                 }
-                shift_scale = (shift_scale * 1e3).min(1e2);
+                continue;
+            };
+            energy = trial_energy;
+            if !fresh {
                 continue;
             }
             if previous_energy - energy <= 1e-9 * previous_energy.abs() {
@@ -615,29 +563,147 @@ impl<'a> SmoothingEnergy<'a> {
                 stagnant_steps = 0;
             }
             previous_energy = energy;
-            // A successful step means the shift can relax again; a full step means the model
-            // is good and can come closer to the exact Hessian, a cut one that it is not.
-            shift_scale = (shift_scale * 0.1).max(1e-10);
-            if step == 1.0 && factorization_failed {
-                // A smaller blend failed to factorize in this very iteration: retrying it
-                // right away would most likely fail again (a wasted factorization).
-            } else if step == 1.0 {
-                beta = if beta <= min_blend() {
-                    beta_floor
-                } else {
-                    beta / 4.0
-                };
-            } else if step < 0.25 {
-                if beta <= 0.0 {
-                    // The exact Hessian factorized but its step had to be cut: it is not
-                    // trusted again (on the face mesh it keeps giving 1e-4 steps).
-                    beta_floor = min_blend();
-                }
-                beta = raise_blend(beta);
-            }
+            blend.after_step(step, factorization_failed);
         }
         report.final_energy = energy;
         Ok(report)
+    }
+
+    /// Backtracking from `start` along the free-unknown `direction`, whose slope at the
+    /// energy `energy` is `slope` < 0: sufficient decrease and no face turned over, at most
+    /// 50 halvings from length 1. Leaves `plate` at the accepted trial and returns its
+    /// (length, energy); None when no trial passes (`plate` is then at the last one).
+    fn backtrack(
+        &self,
+        plate: &mut [Vector2<f64>],
+        start: &[Vector2<f64>],
+        direction: &[f64],
+        free: &FreeDofs,
+        energy: f64,
+        slope: f64,
+    ) -> Option<(f64, f64)> {
+        let mut step = 1.0;
+        for _ in 0..50 {
+            for (v, p) in plate.iter_mut().enumerate() {
+                let dx = free.get(2 * v).map_or(0.0, |r| direction[r]);
+                let dy = free.get(2 * v + 1).map_or(0.0, |r| direction[r]);
+                *p = start[v] + step * Vector2::new(dx, dy);
+            }
+            let no_flip = (0..self.frames.face_count())
+                .into_par_iter()
+                .with_min_len(512)
+                .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0);
+            if no_flip {
+                let trial = self.energy(plate);
+                if trial <= energy + 1e-4 * step * slope {
+                    return Some((step, trial));
+                }
+            }
+            step *= 0.5;
+        }
+        None
+    }
+}
+
+/// The Newton matrix of [`SmoothingEnergy::minimize`], (1 − β)·exact + β·projected: β = 0 is
+/// the exact Hessian (quadratic convergence near the optimum), β = 1 the sum of PSD-projected
+/// element Hessians with a gauge shift raised until it factorizes. β adapts across
+/// iterations: it grows when the matrix does not factorize or the step had to be cut, and
+/// shrinks after full steps, so the exact Hessian takes over near the optimum.
+struct Blend {
+    beta: f64,
+    /// Smallest β once the exact Hessian has been found untrustworthy (0 until then).
+    floor: f64,
+    /// Gauge shift at β = 1, relative to the mean diagonal.
+    shift_scale: f64,
+}
+
+impl Blend {
+    /// Factorizes the blended matrix of `assembled` plus its shift into `factor` (`matrix`
+    /// is the scratch it is built in), raising β (at the `first` iteration straight to 1) or
+    /// the shift until it factorizes. True when a factorization failed on the way; an error
+    /// when even the largest shift fails.
+    fn factorize(
+        &mut self,
+        pattern: &SymmetricPattern,
+        assembled: &Assembled,
+        matrix: &mut [f64],
+        factor: &mut SymmetricFactor,
+        par: Par,
+        first: bool,
+    ) -> Result<bool, String> {
+        let mut failed = false;
+        loop {
+            for ((m, e), p) in matrix
+                .iter_mut()
+                .zip(&assembled.exact)
+                .zip(&assembled.projected)
+            {
+                *m = e + self.beta * (p - e);
+            }
+            let scale = pattern.mean_diagonal(matrix).abs().max(f64::MIN_POSITIVE);
+            let shift = if self.beta >= 1.0 {
+                self.shift_scale
+            } else {
+                1e-10
+            };
+            pattern.shift_diagonal(matrix, shift * scale);
+            if factor.llt(matrix, par).is_ok() {
+                return Ok(failed);
+            }
+            failed = true;
+            if self.beta >= 1.0 {
+                if self.shift_scale > 1.0 {
+                    return Err("the Newton matrix cannot be factorized".into());
+                }
+                self.shift_scale *= 100.0;
+            } else if first {
+                // Nothing is known about this energy yet: rather than climbing the blend
+                // ladder (a failed factorization per rung), take the projected matrix, which
+                // is where the ladder ends on every mesh measured.
+                self.beta = 1.0;
+            } else {
+                self.beta = raise_blend(self.beta);
+            }
+        }
+    }
+
+    /// After a step of length `step` was accepted: the shift relaxes; a full step brings the
+    /// matrix closer to the exact Hessian, a much shortened one moves it away.
+    fn after_step(&mut self, step: f64, factorization_failed: bool) {
+        self.shift_scale = (self.shift_scale * 0.1).max(1e-10);
+        if step == 1.0 && factorization_failed {
+            // A smaller blend failed to factorize in this very iteration: retrying it right
+            // away would most likely fail again (a wasted factorization).
+        } else if step == 1.0 {
+            self.beta = if self.beta <= min_blend() {
+                self.floor
+            } else {
+                self.beta / 4.0
+            };
+        } else if step < 0.25 {
+            if self.beta <= 0.0 {
+                // The exact Hessian factorized but its step had to be cut: it is not trusted
+                // again.
+                self.floor = min_blend();
+            }
+            self.beta = raise_blend(self.beta);
+        }
+    }
+
+    /// After no step was accepted (the local model is poor: a face about to turn over, or
+    /// round-off): towards the projected Hessian, then towards gradient descent by raising
+    /// the shift. False when there is nothing left to raise.
+    fn after_rejected_step(&mut self) -> bool {
+        if self.beta < 1.0 {
+            self.beta = raise_blend(self.beta);
+            return true;
+        }
+        if self.shift_scale >= 1e2 {
+            return false;
+        }
+        self.shift_scale = (self.shift_scale * 1e3).min(1e2);
+        true
     }
 }
 

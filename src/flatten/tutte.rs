@@ -6,8 +6,10 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::geometry::SurfaceFrames;
-use super::sparse::SymmetricPattern;
-use crate::numerics::FreeDofs;
+use crate::numerics::{
+    parallelism_for, CholeskyVariant, FactorError, FactorParams, FreeDofs, Storage,
+    SymmetricFactor, SymmetricPattern,
+};
 
 /// Why a Tutte embedding could not be computed.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,7 +19,7 @@ pub enum TutteError {
     /// A face (index in the mesh, or ≥ face count for a hole-filling face) has no area.
     DegenerateFace(usize),
     /// The harmonic system could not be factorized.
-    Solver(String),
+    Solver(FactorError),
 }
 
 impl std::fmt::Display for TutteError {
@@ -78,8 +80,8 @@ pub fn tutte_embedding(
     if free_count == 0 {
         return Ok(plate[..positions.len()].to_vec());
     }
-    let elements: Vec<Vec<usize>> = all_faces.iter().map(|f| f.to_vec()).collect();
-    let pattern = SymmetricPattern::new(&free, &elements).map_err(TutteError::Solver)?;
+    let elements: Vec<_> = all_faces.iter().map(|f| free.of_element(f)).collect();
+    let pattern = SymmetricPattern::new(free_count, &elements, Storage::Lower);
     let mut values = pattern.zero_values();
     // Right-hand side: −L_free,pinned · x_pinned, per coordinate.
     let mut rhs = faer::Mat::<f64>::zeros(free_count, 2);
@@ -99,8 +101,15 @@ pub fn tutte_embedding(
             }
         }
     }
-    let mut factor = pattern.factorize(&values).map_err(TutteError::Solver)?;
-    factor.solve_in_place(rhs.as_mut());
+    let par = parallelism_for(free_count);
+    let params = FactorParams {
+        variant: CholeskyVariant::Supernodal,
+        rhs_columns: 2,
+        max_parallelism: par,
+    };
+    let mut factor = SymmetricFactor::new(&pattern, &params).map_err(TutteError::Solver)?;
+    factor.llt(&values, par).map_err(TutteError::Solver)?;
+    factor.solve_in_place(rhs.as_mut(), par);
     for v in 0..n {
         if let Some(r) = free.get(v) {
             plate[v] = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);

@@ -11,17 +11,13 @@
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
 //! symmetrically to unit diagonal before factorizing; one solve gives the step.
 
-use crate::numerics::SparseMatrix;
+use crate::numerics::{FactorParams, SparseMatrix, SymmetricFactor};
 use crate::{Error, Result};
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LdltRef, SymbolicCholesky, SymmetricOrdering,
-};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-
-use faer::{Conj, Par, Side};
+use faer::sparse::SymbolicSparseColMatRef;
+use faer::Par;
 use rayon::prelude::*;
 
 /// Sparsity structure of the reduced system, fixed while the input patterns stay the same.
@@ -39,14 +35,11 @@ struct Structure {
     new_of_old: Vec<usize>,
     /// Position in the permuted lower triangle of each original entry.
     slot: Vec<usize>,
-    permuted_col_ptr: Vec<usize>,
-    permuted_row_idx: Vec<usize>,
-    /// Symbolic factorization of the permuted matrix in its own (identity) order: faer then
+    /// Factorization of the permuted matrix in its own (identity) order: faer then
     /// factorizes the values as they are assembled, without permuting them every step.
-    symbolic: SymbolicCholesky<usize>,
+    factor: SymmetricFactor,
     /// Dynamic-regularization signs in the permuted order (+ for θ, − for μ).
     signs: Vec<i8>,
-    scratch: MemBuffer,
 }
 
 /// Reduced KKT matrix in lower-triangular compressed columns with its factorization state.
@@ -60,7 +53,6 @@ pub struct KktSolver {
     scale: Vec<f64>,
     /// Scaled values in the permuted order (what is factorized).
     permuted: Vec<f64>,
-    factor: Vec<f64>,
     /// Inverse of 2M over the free coordinates (for recovering Δx).
     inv_mass: Vec<f64>,
     /// H over the free coordinates (for recovering Δx).
@@ -98,11 +90,65 @@ fn same_pattern(m: &SparseMatrix, pattern: &(Vec<usize>, Vec<usize>)) -> bool {
     m.symbolic().col_ptr() == pattern.0.as_slice() && m.symbolic().row_idx() == pattern.1.as_slice()
 }
 
+fn out_of_memory() -> Error {
+    Error::computation(
+        "inverse design",
+        "out of memory for the Gauss-Newton system",
+    )
+}
+
 fn analysis_error(what: impl std::fmt::Debug) -> Error {
     Error::computation(
         "inverse design",
         format!("symbolic analysis of the Gauss-Newton system failed: {what:?}"),
     )
+}
+
+/// Lower triangle (compressed columns, rows sorted) of the reduced matrix
+/// `[[R, Cᵀ], [C, −H(2M)⁻¹H]]`, θ first, then the free coordinates.
+fn reduced_pattern(
+    regularization: &SparseMatrix,
+    hessian_free: &SparseMatrix,
+    mixed_free: &SparseMatrix,
+) -> (Vec<usize>, Vec<usize>) {
+    let m = regularization.nrows();
+    let nf = hessian_free.nrows();
+    let dim = m + nf;
+    let mut col_ptr = Vec::with_capacity(dim + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for c in 0..m {
+        row_idx.extend(
+            column(regularization, c)
+                .map(|(r, _)| r)
+                .filter(|&r| r >= c),
+        );
+        row_idx.extend(column(mixed_free, c).map(|(r, _)| m + r));
+        col_ptr.push(row_idx.len());
+    }
+    // Rows i ≥ j of column j of H·H: those reached through some k of H's column j.
+    let mut seen = vec![false; nf];
+    let mut touched: Vec<usize> = Vec::new();
+    for j in 0..nf {
+        seen[j] = true;
+        touched.push(j);
+        for (k, _) in column(hessian_free, j) {
+            for (i, _) in column(hessian_free, k) {
+                if i > j && !seen[i] {
+                    seen[i] = true;
+                    touched.push(i);
+                }
+            }
+        }
+        touched.sort_unstable();
+        for &i in &touched {
+            row_idx.push(m + i);
+            seen[i] = false;
+        }
+        touched.clear();
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx)
 }
 
 impl Structure {
@@ -113,42 +159,8 @@ impl Structure {
         mixed_free: &SparseMatrix,
     ) -> Result<Self> {
         let m = regularization.nrows();
-        let nf = hessian_free.nrows();
-        let dim = m + nf;
-        let mut col_ptr = Vec::with_capacity(dim + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for c in 0..m {
-            row_idx.extend(
-                column(regularization, c)
-                    .map(|(r, _)| r)
-                    .filter(|&r| r >= c),
-            );
-            row_idx.extend(column(mixed_free, c).map(|(r, _)| m + r));
-            col_ptr.push(row_idx.len());
-        }
-        // Rows i ≥ j of column j of H·H: those reached through some k of H's column j.
-        let mut seen = vec![false; nf];
-        let mut touched: Vec<usize> = Vec::new();
-        for j in 0..nf {
-            seen[j] = true;
-            touched.push(j);
-            for (k, _) in column(hessian_free, j) {
-                for (i, _) in column(hessian_free, k) {
-                    if i > j && !seen[i] {
-                        seen[i] = true;
-                        touched.push(i);
-                    }
-                }
-            }
-            touched.sort_unstable();
-            for &i in &touched {
-                row_idx.push(m + i);
-                seen[i] = false;
-            }
-            touched.clear();
-            col_ptr.push(row_idx.len());
-        }
+        let dim = m + hessian_free.nrows();
+        let (col_ptr, row_idx) = reduced_pattern(regularization, hessian_free, mixed_free);
         let diagonal = (0..dim)
             .map(|j| (col_ptr[j]..col_ptr[j + 1]).find(|&p| row_idx[p] == j))
             .collect();
@@ -159,12 +171,7 @@ impl Structure {
         let mut old_of_new = vec![0usize; dim];
         let mut new_of_old = vec![0usize; dim];
         let amd_scratch = amd::order_maybe_unsorted_scratch::<usize>(dim, row_idx.len());
-        let mut amd_memory = MemBuffer::try_new(amd_scratch).map_err(|_| {
-            Error::computation(
-                "inverse design",
-                "out of memory for the Gauss-Newton system",
-            )
-        })?;
+        let mut amd_memory = MemBuffer::try_new(amd_scratch).map_err(|_| out_of_memory())?;
         amd::order_maybe_unsorted(
             &mut old_of_new,
             &mut new_of_old,
@@ -196,42 +203,16 @@ impl Structure {
             slot[p] = q;
             permuted_row_idx[q] = moved[p].0;
         }
-        // faer's symbolic analysis in the identity order reads the pattern as the upper
-        // triangle whatever side it is told: give it the transpose.
-        let mut upper_col_ptr = vec![0usize; dim + 1];
-        for &row in &permuted_row_idx {
-            upper_col_ptr[row + 1] += 1;
-        }
-        for j in 0..dim {
-            upper_col_ptr[j + 1] += upper_col_ptr[j];
-        }
-        let mut next = upper_col_ptr.clone();
-        let mut upper_row_idx = vec![0; permuted_row_idx.len()];
-        for col in 0..dim {
-            for &row in &permuted_row_idx[permuted_col_ptr[col]..permuted_col_ptr[col + 1]] {
-                upper_row_idx[next[row]] = col;
-                next[row] += 1;
-            }
-        }
-        let upper_pattern =
-            SymbolicSparseColMatRef::new_checked(dim, dim, &upper_col_ptr, None, &upper_row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            upper_pattern,
-            Side::Upper,
-            SymmetricOrdering::Identity,
-            Default::default(),
-        )
-        .map_err(analysis_error)?;
-        let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::rayon(0), Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
-        let scratch = MemBuffer::try_new(req).map_err(|_| {
-            Error::computation(
-                "inverse design",
-                "out of memory for the Gauss-Newton system",
-            )
-        })?;
+        let params = FactorParams {
+            max_parallelism: Par::rayon(0),
+            ..Default::default()
+        };
+        let factor =
+            SymmetricFactor::in_given_order(dim, permuted_col_ptr, permuted_row_idx, &params)
+                .map_err(|e| match e {
+                    crate::numerics::FactorError::OutOfMemory => out_of_memory(),
+                    e => analysis_error(e.to_string()),
+                })?;
         let signs = old_of_new
             .iter()
             .map(|&old| if old < m { 1 } else { -1 })
@@ -248,11 +229,8 @@ impl Structure {
             old_of_new,
             new_of_old,
             slot,
-            permuted_col_ptr,
-            permuted_row_idx,
-            symbolic,
+            factor,
             signs,
-            scratch,
         })
     }
 
@@ -266,6 +244,60 @@ impl Structure {
             && same_pattern(mixed_free, &self.inputs[1])
             && same_pattern(regularization, &self.inputs[2])
     }
+}
+
+/// Fills `values`, the reduced matrix's values in the coordinate columns (from `m` on, in
+/// `st`'s pattern), with −H(2M)⁻¹H's lower triangle; `inv_mass` is (2M)⁻¹'s diagonal.
+fn schur_values(
+    values: &mut [f64],
+    st: &Structure,
+    m: usize,
+    hessian_free: &SparseMatrix,
+    inv_mass: &[f64],
+) {
+    let nf = hessian_free.nrows();
+    // In parallel over blocks of columns: each block owns a contiguous run of values.
+    let blocks = (4 * rayon::current_num_threads()).clamp(1, nf.max(1));
+    let mut runs = Vec::with_capacity(blocks);
+    let mut rest = values;
+    let mut taken = st.col_ptr[m];
+    for b in 0..blocks {
+        let (first, last) = (b * nf / blocks, (b + 1) * nf / blocks);
+        let end = st.col_ptr[m + last];
+        let (run, tail) = rest.split_at_mut(end - taken);
+        runs.push((first..last, run));
+        rest = tail;
+        taken = end;
+    }
+    let (col_ptr, row_idx) = (&st.col_ptr, &st.row_idx);
+    let (h_col_ptr, h_row_idx, h_values) = (
+        hessian_free.symbolic().col_ptr(),
+        hessian_free.symbolic().row_idx(),
+        hessian_free.val(),
+    );
+    runs.into_par_iter().for_each(|(columns, run)| {
+        // A dense accumulator per block: every row a column touches is in the column's
+        // pattern, which also clears it.
+        let mut acc = vec![0.0; nf];
+        let mut out = run.iter_mut();
+        for j in columns {
+            for p in h_col_ptr[j]..h_col_ptr[j + 1] {
+                let k = h_row_idx[p];
+                let w = h_values[p] * inv_mass[k];
+                // H is symmetric: column k holds row k. Its rows are sorted, so the
+                // lower part (i ≥ j) is a suffix.
+                let rows = &h_row_idx[h_col_ptr[k]..h_col_ptr[k + 1]];
+                let first = h_col_ptr[k] + rows.partition_point(|&i| i < j);
+                for q in first..h_col_ptr[k + 1] {
+                    acc[h_row_idx[q]] -= h_values[q] * w;
+                }
+            }
+            for &i in &row_idx[col_ptr[m + j]..col_ptr[m + j + 1]] {
+                *out.next().expect("one value per pattern entry") = acc[i - m];
+                acc[i - m] = 0.0;
+            }
+        }
+    });
 }
 
 impl KktSolver {
@@ -290,9 +322,7 @@ impl KktSolver {
             .is_some_and(|st| st.fits(regularization, hessian_free, mixed_free))
         {
             self.structure = None;
-            let structure = Structure::new(regularization, hessian_free, mixed_free)?;
-            self.factor = vec![0.0; structure.symbolic.len_val()];
-            self.structure = Some(structure);
+            self.structure = Some(Structure::new(regularization, hessian_free, mixed_free)?);
         }
         let st = self.structure.as_mut().expect("built above");
 
@@ -308,50 +338,15 @@ impl KktSolver {
             );
             self.values.extend(column(mixed_free, c).map(|(_, v)| v));
         }
-        // In parallel over blocks of columns: each block owns a contiguous run of values.
         let mu_start = self.values.len();
         self.values.resize(st.row_idx.len(), 0.0);
-        let blocks = (4 * rayon::current_num_threads()).clamp(1, nf.max(1));
-        let mut runs = Vec::with_capacity(blocks);
-        let mut rest = &mut self.values[mu_start..];
-        let mut taken = mu_start;
-        for b in 0..blocks {
-            let (first, last) = (b * nf / blocks, (b + 1) * nf / blocks);
-            let end = st.col_ptr[m + last];
-            let (run, tail) = rest.split_at_mut(end - taken);
-            runs.push((first..last, run));
-            rest = tail;
-            taken = end;
-        }
-        let (col_ptr, row_idx, inv_mass) = (&st.col_ptr, &st.row_idx, &self.inv_mass);
-        let (h_col_ptr, h_row_idx, h_values) = (
-            hessian_free.symbolic().col_ptr(),
-            hessian_free.symbolic().row_idx(),
-            hessian_free.val(),
+        schur_values(
+            &mut self.values[mu_start..],
+            st,
+            m,
+            hessian_free,
+            &self.inv_mass,
         );
-        runs.into_par_iter().for_each(|(columns, run)| {
-            // A dense accumulator per block: every row a column touches is in the column's
-            // pattern, which also clears it.
-            let mut acc = vec![0.0; nf];
-            let mut out = run.iter_mut();
-            for j in columns {
-                for p in h_col_ptr[j]..h_col_ptr[j + 1] {
-                    let k = h_row_idx[p];
-                    let w = h_values[p] * inv_mass[k];
-                    // H is symmetric: column k holds row k. Its rows are sorted, so the
-                    // lower part (i ≥ j) is a suffix.
-                    let rows = &h_row_idx[h_col_ptr[k]..h_col_ptr[k + 1]];
-                    let first = h_col_ptr[k] + rows.partition_point(|&i| i < j);
-                    for q in first..h_col_ptr[k + 1] {
-                        acc[h_row_idx[q]] -= h_values[q] * w;
-                    }
-                }
-                for &i in &row_idx[col_ptr[m + j]..col_ptr[m + j + 1]] {
-                    *out.next().expect("one value per pattern entry") = acc[i - m];
-                    acc[i - m] = 0.0;
-                }
-            }
-        });
 
         self.scale = st
             .diagonal
@@ -376,37 +371,22 @@ impl KktSolver {
         self.parameters = m;
         self.hessian = Some(hessian_free.clone());
 
-        let mat = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(
-                dim,
-                dim,
-                &st.permuted_col_ptr,
-                None,
-                &st.permuted_row_idx,
-            ),
-            &self.permuted,
-        );
-        st.symbolic
-            .factorize_numeric_ldlt(
-                &mut self.factor,
-                mat,
-                Side::Lower,
+        st.factor
+            .ldlt(
+                &self.permuted,
                 LdltRegularization {
                     dynamic_regularization_signs: Some(&st.signs),
                     dynamic_regularization_delta: 1e-10,
                     dynamic_regularization_epsilon: 1e-14,
                 },
-                // Measured on the hat's system (21 M factor entries), on a pool thread: 0.39 s
-                // on both cores against 0.52 s on one (synthetic values, same structure). The
-                // solves stay sequential: in parallel they were slower.
+                // Two threads factorize the hat's system (21 M factor entries) faster than
+                // one; the solves stay sequential: in parallel they were slower.
                 Par::rayon(0),
-                MemStack::new(&mut st.scratch),
-                Default::default(),
             )
             .map_err(|e| {
                 Error::computation(
                     "inverse design",
-                    format!("the Gauss-Newton system could not be factorized: {e:?}"),
+                    format!("the Gauss-Newton system could not be factorized: {e}"),
                 )
             })?;
         Ok(())
@@ -419,12 +399,7 @@ impl KktSolver {
             let old = st.old_of_new[k];
             b[old] * self.scale[old]
         });
-        LdltRef::new(&st.symbolic, &self.factor).solve_in_place_with_conj(
-            Conj::No,
-            rhs.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut st.scratch),
-        );
+        st.factor.solve_in_place(rhs.as_mut(), Par::Seq);
         (0..self.dim)
             .map(|i| rhs[(st.new_of_old[i], 0)] * self.scale[i])
             .collect()

@@ -269,10 +269,9 @@ pub struct InverseOptions {
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
     /// less than this fraction of it (within `far_distance` of the target; farther,
-    /// `far_stall_fraction` applies). With the weak default regularization the last steps
-    /// creep along the θ2 limit: at 0.1 % the hat took 76 steps (98 s) for 0.223 / 1.048 %
-    /// and the saddle 103 (10 s) for 0.245 / 1.482 %; at 1 %, 44 steps (52 s) for
-    /// 0.226 / 1.068 % and 31 (3.0 s) for 0.265 / 1.996 %.
+    /// `far_stall_fraction` applies). A fraction in [0, 1); 0 never stalls. With the weak
+    /// default regularization the last steps only creep along the θ2 limit, so a tighter
+    /// fraction buys little accuracy for many more steps (`docs/benchmarks.md`).
     pub stall_fraction: f64,
     /// While the average vertex distance to the target
     /// ([`Objective::average_vertex_distance`], in the positions' unit) is above this, the
@@ -280,9 +279,8 @@ pub struct InverseOptions {
     /// from the target keeps improving slowly but usefully, one close to it only creeps
     /// along the θ2 limit. `f64::INFINITY`: always `stall_fraction`.
     pub far_distance: f64,
-    /// Stall fraction while farther than `far_distance`. Measured on a 100 × 8 mm saddle
-    /// (10 layers): the 1 % rule stopped it after 113 steps at 0.517 % average distance,
-    /// 0.1 % after 183 steps (15 s) at 0.475 %.
+    /// Stall fraction while farther than `far_distance` (same range as `stall_fraction`):
+    /// smaller, so that a plate still far from the target keeps going.
     pub far_stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
@@ -292,22 +290,19 @@ pub struct InverseOptions {
     /// on the undamped step.
     pub adaptive_damping: bool,
     /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
-    /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
-    /// of hundreds of iterations were mostly rejected afterwards; on the hat, 15 instead of
-    /// 30 gave the same steps 5 s sooner).
+    /// rejected: a trial that needs many more than an accepted one does (a few to a dozen)
+    /// is almost always rejected afterwards, so its solve is cut short.
     pub trial_iterations: usize,
     /// After convergence, re-solve the equilibrium from the target positions (what
     /// `simulate --init target.obj` does on the written plate) and, when that lands on
     /// another equilibrium, continue from it; at most this many times. The returned positions
     /// are always that last solve from the target (when this is not 0), so the reported
-    /// distance is the plate's. On the beetle the warm-started chain had drifted to a shape
-    /// that the solve from the target does not reach (0.59 % average distance along the
-    /// chain, 3.06 % re-simulated); three restarts reached 1.79 % but took 800 s.
+    /// distance is the plate's: a warm-started chain can drift to a shape that the solve from
+    /// the target does not reach. Each restart costs a further optimization run.
     pub target_restarts: usize,
     /// Memory of the Anderson acceleration of the Gauss-Newton iteration (0: off). Where the
     /// target is not reachable, Gauss-Newton misses the curvature of x(θ) weighted by the
-    /// residual and converges only linearly, with full steps (measured on the saddle: 23
-    /// steps, the decrement falling by 0.7 per step). While steps are full and undamped, the
+    /// residual and converges only linearly, with full steps. While steps are full and undamped, the
     /// next point is first tried at the Anderson extrapolation of the last steps; the plain
     /// line search runs only when that point does not lower the objective.
     pub anderson_memory: usize,
@@ -565,8 +560,8 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
 /// the shape change it predicts, ρ·ΔxᵀMΔx. Damping θ instead (2μ·Mθ, tried first) shortens
 /// every direction alike. The linearized equilibrium is least trusted where a small Δθ moves
 /// the shape far (a soft mode, the hat's brim): there the shape damping cuts the step most.
-/// Measured on the hat, with trials limited to stable equilibria: objective 2.63 after
-/// 255 s with the θ damping, 2.14 after 53 s with the shape damping.
+/// `shape_damping` ≥ 0 (0: the plain step). Errors: the model's derivatives, or no
+/// factorization of the equilibrium Hessian or of the KKT system.
 pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
@@ -751,10 +746,9 @@ const CHAIN_SEARCH_SOLVES: usize = 4;
 /// equilibrium than the chain's (a multistable plate), the last plate along the chain that the
 /// solve from the target still agrees with: a bisection over the chain's path, its steps
 /// joined by straight segments in θ, whose start is known to agree (θ2 = 0 or a previous solve
-/// from the target). Returns the plate at that θ with its equilibrium from the target. Measured on a
-/// 100 × 15 mm saddle at wM = wL = 1e-5: the chain reached E = 0.138, where the solve from the
-/// target landed at E = 1.09, and the optimization continued from there to a plate
-/// 1.21 % / 7.88 % from the target.
+/// from the target). Returns the plate at that θ with its equilibrium from the target, or
+/// `None` when the chain has fewer than two points or no probed point agrees; at most
+/// [`CHAIN_SEARCH_SOLVES`] equilibria are solved.
 fn last_verified_on_chain<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
@@ -897,6 +891,311 @@ pub struct StepReport {
     pub step_length: f64,
 }
 
+/// The Gauss-Newton iteration of [`optimize`]: the current plate and what the steps adapt.
+struct GaussNewton<'a, M: EquilibriumModel> {
+    model: &'a mut M,
+    objective: &'a Objective,
+    options: &'a InverseOptions,
+    theta: Vec<f64>,
+    x: Vec<f64>,
+    f: f64,
+    /// Objective after each accepted step, starting with the initial value.
+    history: Vec<f64>,
+    solvers: StepSolvers,
+    decrement: f64,
+    iterations: usize,
+    /// Shape damping ρ: the distance term's curvature is weighted by 1 + ρ in the step.
+    shape_damping: f64,
+    /// Scale below which a relaxed damping is dropped.
+    damping_unit: f64,
+    failed_searches: usize,
+    anderson: GaussNewtonAnderson,
+    previous_decrement: f64,
+    timings: InverseTimings,
+}
+
+/// The model's curvature along a step (per unit of θ mass): the shape part that the damping
+/// multiplies, what the damping adds, and the total.
+struct StepCurvature {
+    shape: f64,
+    damping: f64,
+    total: f64,
+}
+
+impl StepCurvature {
+    fn along(objective: &Objective, step: &GaussNewtonStep, shape_damping: f64) -> Self {
+        let shape = shape_curvature(objective, &step.dx, &step.dtheta);
+        let damping = shape_damping * shape;
+        StepCurvature {
+            shape,
+            damping,
+            total: model_curvature(objective, &step.dx, &step.dtheta) + damping,
+        }
+    }
+}
+
+/// A trial point that passed its line-search test.
+struct AcceptedTrial {
+    theta: Vec<f64>,
+    x: Vec<f64>,
+    f: f64,
+    /// Step length s along (Δθ, Δx).
+    length: f64,
+}
+
+impl<'a, M: EquilibriumModel> GaussNewton<'a, M> {
+    fn new(
+        model: &'a mut M,
+        objective: &'a Objective,
+        theta_start: &[f64],
+        x_start: &[f64],
+        options: &'a InverseOptions,
+    ) -> Result<Self> {
+        let theta = theta_start.to_vec();
+        let x = model.equilibrium(&theta, x_start)?;
+        let f = objective.value(&x, &theta);
+        Ok(GaussNewton {
+            model,
+            objective,
+            options,
+            theta,
+            x,
+            f,
+            history: vec![f],
+            solvers: StepSolvers::default(),
+            decrement: f64::INFINITY,
+            iterations: 0,
+            shape_damping: 0.0,
+            damping_unit: objective.w_mass.max(1e-12),
+            failed_searches: 0,
+            anderson: GaussNewtonAnderson::new(options.anderson_memory),
+            previous_decrement: f64::INFINITY,
+            timings: InverseTimings::default(),
+        })
+    }
+
+    fn plate(&self) -> Plate {
+        Plate {
+            theta: self.theta.clone(),
+            positions: self.x.clone(),
+            objective: self.f,
+        }
+    }
+
+    /// Steps from the current plate until convergence (true), a stall, a line search that
+    /// fails for good or the step cap. Every accepted plate is reported to `on_step` and
+    /// appended to `chain` as (θ, E).
+    fn run_chain(
+        &mut self,
+        chain: &mut Vec<(Vec<f64>, f64)>,
+        on_step: &mut impl FnMut(StepReport),
+    ) -> Result<bool> {
+        self.anderson.clear();
+        // Objectives since the last (re)start, for the stall test.
+        let mut recent = vec![self.f];
+        while self.iterations < self.options.max_iterations {
+            let step = self.step()?;
+            self.decrement = 0.5 * step.slope.abs();
+            if self.decrement < self.options.decrement_tolerance {
+                if self.shape_damping > 0.0 {
+                    // A damped step is short by construction: confirm with the true one.
+                    self.shape_damping = 0.0;
+                    continue;
+                }
+                return Ok(true);
+            }
+            let curvature = StepCurvature::along(self.objective, &step, self.shape_damping);
+            // Only the first step has no damping learnt from earlier steps to shorten it.
+            let first_length = if self.iterations == 0 {
+                first_trial_length(self.objective, &self.x, &step.dx)
+            } else {
+                1.0
+            };
+            let Some(accepted) = self.line_search(&step, curvature.damping, first_length) else {
+                if self.options.adaptive_damping && self.failed_searches < 3 {
+                    // Retry from here with a much shorter, more gradient-like step.
+                    self.failed_searches += 1;
+                    let shorter =
+                        damping_for_step_factor(curvature.total, curvature.damping, 1.0 / 1024.0);
+                    self.shape_damping = shape_damping_for(shorter, curvature.shape);
+                    continue;
+                }
+                break;
+            };
+            let length = accepted.length;
+            self.accept(&step, &curvature, first_length, accepted);
+            on_step(StepReport {
+                step: self.iterations,
+                objective: self.f,
+                decrement: self.decrement,
+                step_length: length,
+            });
+            recent.push(self.f);
+            chain.push((self.theta.clone(), self.f));
+            if self.stalled(&recent) {
+                break;
+            }
+        }
+        Ok(false)
+    }
+
+    /// The damped Gauss-Newton step at the current plate, timed.
+    fn step(&mut self) -> Result<GaussNewtonStep> {
+        let started = Instant::now();
+        let step = damped_gauss_newton_step(
+            self.model,
+            self.objective,
+            &self.x,
+            &self.theta,
+            self.shape_damping,
+            &mut self.solvers,
+        );
+        self.timings.steps_s += started.elapsed().as_secs_f64();
+        step
+    }
+
+    /// The Anderson extrapolation first (while steps are full and undamped), then the
+    /// backtracking search from `first_length` along the step; None when every trial failed.
+    fn line_search(
+        &mut self,
+        step: &GaussNewtonStep,
+        damping: f64,
+        first_length: f64,
+    ) -> Option<AcceptedTrial> {
+        // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing in
+        // older steps only slows it; extrapolate only once the decrement falls slowly.
+        let converging_linearly = self.decrement > 0.1 * self.previous_decrement;
+        self.previous_decrement = self.decrement;
+        let extrapolated = if damping == 0.0 && self.options.anderson_memory > 0 {
+            let entry = AndersonEntry {
+                theta: self.theta.clone(),
+                dtheta: step.dtheta.clone(),
+                x: self.x.clone(),
+                dx: step.dx.clone(),
+            };
+            let mass = &self.objective.parameter_mass;
+            self.anderson
+                .push_and_extrapolate(entry, mass, converging_linearly)
+        } else {
+            self.anderson.clear();
+            None
+        };
+        if let Some((theta, warm)) = extrapolated {
+            // At least the decrease the plain step's Armijo test asks for.
+            let bound = self.f + 1e-4 * step.slope;
+            if let Some((x, f)) = self.trial(&theta, &warm, bound) {
+                return Some(AcceptedTrial {
+                    theta,
+                    x,
+                    f,
+                    length: first_length,
+                });
+            }
+            self.anderson.keep_last();
+        }
+        let mut s = first_length;
+        for _ in 0..self.options.max_line_search_steps {
+            let theta: Vec<f64> = self
+                .theta
+                .iter()
+                .zip(&step.dtheta)
+                .map(|(t, d)| t + s * d)
+                .collect();
+            let warm: Vec<f64> = self
+                .x
+                .iter()
+                .zip(&step.dx)
+                .map(|(xi, d)| xi + s * d)
+                .collect();
+            let bound = self.f + 1e-4 * s * step.slope;
+            if let Some((x, f)) = self.trial(&theta, &warm, bound) {
+                return Some(AcceptedTrial {
+                    theta,
+                    x,
+                    f,
+                    length: s,
+                });
+            }
+            s *= 0.5;
+        }
+        None
+    }
+
+    /// A line-search (or Anderson) trial: the equilibrium of `theta` warm-started at `warm`,
+    /// with its objective, when that objective is at most `bound`; timed.
+    fn trial(&mut self, theta: &[f64], warm: &[f64], bound: f64) -> Option<(Vec<f64>, f64)> {
+        let started = Instant::now();
+        let objective = self.objective;
+        // Refused unless at most the bound (so also when the objective is NaN).
+        let refuse = |x: &[f64]| {
+            let value = objective.value(x, theta);
+            !matches!(
+                value.partial_cmp(&bound),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            )
+        };
+        let trials = self.options.trial_iterations;
+        let solved = self.model.trial_equilibrium(theta, warm, trials, &refuse);
+        self.timings.trials += 1;
+        self.timings.trials_s += started.elapsed().as_secs_f64();
+        let x = solved.ok()?;
+        let f = objective.value(&x, theta);
+        (f.is_finite() && f <= bound).then_some((x, f))
+    }
+
+    /// Moves to the accepted trial and adapts the shape damping to its step length.
+    fn accept(
+        &mut self,
+        step: &GaussNewtonStep,
+        curvature: &StepCurvature,
+        first_length: f64,
+        accepted: AcceptedTrial,
+    ) {
+        self.failed_searches = 0;
+        let s = accepted.length;
+        if s < 1.0 {
+            self.anderson.clear();
+        }
+        if self.options.adaptive_damping {
+            // A first trial shortened by the shape trust and accepted where the model
+            // predicted its decrease well says nothing against the model: no damping.
+            let trusted_first = s < 1.0 && s == first_length && {
+                let theta_mass = mass_norm_squared(&step.dtheta, &self.objective.parameter_mass);
+                let model_decrease =
+                    -(s * step.slope + s * s * (curvature.total - curvature.damping) * theta_mass);
+                self.f - accepted.f >= 0.75 * model_decrease
+            };
+            let damping = if s == 1.0 || trusted_first {
+                let relaxed = curvature.damping / 4.0;
+                if relaxed < 1e-3 * curvature.total.max(self.damping_unit) {
+                    0.0
+                } else {
+                    relaxed
+                }
+            } else {
+                damping_for_step_factor(curvature.total, curvature.damping, s)
+            };
+            self.shape_damping = shape_damping_for(damping, curvature.shape);
+        }
+        self.theta = accepted.theta;
+        self.x = accepted.x;
+        self.f = accepted.f;
+        self.history.push(self.f);
+        self.iterations += 1;
+    }
+
+    /// Whether the last `stall_window` objectives of `recent` fell by less than the stall
+    /// fraction that applies at the current plate.
+    fn stalled(&self, recent: &[f64]) -> bool {
+        let window = self.options.stall_window;
+        recent.len() > window && {
+            let before = recent[recent.len() - 1 - window];
+            before - self.f
+                < stall_fraction_at(self.options, self.objective, &self.x) * self.f.abs()
+        }
+    }
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
 /// `on_step` is called after every accepted step. Errors: the forward model's (the first
 /// equilibrium, or a Gauss-Newton step's derivatives and factorizations).
@@ -909,205 +1208,28 @@ pub fn optimize<M: EquilibriumModel>(
     mut on_step: impl FnMut(StepReport),
 ) -> Result<InverseResult> {
     let started = Instant::now();
-    let mut theta = theta_start.to_vec();
-    let mut x = model.equilibrium(&theta, x_start)?;
-    let mut f = objective.value(&x, &theta);
-    let mut history = vec![f];
+    let mut gn = GaussNewton::new(model, objective, theta_start, x_start, options)?;
     // Multistable shells: a chain of warm-started equilibria can end on a plate that, solved
-    // from the target, does worse than the start (measured on the face). Never return that.
-    let start = Plate {
-        theta: theta.clone(),
-        positions: x.clone(),
-        objective: f,
-    };
-    let mut solvers = StepSolvers::default();
-    let mut decrement = f64::INFINITY;
-    let mut converged = false;
-    let mut iterations = 0;
-
+    // from the target, does worse than the start. Never return that.
+    let start = gn.plate();
     let mut target_restarts = 0;
-    // Shape damping ρ: the distance term's curvature is weighted by 1 + ρ in the step.
-    let mut shape_damping = 0.0;
-    let damping_unit = objective.w_mass.max(1e-12);
-    let mut failed_searches = 0;
-    let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
-    let mut previous_decrement = f64::INFINITY;
     // Best plate so far whose equilibrium solved from the target is known.
     let mut verified: Option<Plate> = None;
-    let mut timings = InverseTimings::default();
-    let mut steps_s = 0.0;
-    // A line-search (or Anderson) trial: the equilibrium warm-started at `warm`, timed.
-    // `bound`: the objective the trial must not exceed to be accepted.
-    let mut trial = |model: &mut M, trial_theta: &[f64], warm: &[f64], bound: f64| {
-        let trial_started = Instant::now();
-        // Refused unless at most the bound (so also when the objective is NaN).
-        let refuse = |x: &[f64]| {
-            let value = objective.value(x, trial_theta);
-            !matches!(
-                value.partial_cmp(&bound),
-                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
-            )
-        };
-        let solved = model.trial_equilibrium(trial_theta, warm, options.trial_iterations, &refuse);
-        timings.trials += 1;
-        timings.trials_s += trial_started.elapsed().as_secs_f64();
-        solved
-    };
+    let mut converged;
     loop {
-        anderson.clear();
-        // Objectives since the last (re)start, for the stall test.
-        let mut recent = vec![f];
         // The chain since the last (re)start, (θ, E), for the search back along it when the
         // solve from the target lands elsewhere.
-        let mut chain = vec![(theta.clone(), f)];
-        while iterations < options.max_iterations {
-            let step_started = Instant::now();
-            let GaussNewtonStep {
-                dtheta, dx, slope, ..
-            } = damped_gauss_newton_step(
-                model,
-                objective,
-                &x,
-                &theta,
-                shape_damping,
-                &mut solvers,
-            )?;
-            steps_s += step_started.elapsed().as_secs_f64();
-            decrement = 0.5 * slope.abs();
-            if decrement < options.decrement_tolerance {
-                if shape_damping > 0.0 {
-                    // A damped step is short by construction: confirm with the true one.
-                    shape_damping = 0.0;
-                    continue;
-                }
-                converged = true;
-                break;
-            }
-
-            // Curvature of the model along this step: undamped, and what the damping adds
-            // (ρ·ΔxᵀMΔx per unit of θ mass), the scale of the damping update.
-            let shape_curvature = shape_curvature(objective, &dx, &dtheta);
-            let damping = shape_damping * shape_curvature;
-            let step_curvature = model_curvature(objective, &dx, &dtheta) + damping;
-            // Only the first step has no damping learnt from earlier steps to shorten it.
-            let first_length = if iterations == 0 {
-                first_trial_length(objective, &x, &dx)
-            } else {
-                1.0
-            };
-            let mut s = first_length;
-            let mut accepted = None;
-            // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing
-            // in older steps only slows it; extrapolate only once the decrement falls slowly.
-            let converging_linearly = decrement > 0.1 * previous_decrement;
-            previous_decrement = decrement;
-            let extrapolated = if damping == 0.0 && options.anderson_memory > 0 {
-                let entry = AndersonEntry {
-                    theta: theta.clone(),
-                    dtheta: dtheta.clone(),
-                    x: x.clone(),
-                    dx: dx.clone(),
-                };
-                anderson.push_and_extrapolate(entry, &objective.parameter_mass, converging_linearly)
-            } else {
-                anderson.clear();
-                None
-            };
-            if let Some((trial_theta, warm)) = extrapolated {
-                // At least the decrease the plain step's Armijo test asks for.
-                let bound = f + 1e-4 * slope;
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
-                    let trial_f = objective.value(&trial_x, &trial_theta);
-                    if trial_f.is_finite() && trial_f <= bound {
-                        accepted = Some((trial_theta, trial_x, trial_f));
-                    }
-                }
-                if accepted.is_none() {
-                    anderson.keep_last();
-                }
-            }
-            for _ in 0..options.max_line_search_steps {
-                if accepted.is_some() {
-                    break;
-                }
-                let trial_theta: Vec<f64> =
-                    theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
-                let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-                let bound = f + 1e-4 * s * slope;
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
-                    let trial_f = objective.value(&trial_x, &trial_theta);
-                    if trial_f.is_finite() && trial_f <= bound {
-                        accepted = Some((trial_theta, trial_x, trial_f));
-                        break;
-                    }
-                }
-                s *= 0.5;
-            }
-            let Some((new_theta, new_x, new_f)) = accepted else {
-                if options.adaptive_damping && failed_searches < 3 {
-                    // Retry from here with a much shorter, more gradient-like step.
-                    failed_searches += 1;
-                    let shorter = damping_for_step_factor(step_curvature, damping, 1.0 / 1024.0);
-                    shape_damping = shape_damping_for(shorter, shape_curvature);
-                    continue;
-                }
-                break;
-            };
-            failed_searches = 0;
-            if s < 1.0 {
-                anderson.clear();
-            }
-            if options.adaptive_damping {
-                // A first trial shortened by the shape trust and accepted where the model
-                // predicted its decrease well says nothing against the model: no damping.
-                let trusted_first = s < 1.0 && s == first_length && {
-                    let theta_mass = mass_norm_squared(&dtheta, &objective.parameter_mass);
-                    let model_decrease =
-                        -(s * slope + s * s * (step_curvature - damping) * theta_mass);
-                    f - new_f >= 0.75 * model_decrease
-                };
-                let damping = if s == 1.0 || trusted_first {
-                    let relaxed = damping / 4.0;
-                    if relaxed < 1e-3 * step_curvature.max(damping_unit) {
-                        0.0
-                    } else {
-                        relaxed
-                    }
-                } else {
-                    damping_for_step_factor(step_curvature, damping, s)
-                };
-                shape_damping = shape_damping_for(damping, shape_curvature);
-            }
-            theta = new_theta;
-            x = new_x;
-            f = new_f;
-            history.push(f);
-            iterations += 1;
-            on_step(StepReport {
-                step: iterations,
-                objective: f,
-                decrement,
-                step_length: s,
-            });
-            recent.push(f);
-            chain.push((theta.clone(), f));
-            if recent.len() > options.stall_window {
-                let before = recent[recent.len() - 1 - options.stall_window];
-                if before - f < stall_fraction_at(options, objective, &x) * f.abs() {
-                    break;
-                }
-            }
-        }
-
+        let mut chain = vec![(gn.theta.clone(), gn.f)];
+        converged = gn.run_chain(&mut chain, &mut on_step)?;
         if options.target_restarts == 0 {
             break;
         }
         // What the written plate does when simulated from the target.
-        let check = model.equilibrium(&theta, &objective.target)?;
-        let check_f = objective.value(&check, &theta);
-        let same = check_f <= f * (1.0 + TARGET_RESTART_TOLERANCE);
+        let check = gn.model.equilibrium(&gn.theta, &objective.target)?;
+        let check_f = objective.value(&check, &gn.theta);
+        let same = check_f <= gn.f * (1.0 + TARGET_RESTART_TOLERANCE);
         if !same {
-            if let Some(found) = last_verified_on_chain(model, objective, &chain)? {
+            if let Some(found) = last_verified_on_chain(gn.model, objective, &chain)? {
                 if verified
                     .as_ref()
                     .is_none_or(|v| found.objective < v.objective)
@@ -1116,43 +1238,41 @@ pub fn optimize<M: EquilibriumModel>(
                 }
             }
         }
-        x = check;
-        f = check_f;
+        gn.x = check;
+        gn.f = check_f;
         if same
             || target_restarts == options.target_restarts
-            || iterations >= options.max_iterations
+            || gn.iterations >= options.max_iterations
         {
             break;
         }
         target_restarts += 1;
-        converged = false;
     }
-
+    let mut plate = gn.plate();
     if let Some(v) = verified {
-        if v.objective < f {
-            (theta, x, f) = (v.theta, v.positions, v.objective);
+        if v.objective < plate.objective {
+            plate = v;
             converged = false;
         }
     }
-    let kept_start = f > start.objective;
+    let kept_start = plate.objective > start.objective;
     if kept_start {
-        (theta, x) = (start.theta, start.positions);
+        plate = start;
         converged = false;
     }
     Ok(InverseResult {
-        theta,
-        positions: x,
+        theta: plate.theta,
+        positions: plate.positions,
         kept_start,
-        iterations,
-        objective_history: history,
-        decrement,
+        iterations: gn.iterations,
+        objective_history: gn.history,
+        decrement: gn.decrement,
         converged,
         target_restarts,
         seconds: started.elapsed().as_secs_f64(),
         timings: InverseTimings {
-            steps_s,
-            kkt_s: solvers.kkt_seconds,
-            ..timings
+            kkt_s: gn.solvers.kkt_seconds,
+            ..gn.timings
         },
     })
 }

@@ -63,6 +63,12 @@ impl FreeDofs {
             .filter_map(|(u, r)| r.map(|r| (u, r)))
     }
 
+    /// The free positions of an element's global `unknowns` (`None` for fixed ones), as
+    /// [`super::SymmetricPattern::new`] takes them.
+    pub fn of_element(&self, unknowns: &[usize]) -> Vec<Option<usize>> {
+        unknowns.iter().map(|&u| self.index[u]).collect()
+    }
+
     /// The free entries of `values` (length `total`), in free order.
     pub fn gather(&self, values: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.count];

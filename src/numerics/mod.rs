@@ -1,17 +1,30 @@
-//! The numerical machinery the stages share: sparse matrices and products ([`sparse`]), the
-//! numbering of free unknowns ([`FreeDofs`]), symmetric sparsity patterns assembled element
-//! by element with a symbolic factorization kept across numeric refactorizations, full-storage
-//! Cholesky and LU solvers with symbolic reuse ([`CholeskySolver`], [`LuSolver`]), Anderson
-//! mixing and distance statistics.
+//! The numerical machinery the stages share, one copy each:
+//! - [`SparseMatrix`] and its helpers: compressed-column matrices, triplet assembly and products;
+//! - [`FreeDofs`]: the numbering of free unknowns (fixed ones removed from a system);
+//! - [`SymmetricPattern`]: a symmetric sparsity pattern assembled element by element
+//!   (precompute the pattern and scatter maps once, then assemble values), with
+//!   [`SymmetricExpansion`] to both triangles;
+//! - [`SymmetricFactor`]: LLᵀ/LDLᵀ of such a pattern's matrices, symbolic analysis once,
+//!   numeric refactorization into reused buffers, with a typed [`FactorError`];
+//! - [`CholeskySolver`] and [`LuSolver`]: the same reuse for matrices in full storage of any
+//!   pattern (the generic fallbacks, LU for singular or indefinite systems);
+//! - [`anderson_coefficients`] and [`DistanceStats`].
 
 mod anderson;
+mod factor;
 mod free;
+mod pattern;
 mod solvers;
 mod sparse;
 mod stats;
 
 pub use anderson::anderson_coefficients;
+pub use factor::{
+    parallelism_for, CholeskyVariant, FactorError, FactorKind, FactorParams, SymmetricFactor,
+};
 pub use free::FreeDofs;
+pub(crate) use pattern::compress;
+pub use pattern::{Storage, SymmetricExpansion, SymmetricPattern};
 pub use solvers::{CholeskySolver, LuSolver};
 pub use sparse::{
     dot, entries, from_triplets, mul_symmetric_lower, mul_transpose_vec, mul_vec, SparseMatrix,

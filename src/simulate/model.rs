@@ -7,9 +7,10 @@ use super::element::{
     ElementMaterial, FaceRest, RestStrains, StencilMatrix, StencilPositions, STENCIL_DOFS,
 };
 use super::laminate::Laminate;
-use super::pattern::{MixedPattern, Pattern};
+use super::pattern::MixedPattern;
 use crate::formats::PlateFile;
 use crate::mesh::Topology;
+use crate::numerics::{Storage, SymmetricPattern};
 use crate::profiles::Material;
 use crate::{Error, Result};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
@@ -57,7 +58,7 @@ pub struct ShellModel {
     theta1_rad: Vec<f64>,
     fixed_vertices: [usize; 3],
     /// Pattern of the full 3n × 3n Hessian (for [`ShellModel::hessian_xx`]), built on first use.
-    full_pattern: OnceLock<Pattern>,
+    full_pattern: OnceLock<SymmetricPattern>,
     /// Pattern of the full 3n × n mixed Hessian (for [`ShellModel::hessian_x_theta2`]).
     full_mixed_pattern: OnceLock<MixedPattern>,
 }
@@ -121,53 +122,7 @@ impl ShellModel {
         {
             return Err(format!("vertex {i} has a non-finite coordinate"));
         }
-        let shrink = &material.shrinkage;
-        let stiff = &material.stiffness;
-        let thickness_mm = material.simulation_thickness_mm();
-        let checks = [
-            ("lambda1", shrink.lambda1),
-            ("lambda2", shrink.lambda2),
-            ("thickness", thickness_mm),
-            ("e1", stiff.e1),
-            ("e2", stiff.e2),
-        ];
-        if let Some((name, v)) = checks.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
-            return Err(format!("material {name} must be positive, got {v}"));
-        }
-        if !(shrink.delta_lambda.is_finite() && stiff.nu.is_finite() && stiff.nu.abs() < 1.0) {
-            return Err("material delta_lambda must be finite and |nu| < 1".into());
-        }
-
-        let g = (stiff.e1 * stiff.e2).sqrt();
-        let nu = stiff.nu;
-        let norm = Matrix3::new(
-            stiff.e1,
-            nu * g,
-            0.0,
-            nu * g,
-            stiff.e2,
-            0.0,
-            0.0,
-            0.0,
-            0.5 * (1.0 - nu) * g,
-        ) / (1.0 - nu * nu);
-        let (l1, l2) = (shrink.lambda1, shrink.lambda2);
-        let element_material = ElementMaterial {
-            inv_lambda1_sq: 1.0 / (l1 * l1),
-            inv_lambda2_sq: 1.0 / (l2 * l2),
-            norm,
-            bending_weight_mm2: thickness_mm * thickness_mm / 3.0,
-        };
-        let laminate = Laminate {
-            lambda1: l1,
-            lambda2: l2,
-            delta_lambda: shrink.delta_lambda,
-            thickness_mm,
-            norm,
-        };
-        if material.print.layers == 0 {
-            return Err("material layers must be at least 1".into());
-        }
+        let (element_material, laminate) = material_models(material)?;
 
         for (fi, face) in faces.iter().enumerate() {
             if let Some(&v) = face.iter().find(|&&v| v >= n) {
@@ -185,25 +140,13 @@ impl ShellModel {
                 })
             })
             .collect();
-        let mut rest = Vec::with_capacity(faces.len());
-        for (fi, face) in faces.iter().enumerate() {
-            if !theta1_rad[fi].is_finite() {
-                return Err(format!("θ1 of face {fi} is not finite"));
-            }
-            let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
-            let doubled_area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1])
-                - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
-            if doubled_area.is_nan() || doubled_area <= 0.0 {
-                return Err(format!(
-                    "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
-                ));
-            }
-            let opposite_plate = opposite[fi]
-                .map(|o: Option<usize>| o.map(|v| [plate_positions[v].x, plate_positions[v].y]));
-            let r = FaceRest::new(p, theta1_rad[fi], opposite_plate, &element_material)
-                .ok_or_else(|| format!("face {fi} is degenerate"))?;
-            rest.push(r);
-        }
+        let rest = rest_forms(
+            plate_positions,
+            faces,
+            &opposite,
+            theta1_rad,
+            &element_material,
+        )?;
 
         let central = central_face(plate_positions, faces);
         let fixed_vertices = faces[central];
@@ -456,7 +399,7 @@ impl ShellModel {
     /// Assembles `Σ_f transform(H_f)` into `pattern`'s values, in parallel.
     pub(crate) fn assemble_hessian(
         &self,
-        pattern: &Pattern,
+        pattern: &SymmetricPattern,
         x: &[Vector3<f64>],
         theta2: &[f64],
         transform: impl Fn(StencilMatrix) -> StencilMatrix + Sync,
@@ -468,7 +411,7 @@ impl ShellModel {
     /// one parallel pass over the faces (the element Hessian pass yields the gradient too).
     pub(crate) fn assemble(
         &self,
-        pattern: &Pattern,
+        pattern: &SymmetricPattern,
         x: &[Vector3<f64>],
         theta2: &[f64],
         transform: impl Fn(StencilMatrix) -> StencilMatrix + Sync,
@@ -503,7 +446,7 @@ impl ShellModel {
                     }
                 }
                 let h = transform(d.hessian);
-                pattern.scatter_add(f, |a, b| h[(a, b)], &mut acc);
+                pattern.scatter_add::<STENCIL_DOFS>(f, |a, b| h[(a, b)], &mut acc);
                 (grad, acc)
             })
             .reduce(zero, |(g1, h1), (g2, h2)| {
@@ -539,7 +482,11 @@ impl ShellModel {
     ) -> Result<SparseColMat<usize, f64>> {
         self.check_sizes(x, theta2)?;
         let pattern = self.full_pattern.get_or_init(|| {
-            Pattern::build(3 * self.vertex_count(), &self.stencil_dofs(Some), false)
+            SymmetricPattern::new(
+                3 * self.vertex_count(),
+                &self.stencil_dofs(Some),
+                Storage::Full,
+            )
         });
         let values = if projected {
             self.assemble_hessian(pattern, x, theta2, |h| super::element::project_psd(&h))
@@ -547,11 +494,11 @@ impl ShellModel {
             self.assemble_hessian(pattern, x, theta2, |h| h)
         };
         let symbolic = SymbolicSparseColMat::new_checked(
-            pattern.dim,
-            pattern.dim,
-            pattern.col_ptr.clone(),
+            pattern.dimension(),
+            pattern.dimension(),
+            pattern.col_ptr().to_vec(),
             None,
-            pattern.row_idx.clone(),
+            pattern.row_idx().to_vec(),
         );
         Ok(SparseColMat::new(symbolic, values))
     }
@@ -695,4 +642,91 @@ fn central_face(positions: &[Vector2<f64>], faces: &[[usize; 3]]) -> usize {
         .iter()
         .position(|f| dist(f) <= nearest + tolerance)
         .unwrap_or(0)
+}
+
+/// The element material (rest metric factors, material norm, bending weight) and the
+/// laminate of `material`, checked: positive shrink ratios, thickness and moduli, finite
+/// Δλ, |ν| < 1 and at least one layer.
+fn material_models(
+    material: &Material,
+) -> std::result::Result<(ElementMaterial, Laminate), String> {
+    let shrink = &material.shrinkage;
+    let stiff = &material.stiffness;
+    let thickness_mm = material.simulation_thickness_mm();
+    let checks = [
+        ("lambda1", shrink.lambda1),
+        ("lambda2", shrink.lambda2),
+        ("thickness", thickness_mm),
+        ("e1", stiff.e1),
+        ("e2", stiff.e2),
+    ];
+    if let Some((name, v)) = checks.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        return Err(format!("material {name} must be positive, got {v}"));
+    }
+    if !(shrink.delta_lambda.is_finite() && stiff.nu.is_finite() && stiff.nu.abs() < 1.0) {
+        return Err("material delta_lambda must be finite and |nu| < 1".into());
+    }
+
+    let g = (stiff.e1 * stiff.e2).sqrt();
+    let nu = stiff.nu;
+    let norm = Matrix3::new(
+        stiff.e1,
+        nu * g,
+        0.0,
+        nu * g,
+        stiff.e2,
+        0.0,
+        0.0,
+        0.0,
+        0.5 * (1.0 - nu) * g,
+    ) / (1.0 - nu * nu);
+    let (l1, l2) = (shrink.lambda1, shrink.lambda2);
+    let element_material = ElementMaterial {
+        inv_lambda1_sq: 1.0 / (l1 * l1),
+        inv_lambda2_sq: 1.0 / (l2 * l2),
+        norm,
+        bending_weight_mm2: thickness_mm * thickness_mm / 3.0,
+    };
+    let laminate = Laminate {
+        lambda1: l1,
+        lambda2: l2,
+        delta_lambda: shrink.delta_lambda,
+        thickness_mm,
+        norm,
+    };
+    if material.print.layers == 0 {
+        return Err("material layers must be at least 1".into());
+    }
+    Ok((element_material, laminate))
+}
+
+/// The rest form of every face from its plate corners, θ1 and opposite vertices; an error
+/// names the first face with a non-finite θ1 or that is degenerate or clockwise.
+fn rest_forms(
+    plate_positions: &[Vector2<f64>],
+    faces: &[[usize; 3]],
+    opposite: &[[Option<usize>; 3]],
+    theta1_rad: &[f64],
+    element_material: &ElementMaterial,
+) -> std::result::Result<Vec<FaceRest>, String> {
+    let mut rest = Vec::with_capacity(faces.len());
+    for (fi, face) in faces.iter().enumerate() {
+        if !theta1_rad[fi].is_finite() {
+            return Err(format!("θ1 of face {fi} is not finite"));
+        }
+        let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
+        let doubled_area =
+            (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+        if doubled_area.is_nan() || doubled_area <= 0.0 {
+            return Err(format!(
+                "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
+            ));
+        }
+        let opposite_plate = opposite[fi]
+            .map(|o: Option<usize>| o.map(|v| [plate_positions[v].x, plate_positions[v].y]));
+        let r = FaceRest::new(p, theta1_rad[fi], opposite_plate, element_material)
+            .ok_or_else(|| format!("face {fi} is degenerate"))?;
+        rest.push(r);
+    }
+    Ok(rest)
 }

@@ -16,16 +16,14 @@
 
 use super::element::project_psd;
 use super::model::ShellModel;
-use super::pattern::{MixedPattern, Pattern, SymmetricExpansion};
-use crate::numerics::FreeDofs;
-use crate::{Error, Result};
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LdltRef, LltRef, SymbolicCholesky,
+use super::pattern::MixedPattern;
+use crate::numerics::{
+    FactorKind, FactorParams, FreeDofs, Storage, SymmetricExpansion, SymmetricFactor,
+    SymmetricPattern,
 };
-use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
-use faer::{Conj, Par, Side};
+use crate::{Error, Result};
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use faer::Par;
 use nalgebra::Vector3;
 use std::time::Instant;
 
@@ -38,18 +36,16 @@ pub struct NewtonOptions {
     pub max_iterations: usize,
     /// Shift added to the Hessian's diagonal before factorizing (reference: 1e-10).
     pub regularization: f64,
-    /// Run the numeric Cholesky factorization on several threads. Off by default: for these
-    /// sizes (a few thousand vertices) on 2 cores the sequential factorization measured less
-    /// CPU time and no slower wall time; element assembly is parallel either way.
+    /// Run the numeric Cholesky factorization on several threads. Off by default: for plates
+    /// of a few thousand vertices the sequential factorization is as fast and uses less CPU;
+    /// element assembly is parallel either way.
     pub parallel_factorization: bool,
     /// Give up (unconverged) when the solve is snapping to another branch rather than
     /// settling near its start: the decrement, once below 1e-3, grows tenfold (the start was
     /// next to an unstable equilibrium, and the solve is leaving it), or a second iteration
     /// needs the projected Hessian (no small shift makes the exact one definite). For
-    /// line-search trials, which such a snap fails anyway. Measured on the hat: trials reached
-    /// a decrement of 2e-6 and then spent 27 more iterations (7 s) leaving; others ran 30
-    /// projected iterations (10–16 s each). All 105 stable trials of the saddle, top, face and
-    /// beetle needed no projected Hessian.
+    /// line-search trials, which such a snap fails anyway: it saves the many iterations a
+    /// solve spends leaving an unstable equilibrium.
     pub stop_when_snapping: bool,
     /// Wall-time bound (seconds): the solve stops unconverged at the first iteration that
     /// starts after it. Infinite by default.
@@ -111,16 +107,11 @@ pub struct Equilibrium {
 pub struct EquilibriumSolver {
     /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
     free: FreeDofs,
-    pattern: Pattern,
-    symbolic: SymbolicCholesky<usize>,
-    /// Numeric factor values, reused across factorizations.
-    factor_values: Vec<f64>,
-    /// Scratch memory for factorization and solves, reused.
-    scratch: MemBuffer,
+    pattern: SymmetricPattern,
+    /// LLᵀ (or, for an indefinite Hessian, LDLᵀ) of `shifted`, buffers reused.
+    factor: SymmetricFactor,
     /// Shifted copy of the Hessian values handed to the factorization, reused.
     shifted: Vec<f64>,
-    /// Whether `factor_values` holds an LDLᵀ (indefinite Hessian) rather than an LLᵀ.
-    factor_is_ldlt: bool,
     /// Diagonal shift included in `shifted`.
     loaded_shift: f64,
     /// Both triangles of the reduced Hessian's pattern, built on first use.
@@ -130,16 +121,46 @@ pub struct EquilibriumSolver {
     vertex_count: usize,
 }
 
+/// Counters and timings of one equilibrium solve, and the state its Hessian ladder keeps
+/// between iterations.
+#[derive(Default)]
+struct SolveStats {
+    projected_iterations: usize,
+    shifted_iterations: usize,
+    /// Last shift that made the exact Hessian definite: the next try starts just below it.
+    shift_memory: f64,
+    /// Whether the last factorization, at the current positions, was of the unshifted exact
+    /// Hessian.
+    exact_at_x: bool,
+    seconds_derivatives: f64,
+    seconds_factorization: f64,
+    seconds_line_search: f64,
+}
+
+/// How the Newton matrices of a solve are factorized.
+#[derive(Clone, Copy)]
+struct MatrixSettings {
+    /// Diagonal shift added to every matrix.
+    shift: f64,
+    /// Parallelism of the factorizations and solves.
+    par: Par,
+}
+
+/// A step the line search accepted.
+struct AcceptedStep {
+    positions: Vec<Vector3<f64>>,
+    energy: f64,
+    /// Step length along the Newton direction.
+    length: f64,
+}
+
 /// A caller's test of nearly converged positions: true when it will discard them.
 pub type Refusal<'a> = dyn Fn(&[Vector3<f64>]) -> bool + 'a;
 
 /// Decrement below which a full Newton step lands where [`EquilibriumSolver::solve_unless`]
-/// may offer the positions for refusal. On the saddle's line-search trials the decrement after
-/// a full step was about 0.01 of the square of the one before (0.27 → 2.2e-4, 6.3e-3 →
-/// 2.9e-7), so from 1e-2 the next iteration mostly only confirms convergence. Measured on the
-/// saddle, face and beetle designs: 39 refusals, each also refused when solved on to
-/// convergence (33 needed no further iteration, 6 one or two, which moved the plate by up to
-/// 0.1 mm).
+/// may offer the positions for refusal: near convergence the decrement after a full step is
+/// about 0.01 of the square of the one before, so from 1e-2 the next iteration mostly only
+/// confirms convergence and barely moves the plate.
 pub const REFUSAL_DECREMENT: f64 = 1e-2;
 
 /// Iterative refinement steps of solves with an unpivoted LDLᵀ of an indefinite Hessian.
@@ -152,35 +173,24 @@ impl EquilibriumSolver {
         let fixed = model.fixed_vertices();
         let free = FreeDofs::new(3 * n, |i| !fixed.contains(&(i / 3)));
         let dofs = model.stencil_dofs(|i| free.get(i));
-        let pattern = Pattern::build(free.count(), &dofs, true);
-        let symbolic = factorize_symbolic_cholesky(
-            pattern.symbolic(),
-            Side::Lower,
-            Default::default(),
-            Default::default(),
-        )
-        .map_err(|e| {
-            Error::computation("simulate", format!("symbolic factorization failed: {e:?}"))
+        let pattern = SymmetricPattern::new(free.count(), &dofs, Storage::Lower);
+        let params = FactorParams {
+            // Scratch for the largest parallelism the solver may use.
+            max_parallelism: Par::rayon(0),
+            ..Default::default()
+        };
+        let factor = SymmetricFactor::new(&pattern, &params).map_err(|e| match e {
+            crate::numerics::FactorError::OutOfMemory => {
+                Error::computation("simulate", "out of memory for the factorization")
+            }
+            e => Error::computation("simulate", e.to_string()),
         })?;
-        let factor_values = vec![0.0; symbolic.len_val()];
-        let shifted = vec![0.0; pattern.nnz()];
-        // Scratch for the largest parallelism the solver may use.
-        let par = Par::rayon(0);
-        let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, par),
-        ]);
-        let scratch = MemBuffer::try_new(req)
-            .map_err(|_| Error::computation("simulate", "out of memory for the factorization"))?;
+        let shifted = pattern.zero_values();
         Ok(EquilibriumSolver {
             free,
             pattern,
-            symbolic,
-            factor_values,
-            scratch,
+            factor,
             shifted,
-            factor_is_ldlt: false,
             loaded_shift: 0.0,
             expansion: None,
             mixed: None,
@@ -192,19 +202,7 @@ impl EquilibriumSolver {
     /// the solver's factor buffer; false when it is not positive definite.
     fn factorize(&mut self, values: &[f64], shift: f64, par: Par) -> bool {
         self.load_shifted(values, shift);
-        self.factor_is_ldlt = false;
-        let mat = SparseColMatRef::new(self.pattern.symbolic(), &self.shifted);
-        self.symbolic
-            .factorize_numeric_llt(
-                &mut self.factor_values,
-                mat,
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut self.scratch),
-                Default::default(),
-            )
-            .is_ok()
+        self.factor.llt(&self.shifted, par).is_ok()
     }
 
     /// Copies the reduced Hessian `values` plus `shift` on the diagonal into `shifted`, the
@@ -212,35 +210,18 @@ impl EquilibriumSolver {
     fn load_shifted(&mut self, values: &[f64], shift: f64) {
         self.loaded_shift = shift;
         self.shifted.copy_from_slice(values);
-        for &d in &self.pattern.diagonal {
-            self.shifted[d] += shift;
-        }
+        self.pattern.shift_diagonal(&mut self.shifted, shift);
     }
 
     /// Solves `H d = rhs` in place with the last successful factorization.
     fn solve_factored(&mut self, rhs: &mut faer::Mat<f64>, par: Par) {
-        let stack = MemStack::new(&mut self.scratch);
-        if self.factor_is_ldlt {
-            LdltRef::new(&self.symbolic, &self.factor_values).solve_in_place_with_conj(
-                Conj::No,
-                rhs.as_mut(),
-                par,
-                stack,
-            );
-        } else {
-            LltRef::new(&self.symbolic, &self.factor_values).solve_in_place_with_conj(
-                Conj::No,
-                rhs.as_mut(),
-                par,
-                stack,
-            );
-        }
+        self.factor.solve_in_place(rhs.as_mut(), par);
     }
 
     /// y = H·v with H the last factorized matrix (`shifted`, stored as its lower triangle).
     fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
         let p = &self.pattern;
-        crate::numerics::mul_symmetric_lower(&p.col_ptr, &p.row_idx, &self.shifted, v)
+        crate::numerics::mul_symmetric_lower(p.col_ptr(), p.row_idx(), &self.shifted, v)
     }
 
     /// The matrix the last factorization read, without its diagonal shift, over the free
@@ -250,7 +231,7 @@ impl EquilibriumSolver {
     /// ended [`Equilibrium::stable`].
     pub fn last_factorized_hessian(&mut self) -> SparseColMat<usize, f64> {
         let mut lower = self.shifted.clone();
-        for &d in &self.pattern.diagonal {
+        for &d in self.pattern.diagonal() {
             lower[d] -= self.loaded_shift;
         }
         self.symmetric(&lower)
@@ -272,7 +253,7 @@ impl EquilibriumSolver {
         let expansion = self
             .expansion
             .get_or_insert_with(|| SymmetricExpansion::of_lower(&self.pattern));
-        let dim = self.pattern.dim;
+        let dim = self.pattern.dimension();
         SparseColMat::new(
             SymbolicSparseColMat::new_checked(
                 dim,
@@ -296,7 +277,7 @@ impl EquilibriumSolver {
         let free = &self.free;
         let pattern = self
             .mixed
-            .get_or_insert_with(|| model.mixed_pattern(self.pattern.dim, |i| free.get(i)));
+            .get_or_insert_with(|| model.mixed_pattern(self.pattern.dimension(), |i| free.get(i)));
         let values = model.assemble_mixed(pattern, x, theta2);
         SparseColMat::new(
             SymbolicSparseColMat::new_checked(
@@ -338,26 +319,16 @@ impl EquilibriumSolver {
     ) -> bool {
         let exact = model.assemble_hessian(&self.pattern, x, theta2, |h| h);
         self.load_shifted(&exact, shift);
-        let mat = SparseColMatRef::new(self.pattern.symbolic(), &self.shifted);
         let factorized = self
-            .symbolic
-            .factorize_numeric_ldlt(
-                &mut self.factor_values,
-                mat,
-                Side::Lower,
-                LdltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut self.scratch),
-                Default::default(),
-            )
+            .factor
+            .ldlt(&self.shifted, Default::default(), Par::Seq)
             .is_ok();
-        self.factor_is_ldlt = factorized;
-        if !factorized || !self.factor_values.iter().all(|v| v.is_finite()) {
+        if !factorized || !self.factor.is_finite() {
             return false;
         }
         // Without pivoting the factor can be unstable: accept it only if it solves a known
         // system (after refinement) to a small relative error.
-        let probe: Vec<f64> = (0..self.pattern.dim)
+        let probe: Vec<f64> = (0..self.pattern.dimension())
             .map(|i| 1.0 + 0.5 * ((i as f64) * 0.618_034).fract())
             .collect();
         let rhs = self.multiply_factorized(&probe);
@@ -382,7 +353,7 @@ impl EquilibriumSolver {
             (0..b.len()).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
         };
         let mut d = solve(self, rhs);
-        if self.factor_is_ldlt {
+        if self.factor.kind() == Some(FactorKind::Ldlt) {
             for _ in 0..LDLT_REFINEMENT_STEPS {
                 let hd = self.multiply_factorized(&d);
                 let residual: Vec<f64> = rhs.iter().zip(&hd).map(|(b, y)| b - y).collect();
@@ -440,63 +411,25 @@ impl EquilibriumSolver {
         let mut x = x0.to_vec();
         let mut decrement = f64::INFINITY;
         let mut iterations = 0;
-        let mut projected_iterations = 0;
-        let dim = self.pattern.dim;
         let par = if options.parallel_factorization {
             Par::rayon(0)
         } else {
             Par::Seq
         };
-        let (mut t_deriv, mut t_fact, mut t_line) = (0.0, 0.0, 0.0);
+        let mut stats = SolveStats::default();
         let mut history = Vec::new();
-        // Last shift that made the exact Hessian definite: the next try starts just below it.
-        let mut shift_memory = 0.0f64;
-        let mut shifted_iterations = 0;
-        // Whether the last factorization, at `x`, was of the unshifted exact Hessian.
-        let mut exact_at_x = false;
         let mut smallest_decrement = f64::INFINITY;
         let mut gave_up = false;
         while iterations < options.max_iterations {
             if start.elapsed().as_secs_f64() > options.time_limit_s {
                 break;
             }
-            let clock = Instant::now();
-            let (full_gradient, exact) = model.assemble(&self.pattern, &x, theta2, |h| h, true);
-            let g = self.free.gather(&full_gradient);
-            let shift = options.regularization;
-            t_deriv += clock.elapsed().as_secs_f64();
-            let mut clock = Instant::now();
-            let mut used_exact = self.factorize(&exact, shift, par);
-            exact_at_x = used_exact;
-            if !used_exact {
-                if let Some(tau) = self.factorize_shifted(&exact, shift_memory / 10.0, par) {
-                    shift_memory = tau;
-                    shifted_iterations += 1;
-                    used_exact = true;
-                }
-            }
-            if !used_exact {
-                projected_iterations += 1;
-                // The projection pass is derivative work; keep the timings honest.
-                t_fact += clock.elapsed().as_secs_f64();
-                let clock_psd = Instant::now();
-                let psd = model.assemble_hessian(&self.pattern, &x, theta2, |h| project_psd(&h));
-                t_deriv += clock_psd.elapsed().as_secs_f64();
-                clock = Instant::now();
-                let blended: Vec<f64> = exact
-                    .iter()
-                    .zip(&psd)
-                    .map(|(h, p)| 0.9 * h + 0.1 * p)
-                    .collect();
-                if !self.factorize(&blended, shift, par) {
-                    self.factorize_projected(&psd, shift, par)?;
-                }
-            }
-            let mut rhs = faer::Mat::<f64>::from_fn(dim, 1, |i, _| -g[i]);
-            self.solve_factored(&mut rhs, par);
-            let step: Vec<f64> = (0..dim).map(|i| rhs[(i, 0)]).collect();
-            let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
-            t_fact += clock.elapsed().as_secs_f64();
+            let settings = MatrixSettings {
+                shift: options.regularization,
+                par,
+            };
+            let (step, slope, used_exact) =
+                self.newton_direction(model, &x, theta2, settings, &mut stats)?;
             decrement = 0.5 * (-slope);
             if !decrement.is_finite() {
                 return Err(Error::computation(
@@ -510,38 +443,22 @@ impl EquilibriumSolver {
             smallest_decrement = smallest_decrement.min(decrement);
             if options.stop_when_snapping
                 && ((smallest_decrement < 1e-3 && decrement > 10.0 * smallest_decrement)
-                    || projected_iterations >= 2)
+                    || stats.projected_iterations >= 2)
             {
                 break;
             }
             iterations += 1;
             let clock = Instant::now();
-            // Backtracking (Armijo) line search on the energy.
-            let mut t = 1.0;
-            let mut accepted = false;
-            let mut trial = x.clone();
-            for _ in 0..60 {
-                for (i, r) in self.free.iter() {
-                    trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[r];
-                }
-                let e = model.energy_unchecked(&trial, theta2);
-                if e.is_finite() && e <= energy + 1e-4 * t * slope {
-                    energy = e;
-                    accepted = true;
-                    history.push((decrement, t, used_exact));
-                    break;
-                }
-                t *= 0.5;
-            }
-            t_line += clock.elapsed().as_secs_f64();
-            if !accepted {
-                // No decrease is measurable any more: the energy is at rounding level.
-                break;
-            }
-            std::mem::swap(&mut x, &mut trial);
-            exact_at_x = false;
+            let accepted = self.line_search(model, theta2, &x, &step, energy, slope);
+            stats.seconds_line_search += clock.elapsed().as_secs_f64();
+            // None: no decrease is measurable any more, the energy is at rounding level.
+            let Some(accepted) = accepted else { break };
+            energy = accepted.energy;
+            history.push((decrement, accepted.length, used_exact));
+            x = accepted.positions;
+            stats.exact_at_x = false;
             if let Some(refuse) = refuse {
-                if t == 1.0 && decrement < REFUSAL_DECREMENT && refuse(&x) {
+                if accepted.length == 1.0 && decrement < REFUSAL_DECREMENT && refuse(&x) {
                     gave_up = true;
                     break;
                 }
@@ -554,25 +471,118 @@ impl EquilibriumSolver {
             energy,
             seconds: start.elapsed().as_secs_f64(),
             converged: !gave_up && decrement < options.tolerance,
-            projected_iterations,
-            shifted_iterations,
-            stable: exact_at_x,
-            seconds_derivatives: t_deriv,
-            seconds_factorization: t_fact,
-            seconds_line_search: t_line,
+            projected_iterations: stats.projected_iterations,
+            shifted_iterations: stats.shifted_iterations,
+            stable: stats.exact_at_x,
+            seconds_derivatives: stats.seconds_derivatives,
+            seconds_factorization: stats.seconds_factorization,
+            seconds_line_search: stats.seconds_line_search,
             history,
             gave_up,
         })
     }
 
-    /// Largest magnitude on the diagonal of the reduced Hessian `values`: the scale of the
-    /// shifts.
-    fn largest_diagonal(&self, values: &[f64]) -> f64 {
-        self.pattern
-            .diagonal
+    /// The Newton direction at `x` over the free unknowns, with gᵀd and whether the exact
+    /// Hessian (shifted or not) gave it; see [`Self::factorize_newton_matrix`].
+    fn newton_direction(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        settings: MatrixSettings,
+        stats: &mut SolveStats,
+    ) -> Result<(Vec<f64>, f64, bool)> {
+        let clock = Instant::now();
+        let (full_gradient, exact) = model.assemble(&self.pattern, x, theta2, |h| h, true);
+        let g = self.free.gather(&full_gradient);
+        stats.seconds_derivatives += clock.elapsed().as_secs_f64();
+        let used_exact = self.factorize_newton_matrix(model, x, theta2, &exact, settings, stats)?;
+        let par = settings.par;
+        let clock = Instant::now();
+        let dim = self.pattern.dimension();
+        let mut rhs = faer::Mat::<f64>::from_fn(dim, 1, |i, _| -g[i]);
+        self.solve_factored(&mut rhs, par);
+        let step: Vec<f64> = (0..dim).map(|i| rhs[(i, 0)]).collect();
+        let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
+        stats.seconds_factorization += clock.elapsed().as_secs_f64();
+        Ok((step, slope, used_exact))
+    }
+
+    /// Factorizes the Newton matrix at `x`, whose exact reduced Hessian is `exact`: that
+    /// Hessian plus the settings' shift, else with the smallest small shift that makes it definite
+    /// ([`Self::factorize_shifted`]), else 0.9·H + 0.1·H_psd, else H_psd. True when the
+    /// exact Hessian was used; an error when even H_psd cannot be factorized.
+    fn factorize_newton_matrix(
+        &mut self,
+        model: &ShellModel,
+        x: &[Vector3<f64>],
+        theta2: &[f64],
+        exact: &[f64],
+        settings: MatrixSettings,
+        stats: &mut SolveStats,
+    ) -> Result<bool> {
+        let MatrixSettings { shift, par } = settings;
+        let clock = Instant::now();
+        let mut used_exact = self.factorize(exact, shift, par);
+        stats.exact_at_x = used_exact;
+        if !used_exact {
+            if let Some(tau) = self.factorize_shifted(exact, stats.shift_memory / 10.0, par) {
+                stats.shift_memory = tau;
+                stats.shifted_iterations += 1;
+                used_exact = true;
+            }
+        }
+        stats.seconds_factorization += clock.elapsed().as_secs_f64();
+        if used_exact {
+            return Ok(true);
+        }
+        stats.projected_iterations += 1;
+        // The projection pass is derivative work; keep the timings honest.
+        let clock = Instant::now();
+        let psd = model.assemble_hessian(&self.pattern, x, theta2, |h| project_psd(&h));
+        stats.seconds_derivatives += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
+        let blended: Vec<f64> = exact
             .iter()
-            .map(|&d| values[d].abs())
-            .fold(0.0f64, f64::max)
+            .zip(&psd)
+            .map(|(h, p)| 0.9 * h + 0.1 * p)
+            .collect();
+        if !self.factorize(&blended, shift, par) {
+            self.factorize_projected(&psd, shift, par)?;
+        }
+        stats.seconds_factorization += clock.elapsed().as_secs_f64();
+        Ok(false)
+    }
+
+    /// Backtracking (Armijo) line search on the energy from `x` (energy `energy`) along the
+    /// free-unknown `step` with directional derivative `slope` < 0: at most 60 halvings from
+    /// length 1. None when none decreases the energy enough.
+    fn line_search(
+        &self,
+        model: &ShellModel,
+        theta2: &[f64],
+        x: &[Vector3<f64>],
+        step: &[f64],
+        energy: f64,
+        slope: f64,
+    ) -> Option<AcceptedStep> {
+        let mut t = 1.0;
+        let mut trial = x.to_vec();
+        for _ in 0..60 {
+            for (i, r) in self.free.iter() {
+                trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[r];
+            }
+            let e = model.energy_unchecked(&trial, theta2);
+            if e.is_finite() && e <= energy + 1e-4 * t * slope {
+                return Some(AcceptedStep {
+                    positions: trial,
+                    energy: e,
+                    length: t,
+                });
+            }
+            t *= 0.5;
+        }
+        None
     }
 
     /// Factorizes the exact Hessian `values` plus the smallest shift τ = 10ᵏ·`from` (at least
@@ -580,7 +590,7 @@ impl EquilibriumSolver {
     /// definite; the shift used, or `None` when even the largest fails (then the mode is
     /// not merely soft and the projected Hessians take over).
     fn factorize_shifted(&mut self, values: &[f64], from: f64, par: Par) -> Option<f64> {
-        let scale = self.largest_diagonal(values);
+        let scale = self.pattern.largest_diagonal(values);
         let mut tau = from.max(1e-9 * scale);
         while tau <= 1e-4 * scale {
             if self.factorize(values, tau, par) {
@@ -593,7 +603,7 @@ impl EquilibriumSolver {
 
     /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
     fn factorize_projected(&mut self, psd: &[f64], shift: f64, par: Par) -> Result<()> {
-        let scale = self.largest_diagonal(psd).max(f64::MIN_POSITIVE);
+        let scale = self.pattern.largest_diagonal(psd).max(f64::MIN_POSITIVE);
         let mut s = shift;
         for _ in 0..12 {
             if self.factorize(psd, s, par) {
