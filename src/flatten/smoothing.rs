@@ -484,11 +484,7 @@ impl<'a> SmoothingEnergy<'a> {
         let converged = |decrement: f64, energy: f64| {
             decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE)
         };
-        let mut blend = Blend {
-            beta: 0.0,
-            floor: 0.0,
-            shift_scale: 1e-10,
-        };
+        let mut blend = Blend::exact();
         let mut previous_energy = energy;
         let mut stagnant_steps = 0;
         let mut start = plate.to_vec();
@@ -619,6 +615,15 @@ struct Blend {
 }
 
 impl Blend {
+    /// The exact Hessian, no floor, the smallest shift.
+    fn exact() -> Self {
+        Blend {
+            beta: 0.0,
+            floor: 0.0,
+            shift_scale: 1e-10,
+        }
+    }
+
     /// Factorizes the blended matrix of `assembled` plus its shift into `factor` (`matrix`
     /// is the scratch it is built in), raising β (at the `first` iteration straight to 1) or
     /// the shift until it factorizes. True when a factorization failed on the way; an error

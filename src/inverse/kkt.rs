@@ -11,7 +11,7 @@
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
 //! symmetrically to unit diagonal before factorizing; one solve gives the step.
 
-use crate::numerics::{FactorParams, SparseMatrix, SymmetricFactor};
+use crate::numerics::{FactorError, FactorParams, SparseMatrix, SymmetricFactor};
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
@@ -210,7 +210,7 @@ impl Structure {
         let factor =
             SymmetricFactor::in_given_order(dim, permuted_col_ptr, permuted_row_idx, &params)
                 .map_err(|e| match e {
-                    crate::numerics::FactorError::OutOfMemory => out_of_memory(),
+                    FactorError::OutOfMemory => out_of_memory(),
                     e => analysis_error(e.to_string()),
                 })?;
         let signs = old_of_new
@@ -384,9 +384,14 @@ impl KktSolver {
                 Par::rayon(0),
             )
             .map_err(|e| {
+                // faer's own report of the failure.
+                let detail = match e {
+                    FactorError::ZeroPivot(m) | FactorError::NotPositiveDefinite(m) => m,
+                    e => e.to_string(),
+                };
                 Error::computation(
                     "inverse design",
-                    format!("the Gauss-Newton system could not be factorized: {e}"),
+                    format!("the Gauss-Newton system could not be factorized: {detail}"),
                 )
             })?;
         Ok(())

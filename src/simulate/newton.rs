@@ -18,7 +18,7 @@ use super::element::project_psd;
 use super::model::ShellModel;
 use super::pattern::MixedPattern;
 use crate::numerics::{
-    FactorKind, FactorParams, FreeDofs, Storage, SymmetricExpansion, SymmetricFactor,
+    FactorError, FactorKind, FactorParams, FreeDofs, Storage, SymmetricExpansion, SymmetricFactor,
     SymmetricPattern,
 };
 use crate::{Error, Result};
@@ -179,11 +179,13 @@ impl EquilibriumSolver {
             max_parallelism: Par::rayon(0),
             ..Default::default()
         };
-        let factor = SymmetricFactor::new(&pattern, &params).map_err(|e| match e {
-            crate::numerics::FactorError::OutOfMemory => {
-                Error::computation("simulate", "out of memory for the factorization")
-            }
-            e => Error::computation("simulate", e.to_string()),
+        let factor = SymmetricFactor::new(&pattern, &params).map_err(|e| {
+            let message = match e {
+                FactorError::Symbolic(m) => format!("symbolic factorization failed: {m}"),
+                FactorError::OutOfMemory => "out of memory for the factorization".into(),
+                e => e.to_string(),
+            };
+            Error::computation("simulate", message)
         })?;
         let shifted = pattern.zero_values();
         Ok(EquilibriumSolver {
