@@ -113,11 +113,11 @@ impl Observer for CliObserver {
             Stage::Optimization => "",
             Stage::WorstVertexPass => "worst-vertex pass: ",
         };
-        let (i, f, dec) = (s.step, s.objective, s.decrement);
+        let (i, f, dec) = (s.step.step, s.step.objective, s.step.decrement);
         if self.verbose {
             eprintln!(
                 "{prefix}gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {}, {:.2} s",
-                s.step_size, s.elapsed_s
+                s.step.step_length, s.elapsed_s
             );
         }
         self.message(format!(

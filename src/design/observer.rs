@@ -3,6 +3,7 @@
 //! these as spinners and stderr lines.
 
 use crate::formats::report::Distance;
+use crate::inverse::StepReport;
 use std::path::PathBuf;
 
 /// A phase of [`super::compute`] and [`super::print_paths`].
@@ -44,14 +45,8 @@ pub enum Stage {
 pub struct GaussNewtonStep {
     /// Which optimization.
     pub stage: Stage,
-    /// Step number from 0.
-    pub step: usize,
-    /// Objective after the step.
-    pub objective: f64,
-    /// Newton decrement of the step.
-    pub decrement: f64,
-    /// Line-search step size taken (1 = full step).
-    pub step_size: f64,
+    /// The step's number, objective, decrement and length.
+    pub step: StepReport,
     /// Seconds since this optimization (or pass) started.
     pub elapsed_s: f64,
 }

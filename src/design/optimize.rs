@@ -8,7 +8,10 @@ use super::plate::shell_model;
 use super::{DesignConfig, Layers};
 use crate::formats::report::{self, distances, Distance, Report};
 use crate::inverse::shell::{objective_for_target, to_coordinates, to_points, ShellEquilibrium};
-use crate::inverse::{self, EquilibriumModel, InverseOptions, InverseResult, Objective};
+use crate::inverse::worst::PassReport;
+use crate::inverse::{
+    self, EquilibriumModel, InverseOptions, InverseResult, Objective, StepReport,
+};
 use crate::mesh::TriMesh;
 use crate::profiles::Material;
 use crate::simulate::{NewtonOptions, ShellModel};
@@ -226,12 +229,12 @@ fn worst_vertex_passes(
             ..inverse_options.clone()
         },
         step_reporter(observer, Stage::WorstVertexPass, Instant::now()),
-        |pass, average, max, kept| {
+        |p: PassReport| {
             observer.worst_vertex_pass(&WorstVertexPass {
-                pass,
-                avg_pct: percent(average),
-                max_pct: percent(max),
-                kept,
+                pass: p.pass,
+                avg_pct: percent(p.average),
+                max_pct: percent(p.max),
+                kept: p.kept,
             })
         },
     )
@@ -242,14 +245,11 @@ fn step_reporter(
     observer: &dyn Observer,
     stage: Stage,
     started: Instant,
-) -> impl FnMut(usize, f64, f64, f64) + '_ {
-    move |step, objective, decrement, step_size| {
+) -> impl FnMut(StepReport) + '_ {
+    move |step| {
         observer.gauss_newton_step(&GaussNewtonStep {
             stage,
             step,
-            objective,
-            decrement,
-            step_size,
             elapsed_s: started.elapsed().as_secs_f64(),
         })
     }

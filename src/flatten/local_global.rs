@@ -9,14 +9,20 @@ use nalgebra::Vector2;
 use rayon::prelude::*;
 
 use super::geometry::{invariants_to_jacobian, SurfaceFrames};
-use super::sparse::{CholeskyVariant, Factor, SymmetricPattern};
+use crate::numerics::{
+    parallelism_for, CholeskyVariant, FactorParams, FreeDofs, Storage, SymmetricFactor,
+    SymmetricPattern,
+};
+use faer::Par;
 
 /// A local/global solver bound to one surface, its Laplacian factorized once.
 #[derive(Debug)]
 pub struct LocalGlobalSolver<'a> {
     frames: &'a SurfaceFrames,
-    factor: Factor,
-    free_index: Vec<Option<usize>>,
+    factor: SymmetricFactor,
+    /// Parallelism of the factorization and its solves.
+    par: Par,
+    free: FreeDofs,
     pinned_vertex: usize,
     /// L[free, pinned] column: moves the pinned vertex's contribution to the right side.
     pinned_coupling: Vec<f64>,
@@ -40,38 +46,38 @@ impl<'a> LocalGlobalSolver<'a> {
     /// vertices, with one vertex pinned to remove the translation.
     pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, String> {
         let pinned_vertex = frames.faces.first().ok_or("the mesh has no faces")?[0];
-        let mut free_index = vec![None; vertex_count];
-        let mut next = 0;
-        for (v, slot) in free_index.iter_mut().enumerate() {
-            if v != pinned_vertex {
-                *slot = Some(next);
-                next += 1;
-            }
-        }
-        let elements: Vec<Vec<usize>> = frames.faces.iter().map(|f| f.to_vec()).collect();
-        let pattern =
-            SymmetricPattern::with_variant(&free_index, &elements, CholeskyVariant::Simplicial)?;
+        let free = FreeDofs::new(vertex_count, |v| v != pinned_vertex);
+        let elements: Vec<_> = frames.faces.iter().map(|f| free.of_element(f)).collect();
+        let pattern = SymmetricPattern::new(free.count(), &elements, Storage::Lower);
         let mut values = pattern.zero_values();
-        let mut pinned_coupling = vec![0.0; next];
+        let mut pinned_coupling = vec![0.0; free.count()];
         for (f, face) in frames.faces.iter().enumerate() {
             let block = frames.laplacian_block(f);
             pattern.add_element(&mut values, f, &block);
             for i in 0..3 {
                 for j in 0..3 {
-                    if let (Some(r), true) = (free_index[face[i]], face[j] == pinned_vertex) {
+                    if let (Some(r), true) = (free.get(face[i]), face[j] == pinned_vertex) {
                         pinned_coupling[r] += block[3 * i + j];
                     }
                 }
             }
         }
         // A vertex without faces or a second component makes this singular: say so.
-        let factor = pattern
-            .factorize(&values)
+        let par = parallelism_for(free.count());
+        let params = FactorParams {
+            variant: CholeskyVariant::Simplicial,
+            rhs_columns: 2,
+            max_parallelism: par,
+        };
+        let mut factor = SymmetricFactor::new(&pattern, &params).map_err(|e| e.to_string())?;
+        factor
+            .llt(&values, par)
             .map_err(|e| format!("{e} (is the mesh one connected piece?)"))?;
         Ok(LocalGlobalSolver {
             frames,
             factor,
-            free_index,
+            par,
+            free,
             pinned_vertex,
             pinned_coupling,
             anderson_memory: 0,
@@ -119,27 +125,7 @@ impl<'a> LocalGlobalSolver<'a> {
         let mut accepted_energy = f64::INFINITY;
         let mut accelerated = false;
         loop {
-            // Local step: nearest matrix with the target singular values, same singular
-            // vectors (and the orientation-preserving one when the face is flipped). The
-            // singular values and energy of the current plate come out of the same pass.
-            let local: Vec<((f64, f64), [f64; 4])> = (0..frames.face_count())
-                .into_par_iter()
-                .with_min_len(256)
-                .map(|f| {
-                    let [e, h, ff, g] = frames.invariants(f, plate);
-                    let q = (e * e + h * h).sqrt();
-                    let r = (ff * ff + g * g).sqrt();
-                    let (ce, ch) = if q > 0.0 { (e / q, h / q) } else { (1.0, 0.0) };
-                    let (cf, cg) = if r > 0.0 { (ff / r, g / r) } else { (1.0, 0.0) };
-                    let target = invariants_to_jacobian([
-                        half_sum * ce,
-                        half_sum * ch,
-                        half_diff * cf,
-                        half_diff * cg,
-                    ]);
-                    ((q + r, q - r), target)
-                })
-                .collect();
+            let local = self.local_step(plate, half_sum, half_diff);
             if memory > 0 {
                 let energy: f64 = local
                     .iter()
@@ -173,28 +159,11 @@ impl<'a> LocalGlobalSolver<'a> {
                 break;
             }
             previous = Some(current);
-            // Global step: L x = Σ_f A_f ∇φ_i · T_f row, per coordinate.
-            let pinned = plate[self.pinned_vertex];
-            for r in 0..n_free {
-                rhs[(r, 0)] = -self.pinned_coupling[r] * pinned.x;
-                rhs[(r, 1)] = -self.pinned_coupling[r] * pinned.y;
-            }
-            for (f, face) in frames.faces.iter().enumerate() {
-                let [a, b, c, d] = local[f].1;
-                let area = frames.areas[f];
-                for (k, &v) in face.iter().enumerate() {
-                    if let Some(r) = self.free_index[v] {
-                        let g = frames.grads[f][k];
-                        rhs[(r, 0)] += area * (a * g.x + b * g.y);
-                        rhs[(r, 1)] += area * (c * g.x + d * g.y);
-                    }
-                }
-            }
-            self.factor.solve_in_place(rhs.as_mut());
+            self.global_step(plate, &local, &mut rhs);
             report.iterations += 1;
             if memory == 0 {
                 for (v, p) in plate.iter_mut().enumerate() {
-                    if let Some(r) = self.free_index[v] {
+                    if let Some(r) = self.free.get(v) {
                         *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
                     }
                 }
@@ -205,7 +174,7 @@ impl<'a> LocalGlobalSolver<'a> {
                 plate
                     .iter()
                     .enumerate()
-                    .map(|(v, p)| match self.free_index[v] {
+                    .map(|(v, p)| match self.free.get(v) {
                         Some(r) => Vector2::new(rhs[(r, 0)], rhs[(r, 1)]),
                         None => *p,
                     }),
@@ -213,6 +182,64 @@ impl<'a> LocalGlobalSolver<'a> {
             accelerated = anderson.extrapolate(plate, &plain_image);
         }
         report
+    }
+
+    /// Local step: per face, the nearest matrix with the singular values (`half_sum` ±
+    /// `half_diff`), same singular vectors (and the orientation-preserving one when the face
+    /// is flipped), with the face's current singular values (big, small), from one pass.
+    fn local_step(
+        &self,
+        plate: &[Vector2<f64>],
+        half_sum: f64,
+        half_diff: f64,
+    ) -> Vec<((f64, f64), [f64; 4])> {
+        let frames = self.frames;
+        (0..frames.face_count())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|f| {
+                let [e, h, ff, g] = frames.invariants(f, plate);
+                let q = (e * e + h * h).sqrt();
+                let r = (ff * ff + g * g).sqrt();
+                let (ce, ch) = if q > 0.0 { (e / q, h / q) } else { (1.0, 0.0) };
+                let (cf, cg) = if r > 0.0 { (ff / r, g / r) } else { (1.0, 0.0) };
+                let target = invariants_to_jacobian([
+                    half_sum * ce,
+                    half_sum * ch,
+                    half_diff * cf,
+                    half_diff * cg,
+                ]);
+                ((q + r, q - r), target)
+            })
+            .collect()
+    }
+
+    /// Global step: solves L x = Σ_f A_f ∇φ_i · T_f row for the local step's targets, per
+    /// coordinate, into `rhs` (free unknowns × 2).
+    fn global_step(
+        &mut self,
+        plate: &[Vector2<f64>],
+        local: &[((f64, f64), [f64; 4])],
+        rhs: &mut Mat<f64>,
+    ) {
+        let frames = self.frames;
+        let pinned = plate[self.pinned_vertex];
+        for r in 0..self.pinned_coupling.len() {
+            rhs[(r, 0)] = -self.pinned_coupling[r] * pinned.x;
+            rhs[(r, 1)] = -self.pinned_coupling[r] * pinned.y;
+        }
+        for (f, face) in frames.faces.iter().enumerate() {
+            let [a, b, c, d] = local[f].1;
+            let area = frames.areas[f];
+            for (k, &v) in face.iter().enumerate() {
+                if let Some(r) = self.free.get(v) {
+                    let g = frames.grads[f][k];
+                    rhs[(r, 0)] += area * (a * g.x + b * g.y);
+                    rhs[(r, 1)] += area * (c * g.x + d * g.y);
+                }
+            }
+        }
+        self.factor.solve_in_place(rhs.as_mut(), self.par);
     }
 }
 
@@ -275,7 +302,8 @@ impl Anderson {
             return false;
         }
         let differences: Vec<&[f64]> = self.history.iter().map(|(d, _)| d.as_slice()).collect();
-        let Some(gamma) = crate::linalg::anderson_coefficients(&differences, &self.residual, None)
+        let Some(gamma) =
+            crate::numerics::anderson_coefficients(&differences, &self.residual, None)
         else {
             return false;
         };

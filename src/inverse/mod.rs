@@ -5,7 +5,9 @@
 //! The gradient comes from the adjoint method; steps from Sparse Gauss-Newton (Zehnder et al.
 //! 2021): the symmetric indefinite system
 //! `[[2M, 0, Hxx], [0, R, Hxθᵀ], [Hxx, Hxθ, 0]] · [Δx; Δθ; μ] = [0; −g; 0]`, R = 2wM·Mθ + 2wL·L,
-//! over the free coordinates, factorized by LU with its symbolic analysis reused. The line
+//! over the free coordinates. Δx is eliminated and the remaining quasi-definite system is
+//! factorized by a sparse LDLᵀ whose symbolic analysis is reused (`kkt`); a general sparse LU
+//! of the full system is the fallback when the equilibrium Hessian is singular. The line
 //! search re-solves the equilibrium warm-started at x + s·Δx for each trial θ + s·Δθ.
 //!
 //! The forward model is reached through [`EquilibriumModel`], so the optimizer is tested on
@@ -16,7 +18,7 @@ pub mod orientation;
 pub mod shell;
 pub mod worst;
 
-use crate::linalg::{self, CholeskySolver, LuSolver, SparseMatrix};
+use crate::numerics::{self, CholeskySolver, DistanceStats, FreeDofs, LuSolver, SparseMatrix};
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -57,7 +59,7 @@ pub trait EquilibriumModel {
         x: &[f64],
         theta: &[f64],
     ) -> Result<(SparseMatrix, SparseMatrix)> {
-        let free = FreeMap::new(self.position_count(), &self.fixed_coordinates());
+        let free = FreeDofs::all_but(self.position_count(), &self.fixed_coordinates());
         let (hxx, hxt) = self.second_derivatives(x, theta)?;
         Ok((free.restrict(&hxx, true), free.restrict(&hxt, false)))
     }
@@ -156,8 +158,12 @@ impl Objective {
     /// Average of [`Objective::vertex_distances`], unweighted: the average that report.json
     /// gives (in % of the bbox diagonal).
     pub fn average_vertex_distance(&self, x: &[f64]) -> f64 {
-        let d = self.vertex_distances(x);
-        d.iter().sum::<f64>() / d.len().max(1) as f64
+        self.distance_stats(x).average
+    }
+
+    /// Average and largest of [`Objective::vertex_distances`] (the positions' unit).
+    pub fn distance_stats(&self, x: &[f64]) -> DistanceStats {
+        DistanceStats::of(&self.vertex_distances(x))
     }
 
     /// Regularization wM θᵀMθθ + wL θᵀLθ.
@@ -167,7 +173,7 @@ impl Objective {
             .zip(&self.parameter_mass)
             .map(|(t, m)| m * t * t)
             .sum();
-        let lap = linalg::dot(theta, &linalg::mul_vec(&self.laplacian, theta));
+        let lap = numerics::dot(theta, &numerics::mul_vec(&self.laplacian, theta));
         let beyond: f64 = theta
             .iter()
             .zip(&self.parameter_mass)
@@ -185,7 +191,7 @@ impl Objective {
     /// Hessian of the regularization at `theta` (full symmetric storage; the same pattern for
     /// every θ).
     pub fn regularization_matrix(&self, theta: &[f64]) -> SparseMatrix {
-        let mut e: Vec<(usize, usize, f64)> = linalg::entries(&self.laplacian)
+        let mut e: Vec<(usize, usize, f64)> = numerics::entries(&self.laplacian)
             .map(|(r, c, v)| (r, c, 2.0 * self.w_laplacian * v))
             .collect();
         e.extend(
@@ -202,12 +208,12 @@ impl Objective {
                     (i, i, 2.0 * (self.w_mass + beyond) * w)
                 }),
         );
-        linalg::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
+        numerics::from_triplets(self.parameter_mass.len(), self.parameter_mass.len(), &e)
     }
 
     /// Gradient of the regularization.
     fn regularization_gradient(&self, theta: &[f64]) -> Vec<f64> {
-        let lap = linalg::mul_vec(&self.laplacian, theta);
+        let lap = numerics::mul_vec(&self.laplacian, theta);
         theta
             .iter()
             .zip(&self.parameter_mass)
@@ -263,10 +269,9 @@ pub struct InverseOptions {
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
     /// less than this fraction of it (within `far_distance` of the target; farther,
-    /// `far_stall_fraction` applies). With the weak default regularization the last steps
-    /// creep along the θ2 limit: at 0.1 % the hat took 76 steps (98 s) for 0.223 / 1.048 %
-    /// and the saddle 103 (10 s) for 0.245 / 1.482 %; at 1 %, 44 steps (52 s) for
-    /// 0.226 / 1.068 % and 31 (3.0 s) for 0.265 / 1.996 %.
+    /// `far_stall_fraction` applies). A fraction in [0, 1); 0 never stalls. With the weak
+    /// default regularization the last steps only creep along the θ2 limit, so a tighter
+    /// fraction buys little accuracy for many more steps (`docs/benchmarks.md`).
     pub stall_fraction: f64,
     /// While the average vertex distance to the target
     /// ([`Objective::average_vertex_distance`], in the positions' unit) is above this, the
@@ -274,9 +279,8 @@ pub struct InverseOptions {
     /// from the target keeps improving slowly but usefully, one close to it only creeps
     /// along the θ2 limit. `f64::INFINITY`: always `stall_fraction`.
     pub far_distance: f64,
-    /// Stall fraction while farther than `far_distance`. Measured on a 100 × 8 mm saddle
-    /// (10 layers): the 1 % rule stopped it after 113 steps at 0.517 % average distance,
-    /// 0.1 % after 183 steps (15 s) at 0.475 %.
+    /// Stall fraction while farther than `far_distance` (same range as `stall_fraction`):
+    /// smaller, so that a plate still far from the target keeps going.
     pub far_stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
     pub stall_window: usize,
@@ -286,22 +290,19 @@ pub struct InverseOptions {
     /// on the undamped step.
     pub adaptive_damping: bool,
     /// Newton iterations allowed to a line-search trial's equilibrium before the trial is
-    /// rejected (measured on the beetle: accepted trials take 3–12, trials that ran to 4–7 s
-    /// of hundreds of iterations were mostly rejected afterwards; on the hat, 15 instead of
-    /// 30 gave the same steps 5 s sooner).
+    /// rejected: a trial that needs many more than an accepted one does (a few to a dozen)
+    /// is almost always rejected afterwards, so its solve is cut short.
     pub trial_iterations: usize,
     /// After convergence, re-solve the equilibrium from the target positions (what
     /// `simulate --init target.obj` does on the written plate) and, when that lands on
     /// another equilibrium, continue from it; at most this many times. The returned positions
     /// are always that last solve from the target (when this is not 0), so the reported
-    /// distance is the plate's. On the beetle the warm-started chain had drifted to a shape
-    /// that the solve from the target does not reach (0.59 % average distance along the
-    /// chain, 3.06 % re-simulated); three restarts reached 1.79 % but took 800 s.
+    /// distance is the plate's: a warm-started chain can drift to a shape that the solve from
+    /// the target does not reach. Each restart costs a further optimization run.
     pub target_restarts: usize,
     /// Memory of the Anderson acceleration of the Gauss-Newton iteration (0: off). Where the
     /// target is not reachable, Gauss-Newton misses the curvature of x(θ) weighted by the
-    /// residual and converges only linearly, with full steps (measured on the saddle: 23
-    /// steps, the decrement falling by 0.7 per step). While steps are full and undamped, the
+    /// residual and converges only linearly, with full steps. While steps are full and undamped, the
     /// next point is first tried at the Anderson extrapolation of the last steps; the plain
     /// line search runs only when that point does not lower the objective.
     pub anderson_memory: usize,
@@ -367,63 +368,6 @@ pub struct InverseTimings {
     pub trials_s: f64,
 }
 
-/// Free-coordinate bookkeeping: position in the reduced system of each coordinate.
-struct FreeMap {
-    reduced: Vec<Option<usize>>,
-    count: usize,
-}
-
-impl FreeMap {
-    fn new(n: usize, fixed: &[usize]) -> Self {
-        let mut reduced = vec![None; n];
-        let mut count = 0;
-        let mut is_fixed = vec![false; n];
-        for &f in fixed {
-            is_fixed[f] = true;
-        }
-        for (i, r) in reduced.iter_mut().enumerate() {
-            if !is_fixed[i] {
-                *r = Some(count);
-                count += 1;
-            }
-        }
-        FreeMap { reduced, count }
-    }
-
-    /// Keeps the free rows (and, when `square`, free columns) of `m`.
-    fn restrict(&self, m: &SparseMatrix, square: bool) -> SparseMatrix {
-        let entries: Vec<(usize, usize, f64)> = linalg::entries(m)
-            .filter_map(|(r, c, v)| {
-                let r = self.reduced[r]?;
-                let c = if square { self.reduced[c]? } else { c };
-                Some((r, c, v))
-            })
-            .collect();
-        let ncols = if square { self.count } else { m.ncols() };
-        linalg::from_triplets(self.count, ncols, &entries)
-    }
-
-    fn gather(&self, v: &[f64]) -> Vec<f64> {
-        let mut out = vec![0.0; self.count];
-        for (i, r) in self.reduced.iter().enumerate() {
-            if let Some(r) = r {
-                out[*r] = v[i];
-            }
-        }
-        out
-    }
-
-    fn scatter(&self, reduced: &[f64], n: usize) -> Vec<f64> {
-        let mut out = vec![0.0; n];
-        for (i, r) in self.reduced.iter().enumerate() {
-            if let Some(r) = r {
-                out[i] = reduced[*r];
-            }
-        }
-        out
-    }
-}
-
 /// Which factorization of the free block of ∂²W/∂x² the adjoint equation uses.
 #[derive(Default, Clone, Copy, PartialEq)]
 enum HessianFactor {
@@ -461,7 +405,7 @@ impl HessianSolver {
 /// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(
     model: &mut M,
-    free: &FreeMap,
+    free: &FreeDofs,
     hxx_free: &SparseMatrix,
     x: &[f64],
     theta: &[f64],
@@ -472,9 +416,9 @@ fn factorize_hessian<M: EquilibriumModel>(
         return Ok(());
     }
     let shifted = |m: &SparseMatrix| {
-        let mut e: Vec<(usize, usize, f64)> = linalg::entries(m).collect();
+        let mut e: Vec<(usize, usize, f64)> = numerics::entries(m).collect();
         e.extend((0..m.nrows()).map(|i| (i, i, 1e-10)));
-        linalg::from_triplets(m.nrows(), m.ncols(), &e)
+        numerics::from_triplets(m.nrows(), m.ncols(), &e)
     };
     let exact = shifted(hxx_free);
     solver.factor = HessianFactor::Cholesky;
@@ -504,7 +448,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
     x: &[f64],
     theta: &[f64],
 ) -> Result<Vec<f64>> {
-    let free = FreeMap::new(model.position_count(), &model.fixed_coordinates());
+    let free = FreeDofs::all_but(model.position_count(), &model.fixed_coordinates());
     let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
     let mut solver = HessianSolver::default();
     factorize_hessian(model, &free, &hxx_free, x, theta, &mut solver)?;
@@ -515,7 +459,7 @@ pub fn adjoint_gradient<M: EquilibriumModel>(
 
 fn gradient_with<M: EquilibriumModel>(
     objective: &Objective,
-    free: &FreeMap,
+    free: &FreeDofs,
     hessian: &HessianSolver,
     model: &mut M,
     hxt_free: &SparseMatrix,
@@ -530,7 +474,7 @@ fn gradient_with<M: EquilibriumModel>(
         .map(|((xi, ti), mi)| mi * (xi - ti))
         .collect();
     let adjoint = hessian.solve(model, &free.gather(&residual));
-    let coupling = linalg::mul_transpose_vec(hxt_free, &adjoint);
+    let coupling = numerics::mul_transpose_vec(hxt_free, &adjoint);
     objective
         .regularization_gradient(theta)
         .iter()
@@ -544,11 +488,11 @@ fn kkt_matrix(
     objective: &Objective,
     theta: &[f64],
     shape_damping: f64,
-    free: &FreeMap,
+    free: &FreeDofs,
     hxx_free: &SparseMatrix,
     hxt_free: &SparseMatrix,
 ) -> SparseMatrix {
-    let nf = free.count;
+    let nf = free.count();
     let m = hxt_free.ncols();
     let (theta0, mu0) = (nf, nf + m);
     let mut e: Vec<(usize, usize, f64)> =
@@ -560,18 +504,18 @@ fn kkt_matrix(
             .enumerate()
             .map(|(i, w)| (i, i, 2.0 * (1.0 + shape_damping) * w)),
     );
-    for (r, c, v) in linalg::entries(hxx_free) {
+    for (r, c, v) in numerics::entries(hxx_free) {
         e.push((r, mu0 + c, v));
         e.push((mu0 + r, c, v));
     }
-    for (r, c, v) in linalg::entries(&objective.regularization_matrix(theta)) {
+    for (r, c, v) in numerics::entries(&objective.regularization_matrix(theta)) {
         e.push((theta0 + r, theta0 + c, v));
     }
-    for (r, c, v) in linalg::entries(hxt_free) {
+    for (r, c, v) in numerics::entries(hxt_free) {
         e.push((mu0 + r, theta0 + c, v));
         e.push((theta0 + c, mu0 + r, v));
     }
-    linalg::from_triplets(2 * nf + m, 2 * nf + m, &e)
+    numerics::from_triplets(2 * nf + m, 2 * nf + m, &e)
 }
 
 /// One Sparse Gauss-Newton step at an equilibrium (x, θ): the objective's gradient, the
@@ -616,8 +560,8 @@ pub fn gauss_newton_step<M: EquilibriumModel>(
 /// the shape change it predicts, ρ·ΔxᵀMΔx. Damping θ instead (2μ·Mθ, tried first) shortens
 /// every direction alike. The linearized equilibrium is least trusted where a small Δθ moves
 /// the shape far (a soft mode, the hat's brim): there the shape damping cuts the step most.
-/// Measured on the hat, with trials limited to stable equilibria: objective 2.63 after
-/// 255 s with the θ damping, 2.14 after 53 s with the shape damping.
+/// `shape_damping` ≥ 0 (0: the plain step). Errors: the model's derivatives, or no
+/// factorization of the equilibrium Hessian or of the KKT system.
 pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
@@ -627,7 +571,7 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     solvers: &mut StepSolvers,
 ) -> Result<GaussNewtonStep> {
     let n = model.position_count();
-    let free = FreeMap::new(n, &model.fixed_coordinates());
+    let free = FreeDofs::all_but(n, &model.fixed_coordinates());
     let (hxx_free, hxt_free) = model.free_second_derivatives(x, theta)?;
     factorize_hessian(model, &free, &hxx_free, x, theta, &mut solvers.hessian)?;
     let g = gradient_with(
@@ -654,9 +598,9 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
     ) {
         Ok(()) => {
             let solution = solvers.kkt.solve(&g);
-            (free.scatter(&solution.dx_free, n), solution.dtheta)
+            (free.scatter(&solution.dx_free), solution.dtheta)
         }
-        Err(_) if 2 * free.count + theta.len() > GENERIC_LU_MAX_UNKNOWNS => {
+        Err(_) if 2 * free.count() + theta.len() > GENERIC_LU_MAX_UNKNOWNS => {
             // Too large for a general LU: the steepest-descent fallback below.
             (vec![0.0; n], vec![f64::NAN; theta.len()])
         }
@@ -672,22 +616,22 @@ pub fn damped_gauss_newton_step<M: EquilibriumModel>(
             }
             let mut rhs = vec![0.0; kkt.nrows()];
             for (i, gi) in g.iter().enumerate() {
-                rhs[free.count + i] = -gi;
+                rhs[free.count() + i] = -gi;
             }
             let step = solvers.kkt_lu.solve(&rhs);
             let m = theta.len();
             (
-                free.scatter(&step[..free.count], n),
-                step[free.count..free.count + m].to_vec(),
+                free.scatter(&step[..free.count()]),
+                step[free.count()..free.count() + m].to_vec(),
             )
         }
     };
     solvers.kkt_seconds += kkt_started.elapsed().as_secs_f64();
     // A NaN slope (no step was computed) also takes the steepest-descent fallback.
-    let slope = linalg::dot(&g, &dtheta);
+    let slope = numerics::dot(&g, &dtheta);
     if !slope.is_finite() || slope >= 0.0 {
         // Not a descent direction (indefinite model): fall back to steepest descent.
-        let slope = -linalg::dot(&g, &g);
+        let slope = -numerics::dot(&g, &g);
         return Ok(GaussNewtonStep {
             dtheta: g.iter().map(|v| -v).collect(),
             dx: vec![0.0; n],
@@ -767,7 +711,7 @@ impl GaussNewtonAnderson {
             .map(|i| diff(&self.entries[i + 1].dtheta, &self.entries[i].dtheta))
             .collect();
         let differences: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
-        let gamma = linalg::anderson_coefficients(&differences, &last.dtheta, Some(theta_mass))?;
+        let gamma = numerics::anderson_coefficients(&differences, &last.dtheta, Some(theta_mass))?;
         // θ_acc = θ_k + Δθ_k − Σ γ_i ((θ_{i+1} + Δθ_{i+1}) − (θ_i + Δθ_i)), same for x.
         let sum =
             |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p + q).collect() };
@@ -786,8 +730,13 @@ impl GaussNewtonAnderson {
     }
 }
 
-/// A plate whose equilibrium solved from the target is known: (θ, x, E).
-type VerifiedPlate = (Vec<f64>, Vec<f64>, f64);
+/// A design θ with one of its equilibria and the objective there.
+#[derive(Debug, Clone)]
+struct Plate {
+    theta: Vec<f64>,
+    positions: Vec<f64>,
+    objective: f64,
+}
 
 /// Solves from the target at most this many plates along a chain, looking for the last one
 /// the solve from the target agrees with.
@@ -797,15 +746,14 @@ const CHAIN_SEARCH_SOLVES: usize = 4;
 /// equilibrium than the chain's (a multistable plate), the last plate along the chain that the
 /// solve from the target still agrees with: a bisection over the chain's path, its steps
 /// joined by straight segments in θ, whose start is known to agree (θ2 = 0 or a previous solve
-/// from the target). Returns (θ, its equilibrium from the target, E). Measured on a
-/// 100 × 15 mm saddle at wM = wL = 1e-5: the chain reached E = 0.138, where the solve from the
-/// target landed at E = 1.09, and the optimization continued from there to a plate
-/// 1.21 % / 7.88 % from the target.
+/// from the target). Returns the plate at that θ with its equilibrium from the target, or
+/// `None` when the chain has fewer than two points or no probed point agrees; at most
+/// [`CHAIN_SEARCH_SOLVES`] equilibria are solved.
 fn last_verified_on_chain<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     chain: &[(Vec<f64>, f64)],
-) -> Result<Option<VerifiedPlate>> {
+) -> Result<Option<Plate>> {
     // Point s ∈ [0, steps] of the path: θ and the chain's objective, interpolated.
     let at = |s: f64| {
         let i = (s.floor() as usize).min(chain.len() - 2);
@@ -829,7 +777,11 @@ fn last_verified_on_chain<M: EquilibriumModel>(
         match landed {
             Some((f, x)) if f <= chain_f * (1.0 + TARGET_RESTART_TOLERANCE) => {
                 agrees = mid;
-                best = Some((theta, x, f));
+                best = Some(Plate {
+                    theta,
+                    positions: x,
+                    objective: f,
+                });
             }
             _ => disagrees = mid,
         }
@@ -849,7 +801,7 @@ fn model_curvature(objective: &Objective, dx: &[f64], dtheta: &[f64]) -> f64 {
     if theta_mass.is_nan() || theta_mass <= 0.0 {
         return objective.w_mass;
     }
-    let laplacian = linalg::dot(dtheta, &linalg::mul_vec(&objective.laplacian, dtheta));
+    let laplacian = numerics::dot(dtheta, &numerics::mul_vec(&objective.laplacian, dtheta));
     (mass_norm_squared(dx, &objective.position_mass)
         + objective.w_mass * theta_mass
         + objective.w_laplacian * laplacian)
@@ -926,248 +878,401 @@ fn stall_fraction_at(options: &InverseOptions, objective: &Objective, x: &[f64])
     }
 }
 
+/// What [`optimize`] tells its caller after each accepted Gauss-Newton step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Steps accepted so far, this one included (from 1).
+    pub step: usize,
+    /// Objective E after the step.
+    pub objective: f64,
+    /// Gauss-Newton decrement ½|gᵀΔθ| of the step, before it was taken.
+    pub decrement: f64,
+    /// Length s ∈ (0, 1] of the accepted step along Δθ (line search or Anderson trial).
+    pub step_length: f64,
+}
+
+/// The Gauss-Newton iteration of [`optimize`]: the current plate and what the steps adapt.
+struct GaussNewton<'a, M: EquilibriumModel> {
+    model: &'a mut M,
+    objective: &'a Objective,
+    options: &'a InverseOptions,
+    theta: Vec<f64>,
+    x: Vec<f64>,
+    f: f64,
+    /// Objective after each accepted step, starting with the initial value.
+    history: Vec<f64>,
+    solvers: StepSolvers,
+    decrement: f64,
+    iterations: usize,
+    /// Shape damping ρ: the distance term's curvature is weighted by 1 + ρ in the step.
+    shape_damping: f64,
+    /// Scale below which a relaxed damping is dropped.
+    damping_unit: f64,
+    failed_searches: usize,
+    anderson: GaussNewtonAnderson,
+    previous_decrement: f64,
+    timings: InverseTimings,
+}
+
+/// The model's curvature along a step (per unit of θ mass): the shape part that the damping
+/// multiplies, what the damping adds, and the total.
+struct StepCurvature {
+    shape: f64,
+    damping: f64,
+    total: f64,
+}
+
+impl StepCurvature {
+    fn along(objective: &Objective, step: &GaussNewtonStep, shape_damping: f64) -> Self {
+        let shape = shape_curvature(objective, &step.dx, &step.dtheta);
+        let damping = shape_damping * shape;
+        StepCurvature {
+            shape,
+            damping,
+            total: model_curvature(objective, &step.dx, &step.dtheta) + damping,
+        }
+    }
+}
+
+/// A trial point that passed its line-search test.
+struct AcceptedTrial {
+    theta: Vec<f64>,
+    x: Vec<f64>,
+    f: f64,
+    /// Step length s along (Δθ, Δx).
+    length: f64,
+}
+
+impl<'a, M: EquilibriumModel> GaussNewton<'a, M> {
+    fn new(
+        model: &'a mut M,
+        objective: &'a Objective,
+        theta_start: &[f64],
+        x_start: &[f64],
+        options: &'a InverseOptions,
+    ) -> Result<Self> {
+        let theta = theta_start.to_vec();
+        let x = model.equilibrium(&theta, x_start)?;
+        let f = objective.value(&x, &theta);
+        Ok(GaussNewton {
+            model,
+            objective,
+            options,
+            theta,
+            x,
+            f,
+            history: vec![f],
+            solvers: StepSolvers::default(),
+            decrement: f64::INFINITY,
+            iterations: 0,
+            shape_damping: 0.0,
+            damping_unit: objective.w_mass.max(1e-12),
+            failed_searches: 0,
+            anderson: GaussNewtonAnderson::new(options.anderson_memory),
+            previous_decrement: f64::INFINITY,
+            timings: InverseTimings::default(),
+        })
+    }
+
+    fn plate(&self) -> Plate {
+        Plate {
+            theta: self.theta.clone(),
+            positions: self.x.clone(),
+            objective: self.f,
+        }
+    }
+
+    /// Steps from the current plate until convergence (true), a stall, a line search that
+    /// fails for good or the step cap. Every accepted plate is reported to `on_step` and
+    /// appended to `chain` as (θ, E).
+    fn run_chain(
+        &mut self,
+        chain: &mut Vec<(Vec<f64>, f64)>,
+        on_step: &mut impl FnMut(StepReport),
+    ) -> Result<bool> {
+        self.anderson.clear();
+        // Objectives since the last (re)start, for the stall test.
+        let mut recent = vec![self.f];
+        while self.iterations < self.options.max_iterations {
+            let step = self.step()?;
+            self.decrement = 0.5 * step.slope.abs();
+            if self.decrement < self.options.decrement_tolerance {
+                if self.shape_damping > 0.0 {
+                    // A damped step is short by construction: confirm with the true one.
+                    self.shape_damping = 0.0;
+                    continue;
+                }
+                return Ok(true);
+            }
+            let curvature = StepCurvature::along(self.objective, &step, self.shape_damping);
+            // Only the first step has no damping learnt from earlier steps to shorten it.
+            let first_length = if self.iterations == 0 {
+                first_trial_length(self.objective, &self.x, &step.dx)
+            } else {
+                1.0
+            };
+            let Some(accepted) = self.line_search(&step, curvature.damping, first_length) else {
+                if self.options.adaptive_damping && self.failed_searches < 3 {
+                    // Retry from here with a much shorter, more gradient-like step.
+                    self.failed_searches += 1;
+                    let shorter =
+                        damping_for_step_factor(curvature.total, curvature.damping, 1.0 / 1024.0);
+                    self.shape_damping = shape_damping_for(shorter, curvature.shape);
+                    continue;
+                }
+                break;
+            };
+            let length = accepted.length;
+            self.accept(&step, &curvature, first_length, accepted);
+            on_step(StepReport {
+                step: self.iterations,
+                objective: self.f,
+                decrement: self.decrement,
+                step_length: length,
+            });
+            recent.push(self.f);
+            chain.push((self.theta.clone(), self.f));
+            if self.stalled(&recent) {
+                break;
+            }
+        }
+        Ok(false)
+    }
+
+    /// The damped Gauss-Newton step at the current plate, timed.
+    fn step(&mut self) -> Result<GaussNewtonStep> {
+        let started = Instant::now();
+        let step = damped_gauss_newton_step(
+            self.model,
+            self.objective,
+            &self.x,
+            &self.theta,
+            self.shape_damping,
+            &mut self.solvers,
+        );
+        self.timings.steps_s += started.elapsed().as_secs_f64();
+        step
+    }
+
+    /// The Anderson extrapolation first (while steps are full and undamped), then the
+    /// backtracking search from `first_length` along the step; None when every trial failed.
+    fn line_search(
+        &mut self,
+        step: &GaussNewtonStep,
+        damping: f64,
+        first_length: f64,
+    ) -> Option<AcceptedTrial> {
+        // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing in
+        // older steps only slows it; extrapolate only once the decrement falls slowly.
+        let converging_linearly = self.decrement > 0.1 * self.previous_decrement;
+        self.previous_decrement = self.decrement;
+        let extrapolated = if damping == 0.0 && self.options.anderson_memory > 0 {
+            let entry = AndersonEntry {
+                theta: self.theta.clone(),
+                dtheta: step.dtheta.clone(),
+                x: self.x.clone(),
+                dx: step.dx.clone(),
+            };
+            let mass = &self.objective.parameter_mass;
+            self.anderson
+                .push_and_extrapolate(entry, mass, converging_linearly)
+        } else {
+            self.anderson.clear();
+            None
+        };
+        if let Some((theta, warm)) = extrapolated {
+            // At least the decrease the plain step's Armijo test asks for.
+            let bound = self.f + 1e-4 * step.slope;
+            if let Some((x, f)) = self.trial(&theta, &warm, bound) {
+                return Some(AcceptedTrial {
+                    theta,
+                    x,
+                    f,
+                    length: first_length,
+                });
+            }
+            self.anderson.keep_last();
+        }
+        let mut s = first_length;
+        for _ in 0..self.options.max_line_search_steps {
+            let theta: Vec<f64> = self
+                .theta
+                .iter()
+                .zip(&step.dtheta)
+                .map(|(t, d)| t + s * d)
+                .collect();
+            let warm: Vec<f64> = self
+                .x
+                .iter()
+                .zip(&step.dx)
+                .map(|(xi, d)| xi + s * d)
+                .collect();
+            let bound = self.f + 1e-4 * s * step.slope;
+            if let Some((x, f)) = self.trial(&theta, &warm, bound) {
+                return Some(AcceptedTrial {
+                    theta,
+                    x,
+                    f,
+                    length: s,
+                });
+            }
+            s *= 0.5;
+        }
+        None
+    }
+
+    /// A line-search (or Anderson) trial: the equilibrium of `theta` warm-started at `warm`,
+    /// with its objective, when that objective is at most `bound`; timed.
+    fn trial(&mut self, theta: &[f64], warm: &[f64], bound: f64) -> Option<(Vec<f64>, f64)> {
+        let started = Instant::now();
+        let objective = self.objective;
+        // Refused unless at most the bound (so also when the objective is NaN).
+        let refuse = |x: &[f64]| {
+            let value = objective.value(x, theta);
+            !matches!(
+                value.partial_cmp(&bound),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            )
+        };
+        let trials = self.options.trial_iterations;
+        let solved = self.model.trial_equilibrium(theta, warm, trials, &refuse);
+        self.timings.trials += 1;
+        self.timings.trials_s += started.elapsed().as_secs_f64();
+        let x = solved.ok()?;
+        let f = objective.value(&x, theta);
+        (f.is_finite() && f <= bound).then_some((x, f))
+    }
+
+    /// Moves to the accepted trial and adapts the shape damping to its step length.
+    fn accept(
+        &mut self,
+        step: &GaussNewtonStep,
+        curvature: &StepCurvature,
+        first_length: f64,
+        accepted: AcceptedTrial,
+    ) {
+        self.failed_searches = 0;
+        let s = accepted.length;
+        if s < 1.0 {
+            self.anderson.clear();
+        }
+        if self.options.adaptive_damping {
+            // A first trial shortened by the shape trust and accepted where the model
+            // predicted its decrease well says nothing against the model: no damping.
+            let trusted_first = s < 1.0 && s == first_length && {
+                let theta_mass = mass_norm_squared(&step.dtheta, &self.objective.parameter_mass);
+                let model_decrease =
+                    -(s * step.slope + s * s * (curvature.total - curvature.damping) * theta_mass);
+                self.f - accepted.f >= 0.75 * model_decrease
+            };
+            let damping = if s == 1.0 || trusted_first {
+                let relaxed = curvature.damping / 4.0;
+                if relaxed < 1e-3 * curvature.total.max(self.damping_unit) {
+                    0.0
+                } else {
+                    relaxed
+                }
+            } else {
+                damping_for_step_factor(curvature.total, curvature.damping, s)
+            };
+            self.shape_damping = shape_damping_for(damping, curvature.shape);
+        }
+        self.theta = accepted.theta;
+        self.x = accepted.x;
+        self.f = accepted.f;
+        self.history.push(self.f);
+        self.iterations += 1;
+    }
+
+    /// Whether the last `stall_window` objectives of `recent` fell by less than the stall
+    /// fraction that applies at the current plate.
+    fn stalled(&self, recent: &[f64]) -> bool {
+        let window = self.options.stall_window;
+        recent.len() > window && {
+            let before = recent[recent.len() - 1 - window];
+            before - self.f
+                < stall_fraction_at(self.options, self.objective, &self.x) * self.f.abs()
+        }
+    }
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
+/// `on_step` is called after every accepted step. Errors: the forward model's (the first
+/// equilibrium, or a Gauss-Newton step's derivatives and factorizations).
 pub fn optimize<M: EquilibriumModel>(
     model: &mut M,
     objective: &Objective,
     theta_start: &[f64],
     x_start: &[f64],
     options: &InverseOptions,
-    mut on_step: impl FnMut(usize, f64, f64, f64),
+    mut on_step: impl FnMut(StepReport),
 ) -> Result<InverseResult> {
     let started = Instant::now();
-    let mut theta = theta_start.to_vec();
-    let mut x = model.equilibrium(&theta, x_start)?;
-    let mut f = objective.value(&x, &theta);
-    let mut history = vec![f];
+    let mut gn = GaussNewton::new(model, objective, theta_start, x_start, options)?;
     // Multistable shells: a chain of warm-started equilibria can end on a plate that, solved
-    // from the target, does worse than the start (measured on the face). Never return that.
-    let start = (theta.clone(), x.clone(), f);
-    let mut solvers = StepSolvers::default();
-    let mut decrement = f64::INFINITY;
-    let mut converged = false;
-    let mut iterations = 0;
-
+    // from the target, does worse than the start. Never return that.
+    let start = gn.plate();
     let mut target_restarts = 0;
-    // Shape damping ρ: the distance term's curvature is weighted by 1 + ρ in the step.
-    let mut shape_damping = 0.0;
-    let damping_unit = objective.w_mass.max(1e-12);
-    let mut failed_searches = 0;
-    let mut anderson = GaussNewtonAnderson::new(options.anderson_memory);
-    let mut previous_decrement = f64::INFINITY;
-    // Best plate so far whose equilibrium solved from the target is known: (θ, x, E).
-    let mut verified: Option<VerifiedPlate> = None;
-    let mut timings = InverseTimings::default();
-    let mut steps_s = 0.0;
-    // A line-search (or Anderson) trial: the equilibrium warm-started at `warm`, timed.
-    // `bound`: the objective the trial must not exceed to be accepted.
-    let mut trial = |model: &mut M, trial_theta: &[f64], warm: &[f64], bound: f64| {
-        let trial_started = Instant::now();
-        // Refused unless at most the bound (so also when the objective is NaN).
-        let refuse = |x: &[f64]| {
-            let value = objective.value(x, trial_theta);
-            !matches!(
-                value.partial_cmp(&bound),
-                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
-            )
-        };
-        let solved = model.trial_equilibrium(trial_theta, warm, options.trial_iterations, &refuse);
-        timings.trials += 1;
-        timings.trials_s += trial_started.elapsed().as_secs_f64();
-        solved
-    };
+    // Best plate so far whose equilibrium solved from the target is known.
+    let mut verified: Option<Plate> = None;
+    let mut converged;
     loop {
-        anderson.clear();
-        // Objectives since the last (re)start, for the stall test.
-        let mut recent = vec![f];
         // The chain since the last (re)start, (θ, E), for the search back along it when the
         // solve from the target lands elsewhere.
-        let mut chain = vec![(theta.clone(), f)];
-        while iterations < options.max_iterations {
-            let step_started = Instant::now();
-            let GaussNewtonStep {
-                dtheta, dx, slope, ..
-            } = damped_gauss_newton_step(
-                model,
-                objective,
-                &x,
-                &theta,
-                shape_damping,
-                &mut solvers,
-            )?;
-            steps_s += step_started.elapsed().as_secs_f64();
-            decrement = 0.5 * slope.abs();
-            if decrement < options.decrement_tolerance {
-                if shape_damping > 0.0 {
-                    // A damped step is short by construction: confirm with the true one.
-                    shape_damping = 0.0;
-                    continue;
-                }
-                converged = true;
-                break;
-            }
-
-            // Curvature of the model along this step: undamped, and what the damping adds
-            // (ρ·ΔxᵀMΔx per unit of θ mass), the scale of the damping update.
-            let shape_curvature = shape_curvature(objective, &dx, &dtheta);
-            let damping = shape_damping * shape_curvature;
-            let step_curvature = model_curvature(objective, &dx, &dtheta) + damping;
-            // Only the first step has no damping learnt from earlier steps to shorten it.
-            let first_length = if iterations == 0 {
-                first_trial_length(objective, &x, &dx)
-            } else {
-                1.0
-            };
-            let mut s = first_length;
-            let mut accepted = None;
-            // Where Gauss-Newton converges fast (a reachable target: quadratically), mixing
-            // in older steps only slows it; extrapolate only once the decrement falls slowly.
-            let converging_linearly = decrement > 0.1 * previous_decrement;
-            previous_decrement = decrement;
-            let extrapolated = if damping == 0.0 && options.anderson_memory > 0 {
-                let entry = AndersonEntry {
-                    theta: theta.clone(),
-                    dtheta: dtheta.clone(),
-                    x: x.clone(),
-                    dx: dx.clone(),
-                };
-                anderson.push_and_extrapolate(entry, &objective.parameter_mass, converging_linearly)
-            } else {
-                anderson.clear();
-                None
-            };
-            if let Some((trial_theta, warm)) = extrapolated {
-                // At least the decrease the plain step's Armijo test asks for.
-                let bound = f + 1e-4 * slope;
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
-                    let trial_f = objective.value(&trial_x, &trial_theta);
-                    if trial_f.is_finite() && trial_f <= bound {
-                        accepted = Some((trial_theta, trial_x, trial_f));
-                    }
-                }
-                if accepted.is_none() {
-                    anderson.keep_last();
-                }
-            }
-            for _ in 0..options.max_line_search_steps {
-                if accepted.is_some() {
-                    break;
-                }
-                let trial_theta: Vec<f64> =
-                    theta.iter().zip(&dtheta).map(|(t, d)| t + s * d).collect();
-                let warm: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi + s * d).collect();
-                let bound = f + 1e-4 * s * slope;
-                if let Ok(trial_x) = trial(model, &trial_theta, &warm, bound) {
-                    let trial_f = objective.value(&trial_x, &trial_theta);
-                    if trial_f.is_finite() && trial_f <= bound {
-                        accepted = Some((trial_theta, trial_x, trial_f));
-                        break;
-                    }
-                }
-                s *= 0.5;
-            }
-            let Some((new_theta, new_x, new_f)) = accepted else {
-                if options.adaptive_damping && failed_searches < 3 {
-                    // Retry from here with a much shorter, more gradient-like step.
-                    failed_searches += 1;
-                    let shorter = damping_for_step_factor(step_curvature, damping, 1.0 / 1024.0);
-                    shape_damping = shape_damping_for(shorter, shape_curvature);
-                    continue;
-                }
-                break;
-            };
-            failed_searches = 0;
-            if s < 1.0 {
-                anderson.clear();
-            }
-            if options.adaptive_damping {
-                // A first trial shortened by the shape trust and accepted where the model
-                // predicted its decrease well says nothing against the model: no damping.
-                let trusted_first = s < 1.0 && s == first_length && {
-                    let theta_mass = mass_norm_squared(&dtheta, &objective.parameter_mass);
-                    let model_decrease =
-                        -(s * slope + s * s * (step_curvature - damping) * theta_mass);
-                    f - new_f >= 0.75 * model_decrease
-                };
-                let damping = if s == 1.0 || trusted_first {
-                    let relaxed = damping / 4.0;
-                    if relaxed < 1e-3 * step_curvature.max(damping_unit) {
-                        0.0
-                    } else {
-                        relaxed
-                    }
-                } else {
-                    damping_for_step_factor(step_curvature, damping, s)
-                };
-                shape_damping = shape_damping_for(damping, shape_curvature);
-            }
-            theta = new_theta;
-            x = new_x;
-            f = new_f;
-            history.push(f);
-            iterations += 1;
-            on_step(iterations, f, decrement, s);
-            recent.push(f);
-            chain.push((theta.clone(), f));
-            if recent.len() > options.stall_window {
-                let before = recent[recent.len() - 1 - options.stall_window];
-                if before - f < stall_fraction_at(options, objective, &x) * f.abs() {
-                    break;
-                }
-            }
-        }
-
+        let mut chain = vec![(gn.theta.clone(), gn.f)];
+        converged = gn.run_chain(&mut chain, &mut on_step)?;
         if options.target_restarts == 0 {
             break;
         }
         // What the written plate does when simulated from the target.
-        let check = model.equilibrium(&theta, &objective.target)?;
-        let check_f = objective.value(&check, &theta);
-        let same = check_f <= f * (1.0 + TARGET_RESTART_TOLERANCE);
+        let check = gn.model.equilibrium(&gn.theta, &objective.target)?;
+        let check_f = objective.value(&check, &gn.theta);
+        let same = check_f <= gn.f * (1.0 + TARGET_RESTART_TOLERANCE);
         if !same {
-            if let Some(found) = last_verified_on_chain(model, objective, &chain)? {
-                if verified.as_ref().is_none_or(|v| found.2 < v.2) {
+            if let Some(found) = last_verified_on_chain(gn.model, objective, &chain)? {
+                if verified
+                    .as_ref()
+                    .is_none_or(|v| found.objective < v.objective)
+                {
                     verified = Some(found);
                 }
             }
         }
-        x = check;
-        f = check_f;
+        gn.x = check;
+        gn.f = check_f;
         if same
             || target_restarts == options.target_restarts
-            || iterations >= options.max_iterations
+            || gn.iterations >= options.max_iterations
         {
             break;
         }
         target_restarts += 1;
-        converged = false;
     }
-
-    if let Some((v_theta, v_x, v_f)) = verified {
-        if v_f < f {
-            (theta, x, f) = (v_theta, v_x, v_f);
+    let mut plate = gn.plate();
+    if let Some(v) = verified {
+        if v.objective < plate.objective {
+            plate = v;
             converged = false;
         }
     }
-    let kept_start = f > start.2;
+    let kept_start = plate.objective > start.objective;
     if kept_start {
-        (theta, x) = (start.0, start.1);
+        plate = start;
         converged = false;
     }
     Ok(InverseResult {
-        theta,
-        positions: x,
+        theta: plate.theta,
+        positions: plate.positions,
         kept_start,
-        iterations,
-        objective_history: history,
-        decrement,
+        iterations: gn.iterations,
+        objective_history: gn.history,
+        decrement: gn.decrement,
         converged,
         target_restarts,
         seconds: started.elapsed().as_secs_f64(),
         timings: InverseTimings {
-            steps_s,
-            kkt_s: solvers.kkt_seconds,
-            ..timings
+            kkt_s: gn.solvers.kkt_seconds,
+            ..gn.timings
         },
     })
 }
@@ -1201,7 +1306,7 @@ mod tests {
             ToyModel {
                 stiffness: (0..n).map(|i| 1.0 + (i % 3) as f64).collect(),
                 cubic: 0.3,
-                coupling: linalg::from_triplets(n, m, &e),
+                coupling: numerics::from_triplets(n, m, &e),
                 fixed: vec![0],
                 far_branch_from: None,
                 far_beyond: 0.0,
@@ -1221,7 +1326,7 @@ mod tests {
             self.fixed.clone()
         }
         fn equilibrium(&mut self, theta: &[f64], x_start: &[f64]) -> Result<Vec<f64>> {
-            let force = linalg::mul_vec(&self.coupling, theta);
+            let force = numerics::mul_vec(&self.coupling, theta);
             let mut x = x_start.to_vec();
             for i in 0..x.len() {
                 if self.fixed.contains(&i) {
@@ -1255,12 +1360,12 @@ mod tests {
             let hxx: Vec<_> = (0..n)
                 .map(|i| (i, i, self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i]))
                 .collect();
-            let hxt: Vec<_> = linalg::entries(&self.coupling)
+            let hxt: Vec<_> = numerics::entries(&self.coupling)
                 .map(|(r, c, v)| (r, c, -v))
                 .collect();
             Ok((
-                linalg::from_triplets(n, n, &hxx),
-                linalg::from_triplets(n, self.coupling.ncols(), &hxt),
+                numerics::from_triplets(n, n, &hxx),
+                numerics::from_triplets(n, self.coupling.ncols(), &hxt),
             ))
         }
         fn is_stable(&mut self, _x: &[f64], theta: &[f64]) -> bool {
@@ -1288,7 +1393,7 @@ mod tests {
             target,
             position_mass: vec![1.0 / n as f64; n],
             parameter_mass: vec![1.0; m],
-            laplacian: linalg::from_triplets(m, m, &lap),
+            laplacian: numerics::from_triplets(m, m, &lap),
             w_mass: w,
             w_laplacian: w,
             theta_limit: f64::INFINITY,
@@ -1325,7 +1430,7 @@ mod tests {
         );
         let dense = |m: &SparseMatrix| {
             let mut d = nalgebra::DMatrix::<f64>::zeros(4, 4);
-            for (r, c, v) in linalg::entries(m) {
+            for (r, c, v) in numerics::entries(m) {
                 d[(r, c)] += v;
             }
             d
@@ -1410,7 +1515,7 @@ mod tests {
             .unwrap();
             assert!(!step.steepest_descent);
             // Reference: LU of the full KKT matrix.
-            let free = FreeMap::new(16, &model.fixed_coordinates());
+            let free = FreeDofs::all_but(16, &model.fixed_coordinates());
             let (hxx, hxt) = model.second_derivatives(&x, &theta).unwrap();
             let kkt = kkt_matrix(
                 &objective,
@@ -1424,23 +1529,23 @@ mod tests {
             assert!(lu.factorize(&kkt));
             let mut rhs = vec![0.0; kkt.nrows()];
             for (i, g) in step.gradient.iter().enumerate() {
-                rhs[free.count + i] = -g;
+                rhs[free.count() + i] = -g;
             }
             let reference = lu.solve(&rhs);
-            let dx_ref = free.scatter(&reference[..free.count], 16);
-            for (a, b) in step.dtheta.iter().zip(&reference[free.count..]) {
+            let dx_ref = free.scatter(&reference[..free.count()]);
+            for (a, b) in step.dtheta.iter().zip(&reference[free.count()..]) {
                 assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δθ {a} vs {b}");
             }
             for (a, b) in step.dx.iter().zip(&dx_ref) {
                 assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "Δx {a} vs {b}");
             }
             // Δx is the linearized equilibrium change: H Δx + C Δθ = 0 on free coordinates.
-            let h_dx = linalg::mul_vec(&hxx, &step.dx);
-            let c_dt = linalg::mul_vec(&hxt, &step.dtheta);
+            let h_dx = numerics::mul_vec(&hxx, &step.dx);
+            let c_dt = numerics::mul_vec(&hxt, &step.dtheta);
             for i in 1..16 {
                 assert!((h_dx[i] + c_dt[i]).abs() < 1e-10, "row {i}");
             }
-            step_norms.push(linalg::dot(&step.dtheta, &step.dtheta).sqrt());
+            step_norms.push(numerics::dot(&step.dtheta, &step.dtheta).sqrt());
         }
         // Damping shortens the step.
         assert!(step_norms[1] < 0.9 * step_norms[0], "{step_norms:?}");
@@ -1457,7 +1562,7 @@ mod tests {
             &[0.0; 5],
             &[0.0; 20],
             &InverseOptions::default(),
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
         assert!(result.converged, "decrement {}", result.decrement);
@@ -1498,7 +1603,7 @@ mod tests {
                 &[0.0; 5],
                 &start_x,
                 &InverseOptions::default(),
-                |_, _, _, _| {},
+                |_| {},
             )
             .unwrap()
         };
@@ -1532,7 +1637,7 @@ mod tests {
             &[0.0; 5],
             &start_x,
             &InverseOptions::default(),
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
         assert!(!result.kept_start);
@@ -1570,15 +1675,7 @@ mod tests {
                 decrement_tolerance: 1e-12,
                 ..InverseOptions::default()
             };
-            optimize(
-                model,
-                &objective,
-                &[0.0; 5],
-                &[0.0; 20],
-                &options,
-                |_, _, _, _| {},
-            )
-            .unwrap()
+            optimize(model, &objective, &[0.0; 5], &[0.0; 20], &options, |_| {}).unwrap()
         };
         let plain = run(&mut model, 0);
         let accelerated = run(&mut model, 4);
@@ -1612,12 +1709,11 @@ mod tests {
             &[0.0; 5],
             &[0.0; 21],
             &options,
-            |_, _, _, _| {},
+            |_| {},
         )
         .unwrap();
-        let distances = objective.vertex_distances(&optimized.positions);
-        let max0 = distances.iter().copied().fold(0.0, f64::max);
-        let avg0 = distances.iter().sum::<f64>() / distances.len() as f64;
+        let before = objective.distance_stats(&optimized.positions);
+        let (max0, avg0) = (before.max, before.average);
 
         // Within the goal: nothing runs, the plate is the optimized one.
         let within = worst::reduce_worst_distance(
@@ -1626,8 +1722,8 @@ mod tests {
             optimized.clone(),
             1.01 * max0,
             &options,
-            |_, _, _, _| panic!("no step within the goal"),
-            |_, _, _, _| panic!("no pass within the goal"),
+            |_| panic!("no step within the goal"),
+            |_| panic!("no pass within the goal"),
         )
         .unwrap();
         assert_eq!(within.passes, 0);
@@ -1643,21 +1739,20 @@ mod tests {
             optimized.clone(),
             0.5 * max0,
             &options,
-            |_, _, _, _| steps_reported += 1,
-            |pass, average, worst, kept| reported.push((pass, average, worst, kept)),
+            |_| steps_reported += 1,
+            |pass| reported.push(pass),
         )
         .unwrap();
         // The goal is out of reach: every pass runs.
         assert_eq!(passes.passes, worst::MAX_PASSES);
         assert_eq!(reported.len(), passes.passes);
         assert_eq!((passes.max_before, passes.average_before), (max0, avg0));
-        let after = objective.vertex_distances(&passes.result.positions);
-        let max1 = after.iter().copied().fold(0.0, f64::max);
-        let avg1 = after.iter().sum::<f64>() / after.len() as f64;
+        let after = objective.distance_stats(&passes.result.positions);
+        let (max1, avg1) = (after.max, after.average);
         let best_kept = reported
             .iter()
-            .filter(|r| r.3)
-            .map(|r| r.2)
+            .filter(|r| r.kept)
+            .map(|r| r.max)
             .fold(f64::INFINITY, f64::min);
         assert_eq!(max1, best_kept);
         assert!(max1 < 0.95 * max0, "largest distance {max0} → {max1}");
@@ -1687,8 +1782,8 @@ mod tests {
             optimized.clone(),
             0.5 * max0,
             &options,
-            |_, _, _, _| {},
-            |_, _, _, kept| assert!(!kept),
+            |_| {},
+            |pass| assert!(!pass.kept),
         )
         .unwrap();
         assert_eq!(unstable.passes, worst::MAX_PASSES);
@@ -1723,7 +1818,7 @@ mod tests {
         let run = |model: &mut ToyModel, far_distance: f64| {
             let zero = [0.0; 21];
             let o = options(far_distance);
-            optimize(model, &objective, &[0.0; 5], &zero, &o, |_, _, _, _| {}).unwrap()
+            optimize(model, &objective, &[0.0; 5], &zero, &o, |_| {}).unwrap()
         };
         let value = |r: &InverseResult| objective.value(&r.positions, &r.theta);
         let lenient = run(&mut model, f64::INFINITY);
@@ -1762,24 +1857,8 @@ mod tests {
         let weak = objective_for(&mut model, &theta_true, 1e-6);
         let strong = objective_for(&mut model, &theta_true, 1.0);
         let opts = InverseOptions::default();
-        let a = optimize(
-            &mut model,
-            &weak,
-            &[0.0; 5],
-            &[0.0; 20],
-            &opts,
-            |_, _, _, _| {},
-        )
-        .unwrap();
-        let b = optimize(
-            &mut model,
-            &strong,
-            &[0.0; 5],
-            &[0.0; 20],
-            &opts,
-            |_, _, _, _| {},
-        )
-        .unwrap();
+        let a = optimize(&mut model, &weak, &[0.0; 5], &[0.0; 20], &opts, |_| {}).unwrap();
+        let b = optimize(&mut model, &strong, &[0.0; 5], &[0.0; 20], &opts, |_| {}).unwrap();
         let norm = |t: &[f64]| t.iter().map(|v| v * v).sum::<f64>();
         assert!(norm(&b.theta) < 0.8 * norm(&a.theta));
         assert!(b.converged && a.converged);

@@ -60,15 +60,8 @@ pub struct Laminate {
     pub norm: Matrix3<f64>,
 }
 
-/// Height `t_k` of layer `k` (0-based) of `n` in the designed field θ1 + t_k·θ2:
-/// from −½ at the first layer to +½ at the last (0 for a single layer).
-pub fn layer_fraction(k: usize, n: usize) -> f64 {
-    if n > 1 {
-        k as f64 / (n - 1) as f64 - 0.5
-    } else {
-        0.0
-    }
-}
+/// Height `t_k` of layer `k` (0-based) of `n` in the designed field θ1 + t_k·θ2.
+pub use shrink_morph_geometry::layer_fraction;
 
 impl Laminate {
     /// Rest forms of a face whose layers (bottom first) lie at `offsets_rad` from θ1.
