@@ -73,7 +73,52 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
         material_profile: args.options.profiles.material.clone(),
         ..GcodeOptions::default()
     };
-    let r = &design.report;
+    let notes = header_notes(args, &target, material, &design.report, from_cache);
+    let t = Instant::now();
+    let rewritten = prepared.rewrite(&paths, &design.plate.vertices, &options, &notes)?;
+    design.report.timings_s.gcode = t.elapsed().as_secs_f64();
+    apply_stats(&mut design.report, &rewritten);
+    let new_file = encode_like(gcode_path, binary.as_ref(), &rewritten.text)?;
+    design.report.timings_s.total = started.elapsed().as_secs_f64();
+    // The design files first: if they cannot be written, the slicer's file stays as it was.
+    if let Some(dir) = &args.out_dir {
+        design::write_outputs(dir, &design)?;
+        crate::formats::write_json(&dir.join("paths.json"), &paths)?;
+    }
+    crate::formats::rewrite_in_place(gcode_path, &new_file)?;
+    for w in &rewritten.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !quiet {
+        let printed = design
+            .report
+            .distance_as_printed
+            .as_ref()
+            .unwrap_or(&design.report.distance_optimized);
+        eprintln!(
+            "{}: {} layers of the morphing plate from {} ({:.2} % avg / {:.2} % max predicted distance as printed), {:.0} mm of filament, about {:.0} min, in {:.1} s",
+            gcode_path.display(),
+            rewritten.stats.layers,
+            model,
+            printed.avg_pct,
+            printed.max_pct,
+            rewritten.stats.filament_mm,
+            rewritten.stats.print_time_s / 60.0,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// The lines `post-process` adds to the file's header: the target, the profiles and the
+/// predicted distances.
+fn header_notes(
+    args: &PostProcessArgs,
+    target: &Path,
+    material: &crate::profiles::Material,
+    r: &Report,
+    from_cache: bool,
+) -> Vec<String> {
     let mut notes = vec![
         format!(
             "target {} at width {} mm{}",
@@ -109,40 +154,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
             rb.draws, rb.direction_noise_deg, rb.lambda_scatter_pct, rb.p90.avg_pct, rb.p90.max_pct
         ));
     }
-    let t = Instant::now();
-    let rewritten = prepared.rewrite(&paths, &design.plate.vertices, &options, &notes)?;
-    design.report.timings_s.gcode = t.elapsed().as_secs_f64();
-    apply_stats(&mut design.report, &rewritten);
-    let new_file = encode_like(gcode_path, binary.as_ref(), &rewritten.text)?;
-    design.report.timings_s.total = started.elapsed().as_secs_f64();
-    // The design files first: if they cannot be written, the slicer's file stays as it was.
-    if let Some(dir) = &args.out_dir {
-        design::write_outputs(dir, &design)?;
-        crate::formats::write_json(&dir.join("paths.json"), &paths)?;
-    }
-    crate::formats::rewrite_in_place(gcode_path, &new_file)?;
-    for w in &rewritten.warnings {
-        eprintln!("warning: {w}");
-    }
-    if !quiet {
-        let printed = design
-            .report
-            .distance_as_printed
-            .as_ref()
-            .unwrap_or(&design.report.distance_optimized);
-        eprintln!(
-            "{}: {} layers of the morphing plate from {} ({:.2} % avg / {:.2} % max predicted distance as printed), {:.0} mm of filament, about {:.0} min, in {:.1} s",
-            gcode_path.display(),
-            rewritten.stats.layers,
-            model,
-            printed.avg_pct,
-            printed.max_pct,
-            rewritten.stats.filament_mm,
-            rewritten.stats.print_time_s / 60.0,
-            started.elapsed().as_secs_f64()
-        );
-    }
-    Ok(())
+    notes
 }
 
 /// The slicer's file as text: binary G-code (PrusaSlicer 2.7+) as Prusa's decoder shows it,

@@ -15,10 +15,15 @@ pub fn paper_meshes_dir() -> Option<std::path::PathBuf> {
 }
 
 /// [`paper_meshes_dir`] for a test that needs the meshes: when they are absent it prints
-/// the skip note and gives `None`, and the test returns.
+/// the skip note and gives `None`, and the test returns — unless
+/// `SHRINK_MORPH_REQUIRE_PAPER_MESHES` is set (CI), where their absence fails the test.
 pub fn paper_meshes_or_skip() -> Option<std::path::PathBuf> {
     let dir = paper_meshes_dir();
     if dir.is_none() {
+        assert!(
+            std::env::var_os("SHRINK_MORPH_REQUIRE_PAPER_MESHES").is_none(),
+            "paper meshes not found (set SHRINK_MORPH_PAPER_MESHES), and SHRINK_MORPH_REQUIRE_PAPER_MESHES is set"
+        );
         eprintln!("skipped: paper meshes not found (set SHRINK_MORPH_PAPER_MESHES)");
     }
     dir
