@@ -1,6 +1,11 @@
 //! shrink-morph: from a freeform shell to G-code for a flat PLA plate that morphs into it.
 //!
-//! Data flows one way, one module per stage (see `../shared/METHOD.md` for the method):
+//! Start at [`design`]: a [`design::DesignConfig`] and [`design::compute`] give the plate,
+//! [`design::print_paths`] its paths and as-printed shape, [`design::write_print_files`] the
+//! G-code. [`commands`] is the command line built on it; [`numerics`] holds the shared sparse
+//! machinery.
+//!
+//! Data flows one way, one module per stage (METHOD.md has the method; docs/method.md where we depart from it):
 //! [`mesh`] → [`flatten`] (plate and θ1) → [`simulate`] (predicted shape) → [`inverse`] (θ2)
 //! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output);
 //! [`as_printed`] predicts the shape the printed curves take (from the paths, by [`simulate`]),
