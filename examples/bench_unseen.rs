@@ -12,7 +12,7 @@
 mod bench_common;
 use bench_common::{as_printed_text, distances_text, resimulated_distance};
 
-use shrink_morph::design::{compute, material_with_layers, DesignConfig, Silent};
+use shrink_morph::design::{compute, material_with_layers, Silent};
 use shrink_morph::mesh::{shapes, write_obj, TriMesh};
 
 /// The 100 mm wide surfaces, from their analytic definitions (fixed, valid parameters).
@@ -80,17 +80,14 @@ fn run() {
         }
         let path = dir.join(format!("{name}.obj"));
         write_obj(&path, &mesh).expect("write the target");
-        let mut config = DesignConfig::default();
-        // BENCH_LAYERS=20 (or auto) measures another plate thickness than the material's.
+        // BENCH_LAYERS=20 (or auto) measures another plate thickness than the material's;
+        // BENCH_ARGS="--theta2-limit 1.5 ..." passes further design options.
+        let mut flags = std::env::var("BENCH_ARGS").unwrap_or_default();
         let layers = std::env::var("BENCH_LAYERS").unwrap_or_default();
         if !layers.is_empty() {
-            bench_common::apply_flags(&mut config, &format!("--layers {layers}"));
+            flags.push_str(&format!(" --layers {layers}"));
         }
-        // BENCH_ARGS="--theta2-limit 1.5 ..." passes further design options.
-        bench_common::apply_flags(
-            &mut config,
-            &std::env::var("BENCH_ARGS").unwrap_or_default(),
-        );
+        let config = bench_common::config_from_flags(&flags);
         let material = material_with_layers(
             shrink_morph::profiles::DEFAULT_MATERIAL,
             config.layers.fixed(),

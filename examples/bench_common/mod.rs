@@ -5,7 +5,7 @@
 //! Each example uses part of this module.
 #![allow(dead_code)]
 
-use shrink_morph::design::{Design, DesignConfig, Layers};
+use shrink_morph::design::{Design, DesignConfig};
 use std::path::PathBuf;
 
 /// A benchmark model: its target file and design settings.
@@ -187,32 +187,15 @@ pub fn as_printed_text(
     )
 }
 
-/// `config` with the design flags of `flags` applied (`--width 120 --layers auto …`, the
-/// command line's words for [`DesignConfig`]'s fields); panics on a flag it does not know.
-pub fn apply_flags(config: &mut DesignConfig, flags: &str) {
-    let mut words = flags.split_whitespace();
-    while let Some(flag) = words.next() {
-        if flag == "--no-robustness" {
-            config.robustness = false;
-            continue;
-        }
-        let value = words
-            .next()
-            .unwrap_or_else(|| panic!("{flag} needs a value"));
-        let number = || -> f64 { value.parse().unwrap_or_else(|_| panic!("{flag} {value}")) };
-        match flag {
-            "--width" => config.width_mm = number(),
-            "--smoothing" => config.smoothing = number(),
-            "--theta2-regularization" => config.theta2_regularization = Some(number()),
-            "--theta2-smoothness" => config.theta2_smoothness = Some(number()),
-            "--theta2-limit" => config.theta2_limit_rad = number(),
-            "--accuracy-goal" => config.accuracy_goal_pct = number(),
-            "--max-distance-goal" => config.max_distance_goal_pct = number(),
-            "--min-faces" => config.min_faces = number() as usize,
-            "--path-corrections" => config.path_corrections = number() as usize,
-            "--layers" if value == "auto" => config.layers = Layers::Auto,
-            "--layers" => config.layers = Layers::Fixed(number() as u32),
-            _ => panic!("unknown design flag {flag}"),
-        }
-    }
+/// The settings of `design` flags in the command line's words (`--layers auto
+/// --theta2-limit 1.5`), as the command line maps them; exits on a flag it does not know.
+pub fn config_from_flags(flags: &str) -> DesignConfig {
+    let argv = ["shrink-morph", "design", "target.obj"]
+        .into_iter()
+        .chain(flags.split_whitespace());
+    let cli = <shrink_morph::commands::args::Cli as clap::Parser>::parse_from(argv);
+    let shrink_morph::commands::args::Command::Design(args) = cli.command else {
+        unreachable!("the argument list is a design command")
+    };
+    args.options.config()
 }

@@ -22,7 +22,7 @@ pub use observer::{
 };
 pub use optimize::layer_candidates;
 pub use output::write_outputs;
-pub use paths::{print_paths, record_as_printed, unsettled};
+pub use paths::{print_paths, unsettled};
 pub use plate::{prepare_plate, PreparedPlate};
 pub use print_files::{write_print_files, PrintFiles, PrintJob, PrintProfiles};
 

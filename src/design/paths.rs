@@ -95,7 +95,7 @@ pub fn unsettled(printed: &AsPrinted, options: &AsPrintedOptions) -> Vec<Warning
 
 /// Writes the as-printed figures of `printed` (distance, solve, timings, robustness draws)
 /// into `report`.
-pub fn record_as_printed(report: &mut Report, printed: &AsPrinted) {
+fn record_as_printed(report: &mut Report, printed: &AsPrinted) {
     report.distance_as_printed = Some(printed.distance.clone());
     report.as_printed = Some(report::AsPrintedReport {
         faces_filled_from_nearest: printed.filled_per_layer.iter().sum(),
