@@ -2,7 +2,7 @@
 //!
 //! Start at [`design`]: a [`design::DesignConfig`] and [`design::compute`] give the plate,
 //! [`design::print_paths`] its paths and as-printed shape, [`design::write_print_files`] the
-//! G-code. [`commands`] is the command line built on it; [`numerics`] holds the shared sparse
+//! G-code. The `shrink-morph` executable is the command line built on it; [`numerics`] holds the shared sparse
 //! machinery.
 //!
 //! Data flows one way, one module per stage (METHOD.md has the method; docs/method.md where we depart from it):
@@ -15,7 +15,6 @@
 pub mod as_printed;
 pub mod bgcode;
 pub mod calibrate;
-pub mod commands;
 pub mod design;
 pub mod error;
 pub mod flatten;

@@ -1,10 +1,11 @@
 //! The `shrink-morph` executable: parses the command line, runs it, and turns every failure
 //! (including a panic) into one `error:` line and the exit code of CONTRACT.md.
 
+mod commands;
 mod failure_log;
 
 use clap::Parser;
-use shrink_morph::commands::{self, args::Cli};
+use commands::args::Cli;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -491,10 +491,12 @@ fn discovery_follows_the_search_order_and_the_command_checks_directories() {
     let first = compile_c_plugin(&explicit, "libc_lines.so", &[]);
     compile_c_plugin(&from_env, "libc_lines.so", &[]);
     compile_c_plugin(&from_env, "libother.so", &["-DSM_TEST_NAME=\"env-lines\""]);
-    // The only test that touches the environment variable.
-    std::env::set_var(shrink_morph::plugin_host::PLUGIN_PATH_VAR, &from_env);
-    let registry = PluginRegistry::discover(std::slice::from_ref(&explicit)).unwrap();
-    std::env::remove_var(shrink_morph::plugin_host::PLUGIN_PATH_VAR);
+    let missing_dir = explicit.join("not-there");
+    let registry = PluginRegistry::discover(
+        std::slice::from_ref(&explicit),
+        &[missing_dir, from_env.clone()],
+    )
+    .unwrap();
     assert_eq!(
         registry.search_dirs()[..2],
         [explicit.clone(), from_env.clone()]
@@ -506,7 +508,10 @@ fn discovery_follows_the_search_order_and_the_command_checks_directories() {
             .find(|p| p.name == name)
             .map(|p| p.origin.clone())
     };
-    assert_eq!(origin_of("c-lines"), Some(PluginOrigin::File(first)));
+    assert_eq!(
+        origin_of("c-lines"),
+        Some(PluginOrigin::File(first.clone()))
+    );
     assert_eq!(
         origin_of("env-lines"),
         Some(PluginOrigin::File(from_env.join("libother.so")))
@@ -518,11 +523,38 @@ fn discovery_follows_the_search_order_and_the_command_checks_directories() {
         "the env copy of c-lines is a duplicate"
     );
 
-    let missing = explicit.join("does-not-exist");
-    let err = shrink_morph::commands::plugins::run(&[missing]).unwrap_err();
+    let err = PluginRegistry::discover(&[explicit.join("does-not-exist")], &[]).unwrap_err();
     assert_eq!(err.exit_code(), 2);
     assert!(err.to_string().contains("does-not-exist"));
-    assert!(shrink_morph::commands::plugins::run(&[]).is_ok());
+
+    // The command: `--plugin-dir` first, then `SHRINK_MORPH_PLUGIN_PATH`.
+    let plugins = |args: &[&Path]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_shrink-morph"));
+        cmd.arg("plugins")
+            .env("SHRINK_MORPH_PLUGIN_PATH", &from_env);
+        for dir in args {
+            cmd.arg("--plugin-dir").arg(dir);
+        }
+        let out = cmd.output().unwrap();
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (out.status.code(), text(&out.stdout), text(&out.stderr))
+    };
+    let (code, listing, warnings) = plugins(&[&explicit]);
+    assert_eq!(code, Some(0), "{warnings}");
+    let line_of = |name: &str| listing.lines().find(|l| l.starts_with(name)).unwrap_or("");
+    assert!(
+        line_of("c-lines ").contains(&format!("{}", first.display())),
+        "{listing}"
+    );
+    let env_copy = from_env.join("libother.so");
+    assert!(
+        line_of("env-lines ").contains(&format!("{}", env_copy.display())),
+        "{listing}"
+    );
+    assert!(warnings.contains("refused"), "{warnings}");
+    let (code, _, err) = plugins(&[&explicit.join("does-not-exist")]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("does-not-exist"), "{err}");
     let _ = std::fs::remove_dir_all(&explicit);
     let _ = std::fs::remove_dir_all(&from_env);
 }

@@ -2,15 +2,9 @@
 //! derivative checks of the model and the `simulate` command end to end.
 
 mod common;
-use common::temp_dir;
+use common::{shrink_morph, temp_dir};
 
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
-use shrink_morph::commands::args::SimulateArgs;
-use shrink_morph::commands::simulate::run as run_simulate;
-
-fn run(args: &SimulateArgs) -> shrink_morph::Result<shrink_morph::simulate::Equilibrium> {
-    run_simulate(args, true)
-}
 use shrink_morph::formats::PlateFile;
 use shrink_morph::mesh::Topology;
 use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
@@ -742,17 +736,14 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
     let plate_path = dir.join("plate.json");
     plate.write(&plate_path).unwrap();
     let out = dir.join("shape.obj");
-    let args = SimulateArgs {
-        plate: plate_path.clone(),
-        material: None,
-        init: None,
-        paths: None,
-        target: None,
-        no_robustness: false,
-        output: out.clone(),
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let simulate = |args: &[String]| {
+        let mut argv = vec!["simulate".to_string()];
+        argv.extend(args.iter().cloned());
+        shrink_morph(&argv.iter().map(String::as_str).collect::<Vec<_>>())
     };
-    let eq = run(&args).unwrap();
-    assert!(eq.converged);
+    let (code, _, err) = simulate(&[path(&plate_path), "-o".into(), path(&out)]);
+    assert_eq!(code, 0, "{err}");
     assert_eq!(count_obj_vertices(&out), pos.len());
     let text = std::fs::read_to_string(&out).unwrap();
     assert_eq!(
@@ -768,14 +759,23 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
 
     // Restarting from the equilibrium converges at once to the same shape.
     let again = dir.join("again.obj");
-    let eq2 = run(&SimulateArgs {
-        init: Some(out.clone()),
-        output: again.clone(),
-        material: Some(DEFAULT_MATERIAL.to_string()),
-        ..args.clone()
-    })
-    .unwrap();
-    assert!(eq2.iterations <= 1, "{} iterations", eq2.iterations);
+    let (code, _, err) = simulate(&[
+        path(&plate_path),
+        "--init".into(),
+        path(&out),
+        "--material".into(),
+        DEFAULT_MATERIAL.into(),
+        "-o".into(),
+        path(&again),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let iterations: usize = err
+        .split("simulate: ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no iteration count in {err}"));
+    assert!(iterations <= 1, "{iterations} iterations");
 
     // Bad inputs: exit code 2, no output written.
     type Corruption = Box<dyn Fn(&mut PlateFile)>;
@@ -801,45 +801,34 @@ fn simulate_command_writes_the_equilibrium_and_rejects_bad_plates() {
     for (name, corrupt) in cases {
         let mut bad = plate.clone();
         corrupt(&mut bad);
-        let path = dir.join(format!("bad-{name}.json"));
-        bad.write(&path).unwrap();
+        let bad_path = dir.join(format!("bad-{name}.json"));
+        bad.write(&bad_path).unwrap();
         let out_bad = dir.join(format!("bad-{name}.obj"));
-        let err = run(&SimulateArgs {
-            plate: path.clone(),
-            material: None,
-            init: None,
-            paths: None,
-            target: None,
-            no_robustness: false,
-            output: out_bad.clone(),
-        })
-        .unwrap_err();
-        assert_eq!(err.exit_code(), 2, "{name}: {err}");
-        assert!(err.to_string().contains("bad-"), "{name}: {err}");
+        let (code, _, err) = simulate(&[path(&bad_path), "-o".into(), path(&out_bad)]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(err.contains("bad-"), "{name}: {err}");
         assert!(!out_bad.exists());
     }
     // NaN cannot be written as JSON; a literal NaN token is a JSON error (exit 2).
     let nan_path = dir.join("nan.json");
     let text = std::fs::read_to_string(&plate_path).unwrap();
     std::fs::write(&nan_path, text.replacen("0.2", "NaN", 1)).unwrap();
-    let err = run(&SimulateArgs {
-        plate: nan_path,
-        ..args.clone()
-    })
-    .unwrap_err();
-    assert_eq!(err.exit_code(), 2);
+    let (code, _, err) = simulate(&[path(&nan_path), "-o".into(), path(&out)]);
+    assert_eq!(code, 2, "{err}");
     // An initial shape with the wrong vertex count is an input error on that file.
     let short = dir.join("short.obj");
     std::fs::write(&short, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
-    let err = run(&SimulateArgs {
-        init: Some(short),
-        output: dir.join("never.obj"),
-        ..args.clone()
-    })
-    .unwrap_err();
-    assert_eq!(err.exit_code(), 2);
-    assert!(err.to_string().contains("short.obj"));
-    assert!(!dir.join("never.obj").exists());
+    let never = dir.join("never.obj");
+    let (code, _, err) = simulate(&[
+        path(&plate_path),
+        "--init".into(),
+        path(&short),
+        "-o".into(),
+        path(&never),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("short.obj"), "{err}");
+    assert!(!never.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -18,6 +18,11 @@ pub struct BenchModel {
     pub reference_s: (f64, f64),
 }
 
+/// The command line's flag definitions and their mapping to settings (a module of the
+/// binary, not of the library), so `BENCH_ARGS` mean what they mean to `shrink-morph`.
+#[path = "../../src/commands/args.rs"]
+mod args;
+
 include!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/tests/common/paper_meshes.rs"
@@ -193,8 +198,8 @@ pub fn config_from_flags(flags: &str) -> DesignConfig {
     let argv = ["shrink-morph", "design", "target.obj"]
         .into_iter()
         .chain(flags.split_whitespace());
-    let cli = <shrink_morph::commands::args::Cli as clap::Parser>::parse_from(argv);
-    let shrink_morph::commands::args::Command::Design(args) = cli.command else {
+    let cli = <args::Cli as clap::Parser>::parse_from(argv);
+    let args::Command::Design(args) = cli.command else {
         unreachable!("the argument list is a design command")
     };
     args.options.config()

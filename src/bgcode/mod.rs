@@ -12,8 +12,8 @@
 
 mod ascii;
 mod blocks;
-pub mod heatshrink;
-pub mod meatpack;
+pub(crate) mod heatshrink;
+pub(crate) mod meatpack;
 
 /// The first four bytes of every binary G-code file.
 pub use blocks::MAGIC;

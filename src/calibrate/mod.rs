@@ -2,7 +2,7 @@
 //! fitting a material profile from the bars measured after activation ([`fit`]).
 
 pub mod fit;
-pub mod print;
+pub(crate) mod print;
 
 pub use fit::{fit_material, read_measurements, FitOutcome, Measurements, Sample};
 pub use print::{calibration_print, Bar, CalibrationPrint, CalibrationRequest};

@@ -2,6 +2,8 @@
 //! binary's parser and the command implementations.
 
 use clap::{Args, Parser, Subcommand};
+use shrink_morph::design::{ConfigError, DesignConfig, Layers, PathConfig};
+use shrink_morph::{Error, Result};
 use std::path::PathBuf;
 
 /// Turns a freeform shell (triangle mesh) into G-code for a flat PLA plate that morphs into
@@ -54,10 +56,10 @@ pub struct ProfileArgs {
     /// Printer profile: a shipped name (cr10s-pro, prusa-mk3s, prusa-mk4, prusa-mk4s,
     /// prusa-core-one, bambu-x1c, bambu-p1s, bambu-a1, voron-2.4, ender3, generic-klipper,
     /// generic-rrf) or a path to a TOML file.
-    #[arg(long, value_name = "NAME|FILE", default_value = crate::profiles::DEFAULT_PRINTER)]
+    #[arg(long, value_name = "NAME|FILE", default_value = shrink_morph::profiles::DEFAULT_PRINTER)]
     pub printer: String,
     /// Material profile: a shipped name (polymax-pla-grey, generic-pla) or a path to a TOML file.
-    #[arg(long, value_name = "NAME|FILE", default_value = crate::profiles::DEFAULT_MATERIAL)]
+    #[arg(long, value_name = "NAME|FILE", default_value = shrink_morph::profiles::DEFAULT_MATERIAL)]
     pub material: String,
 }
 
@@ -70,11 +72,11 @@ pub enum GcodeFormatArg {
     Binary,
 }
 
-impl From<GcodeFormatArg> for crate::profiles::GcodeFormat {
+impl From<GcodeFormatArg> for shrink_morph::profiles::GcodeFormat {
     fn from(f: GcodeFormatArg) -> Self {
         match f {
-            GcodeFormatArg::Text => crate::profiles::GcodeFormat::Text,
-            GcodeFormatArg::Binary => crate::profiles::GcodeFormat::Binary,
+            GcodeFormatArg::Text => shrink_morph::profiles::GcodeFormat::Text,
+            GcodeFormatArg::Binary => shrink_morph::profiles::GcodeFormat::Binary,
         }
     }
 }
@@ -153,18 +155,18 @@ pub struct DesignOptions {
     /// Largest |θ2| (radians) the optimization may use: the layers' directions then span
     /// θ1 ± θ2/2. Beyond about 1 rad the rest curvature, linear in θ2, overstates the twist
     /// of a real print.
-    #[arg(long = "theta2-limit", value_name = "RAD", default_value_t = crate::inverse::DEFAULT_THETA2_LIMIT)]
+    #[arg(long = "theta2-limit", value_name = "RAD", default_value_t = shrink_morph::inverse::DEFAULT_THETA2_LIMIT)]
     pub theta2_limit: f64,
     /// Accuracy goal (average distance to the target, % of its bounding-box diagonal): while
     /// the simulated plate is farther, the θ2 optimization keeps going until progress nearly
     /// stops (0.1 % over 5 steps instead of 1 %). 0: always go on that long.
-    #[arg(long = "accuracy-goal", value_name = "PCT", default_value_t = crate::inverse::DEFAULT_ACCURACY_GOAL_PCT)]
+    #[arg(long = "accuracy-goal", value_name = "PCT", default_value_t = shrink_morph::inverse::DEFAULT_ACCURACY_GOAL_PCT)]
     pub accuracy_goal: f64,
     /// Goal for the farthest vertex (distance to the target, % of its bounding-box
     /// diagonal): when the optimized plate ends farther at some vertex (a rim that rolls),
     /// up to 3 more passes weigh the far vertices more, trading a little average distance
     /// for a smaller maximum.
-    #[arg(long = "max-distance-goal", value_name = "PCT", default_value_t = crate::inverse::worst::DEFAULT_MAX_DISTANCE_GOAL_PCT)]
+    #[arg(long = "max-distance-goal", value_name = "PCT", default_value_t = shrink_morph::inverse::worst::DEFAULT_MAX_DISTANCE_GOAL_PCT)]
     pub max_distance_goal: f64,
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
@@ -182,7 +184,7 @@ pub struct DesignOptions {
     /// Traces after the first that turn each layer's field against how far its printed
     /// curves turned from the design, keeping the paths whose printed plate lands closest
     /// (0: trace the designed field once).
-    #[arg(long = "path-corrections", value_name = "N", default_value_t = crate::as_printed::FollowOptions::default().max_corrections)]
+    #[arg(long = "path-corrections", value_name = "N", default_value_t = shrink_morph::as_printed::FollowOptions::default().max_corrections)]
     pub path_corrections: usize,
     #[command(flatten)]
     /// Toolpath strategies.
@@ -197,6 +199,78 @@ impl DesignOptions {
             _ => None,
         }
     }
+}
+
+impl DesignOptions {
+    /// The library's settings for these flags.
+    pub fn config(&self) -> DesignConfig {
+        DesignConfig {
+            width_mm: self.width,
+            smoothing: self.smoothing,
+            theta2_regularization: self.theta2_regularization,
+            theta2_smoothness: self.theta2_smoothness,
+            theta2_limit_rad: self.theta2_limit,
+            accuracy_goal_pct: self.accuracy_goal,
+            max_distance_goal_pct: self.max_distance_goal,
+            min_faces: self.min_faces,
+            layers: match self.layers {
+                None => Layers::FromMaterial,
+                Some(LayerCount::Fixed(n)) => Layers::Fixed(n),
+                Some(LayerCount::Auto) => Layers::Auto,
+            },
+            robustness: !self.no_robustness,
+            path_corrections: self.path_corrections,
+            paths: PathConfig {
+                trajectory: self.paths.trajectory.clone(),
+                ordering: self.paths.ordering.clone(),
+                plugin_dirs: self.paths.plugin_dirs.clone(),
+                plugin_search_path: plugin_search_path(),
+                copies: self.paths.copies,
+            },
+        }
+    }
+
+    /// The checked settings of these flags; an error names the flag.
+    pub fn checked_config(&self) -> Result<DesignConfig> {
+        let config = self.config();
+        config.validate().map_err(flag_error)?;
+        Ok(config)
+    }
+}
+
+/// A settings error in the words of the command line: the flag, not the field.
+fn flag_error(e: ConfigError) -> Error {
+    let flag = match e.setting {
+        "width_mm" => "--width",
+        "smoothing" => "--smoothing",
+        "theta2_regularization" => "--theta2-regularization",
+        "theta2_smoothness" => "--theta2-smoothness",
+        "theta2_limit_rad" => "--theta2-limit",
+        "accuracy_goal_pct" => "--accuracy-goal",
+        "max_distance_goal_pct" => "--max-distance-goal",
+        "min_faces" => "--min-faces",
+        "layers" => "--layers",
+        other => other,
+    };
+    Error::usage(format!("{flag} {}", e.problem))
+}
+
+/// Environment variable holding extra plugin directories, separated like `PATH`.
+pub const PLUGIN_PATH_VAR: &str = "SHRINK_MORPH_PLUGIN_PATH";
+
+/// The plugin directories searched after `--plugin-dir`: those of [`PLUGIN_PATH_VAR`], then
+/// `plugins/` beside the executable (the library skips those that do not exist).
+pub fn plugin_search_path() -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::env::var_os(PLUGIN_PATH_VAR)
+        .map(|value| std::env::split_paths(&value).collect())
+        .unwrap_or_default();
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(|p| p.join("plugins")))
+    {
+        dirs.push(dir);
+    }
+    dirs
 }
 
 /// `shrink-morph design`.

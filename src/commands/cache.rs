@@ -6,10 +6,10 @@
 //! readers; anything unreadable is treated as a miss.
 
 use super::args::DesignOptions;
-use crate::design::{self, Design};
-use crate::formats::{self, PlateFile, Report};
-use crate::mesh;
-use crate::profiles::Material;
+use shrink_morph::design::{self, Design};
+use shrink_morph::formats::{self, PlateFile, Report};
+use shrink_morph::mesh;
+use shrink_morph::profiles::Material;
 use std::path::PathBuf;
 
 /// A directory of cached designs.

@@ -2,11 +2,11 @@
 //! `shrink-morph calibrate fit` (measurements in, material profile out).
 
 use super::args::{CalibrateFitArgs, CalibratePrintArgs};
-use crate::calibrate::{self, CalibrationRequest};
-use crate::formats::write_atomic;
-use crate::gcode::format::{duration, num};
-use crate::profiles::{load_material, load_printer};
-use crate::{Error, Result};
+use shrink_morph::calibrate::{self, CalibrationRequest};
+use shrink_morph::formats::write_atomic;
+use shrink_morph::gcode::format::{duration, num};
+use shrink_morph::profiles::{load_material, load_printer};
+use shrink_morph::{Error, Result};
 use std::path::PathBuf;
 
 /// First line of every measurement sheet, which tells an unfilled sheet from other input.

@@ -1,76 +1,22 @@
-//! `shrink-morph design`: the command line of [`crate::design`]. Maps the flags to a
+//! `shrink-morph design`: the command line of [`shrink_morph::design`]. Maps the flags to a
 //! [`DesignConfig`], shows progress, writes the files of CONTRACT.md and prints the summary.
 //!
 //! Everything is computed before anything is written, and every file is written atomically,
 //! so a failing run leaves no half-written output.
 
-use super::args::{DesignArgs, DesignOptions, LayerCount};
+use super::args::DesignArgs;
 use crate::commands::progress::Progress;
-use crate::design::{
-    self, ConfigError, DesignConfig, GaussNewtonStep, Layers, Observer, OptimizationTimings,
-    PathConfig, Phase, Stage, Warning, WorstVertexPass,
-};
-use crate::formats::report::Distance;
-use crate::formats::Report;
-use crate::profiles::{load_printer, GcodeFormat};
-use crate::{Error, Result};
 use indicatif::ProgressBar;
+use shrink_morph::design::{
+    self, GaussNewtonStep, Observer, OptimizationTimings, Phase, Stage, Warning, WorstVertexPass,
+};
+use shrink_morph::formats::report::Distance;
+use shrink_morph::formats::Report;
+use shrink_morph::profiles::{load_printer, GcodeFormat};
+use shrink_morph::{Error, Result};
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-impl DesignOptions {
-    /// The library's settings for these flags.
-    pub fn config(&self) -> DesignConfig {
-        DesignConfig {
-            width_mm: self.width,
-            smoothing: self.smoothing,
-            theta2_regularization: self.theta2_regularization,
-            theta2_smoothness: self.theta2_smoothness,
-            theta2_limit_rad: self.theta2_limit,
-            accuracy_goal_pct: self.accuracy_goal,
-            max_distance_goal_pct: self.max_distance_goal,
-            min_faces: self.min_faces,
-            layers: match self.layers {
-                None => Layers::FromMaterial,
-                Some(LayerCount::Fixed(n)) => Layers::Fixed(n),
-                Some(LayerCount::Auto) => Layers::Auto,
-            },
-            robustness: !self.no_robustness,
-            path_corrections: self.path_corrections,
-            paths: PathConfig {
-                trajectory: self.paths.trajectory.clone(),
-                ordering: self.paths.ordering.clone(),
-                plugin_dirs: self.paths.plugin_dirs.clone(),
-                copies: self.paths.copies,
-            },
-        }
-    }
-
-    /// The checked settings of these flags; an error names the flag.
-    pub fn checked_config(&self) -> Result<DesignConfig> {
-        let config = self.config();
-        config.validate().map_err(flag_error)?;
-        Ok(config)
-    }
-}
-
-/// A settings error in the words of the command line: the flag, not the field.
-fn flag_error(e: ConfigError) -> Error {
-    let flag = match e.setting {
-        "width_mm" => "--width",
-        "smoothing" => "--smoothing",
-        "theta2_regularization" => "--theta2-regularization",
-        "theta2_smoothness" => "--theta2-smoothness",
-        "theta2_limit_rad" => "--theta2-limit",
-        "accuracy_goal_pct" => "--accuracy-goal",
-        "max_distance_goal_pct" => "--max-distance-goal",
-        "min_faces" => "--min-faces",
-        "layers" => "--layers",
-        other => other,
-    };
-    Error::usage(format!("{flag} {}", e.problem))
-}
 
 /// The command line's view of a design run: a spinner per phase with the current step, and
 /// under `SHRINK_MORPH_VERBOSE` a line per Gauss-Newton step, optimization and pass.
@@ -314,7 +260,10 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     let printer = load_printer(&args.options.profiles.printer)?;
     let material =
         design::material_with_layers(&args.options.profiles.material, config.layers.fixed())?;
-    let registry = crate::plugin_host::PluginRegistry::discover(&config.paths.plugin_dirs)?;
+    let registry = shrink_morph::plugin_host::PluginRegistry::discover(
+        &config.paths.plugin_dirs,
+        &config.paths.plugin_search_path,
+    )?;
     registry.trajectory(&config.paths.trajectory)?;
     registry.ordering(&config.paths.ordering)?;
     let dir = args
@@ -406,7 +355,7 @@ mod tests {
         // Already chosen by `--layers auto`: nothing to suggest.
         report
             .layer_candidates
-            .push(crate::formats::report::LayerCandidate {
+            .push(shrink_morph::formats::report::LayerCandidate {
                 layers: 20,
                 distance_initial: Default::default(),
                 distance_optimized: None,

@@ -11,8 +11,8 @@ pub mod progress;
 pub mod simulate;
 pub mod toolpaths;
 
-use crate::{Error, Result};
 use args::{CalibrateCommand, Cli, Command};
+use shrink_morph::{Error, Result};
 
 /// Runs one parsed command line.
 pub fn run(cli: &Cli) -> Result<()> {
@@ -26,7 +26,7 @@ pub fn run(cli: &Cli) -> Result<()> {
             .num_threads(threads)
             .build_global();
     }
-    crate::on_pool_thread(|| match &cli.command {
+    shrink_morph::on_pool_thread(|| match &cli.command {
         Command::Design(a) => design::run(a, cli.quiet),
         Command::Simulate(a) => simulate::run(a, cli.quiet).map(|_| ()),
         Command::Toolpaths(a) => toolpaths::run(a, cli.quiet),

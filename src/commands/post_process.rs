@@ -1,5 +1,5 @@
 //! `shrink-morph post-process`: what a slicer runs as a post-processing script (CONTRACT.md;
-//! the stage is [`crate::slicer`]). Reads the slicer's file and settings, designs the plate
+//! the stage is [`shrink_morph::slicer`]). Reads the slicer's file and settings, designs the plate
 //! for the target, and rewrites the file in place with the plate's layers — atomically, and
 //! only once everything succeeded, so a failure leaves the slicer's file byte-identical.
 //! Binary G-code goes through the same text stage and is written back as binary G-code.
@@ -7,14 +7,14 @@
 use super::args::{LayerCount, PostProcessArgs};
 use super::cache::DesignCache;
 use super::design::CliObserver;
-use crate::bgcode::{self, BinaryGcode, GcodeEncoding};
 use crate::commands::progress::Progress;
-use crate::design;
-use crate::formats::Report;
-use crate::gcode::GcodeOptions;
-use crate::profiles::load_printer;
-use crate::slicer::Prepared;
-use crate::{Error, Result};
+use shrink_morph::bgcode::{self, BinaryGcode, GcodeEncoding};
+use shrink_morph::design;
+use shrink_morph::formats::Report;
+use shrink_morph::gcode::GcodeOptions;
+use shrink_morph::profiles::load_printer;
+use shrink_morph::slicer::Prepared;
+use shrink_morph::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -39,7 +39,10 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let target = resolve_target(args, &prepared)?;
     let config = args.options.checked_config()?;
     // Unknown plugins fail before minutes of computation.
-    let registry = crate::plugin_host::PluginRegistry::discover(&config.paths.plugin_dirs)?;
+    let registry = shrink_morph::plugin_host::PluginRegistry::discover(
+        &config.paths.plugin_dirs,
+        &config.paths.plugin_search_path,
+    )?;
     registry.trajectory(&config.paths.trajectory)?;
     registry.ordering(&config.paths.ordering)?;
 
@@ -83,9 +86,9 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     // The design files first: if they cannot be written, the slicer's file stays as it was.
     if let Some(dir) = &args.out_dir {
         design::write_outputs(dir, &design)?;
-        crate::formats::write_json(&dir.join("paths.json"), &paths)?;
+        shrink_morph::formats::write_json(&dir.join("paths.json"), &paths)?;
     }
-    crate::formats::rewrite_in_place(gcode_path, &new_file)?;
+    shrink_morph::formats::rewrite_in_place(gcode_path, &new_file)?;
     for w in &rewritten.warnings {
         eprintln!("warning: {w}");
     }
@@ -115,7 +118,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
 fn header_notes(
     args: &PostProcessArgs,
     target: &Path,
-    material: &crate::profiles::Material,
+    material: &shrink_morph::profiles::Material,
     r: &Report,
     from_cache: bool,
 ) -> Vec<String> {
@@ -188,7 +191,7 @@ fn encode_like(path: &Path, binary: Option<&BinaryGcode>, text: &str) -> Result<
         .map_err(|e| Error::input(path, e.to_string()))
 }
 
-fn apply_stats(report: &mut Report, rewritten: &crate::slicer::Rewritten) {
+fn apply_stats(report: &mut Report, rewritten: &shrink_morph::slicer::Rewritten) {
     report.filament_mm = rewritten.stats.filament_mm;
     report.filament_g = rewritten.stats.filament_g;
     report.print_time_s = rewritten.stats.print_time_s;
@@ -200,7 +203,7 @@ fn resolve_target(args: &PostProcessArgs, prepared: &Prepared) -> Result<PathBuf
     if let Some(t) = &args.target {
         return Ok(t.clone());
     }
-    let named = prepared.target_from_gcode().ok_or_else(|| {
+    let named = prepared.target_from_gcode().map(expand_home).ok_or_else(|| {
         Error::input(
             &args.gcode,
             "no target: give --target TARGET or put `; shrink-morph target = /path/to/shell.obj` in the slicer's start G-code",
@@ -214,4 +217,15 @@ fn resolve_target(args: &PostProcessArgs, prepared: &Prepared) -> Result<PathBuf
         return Ok(beside);
     }
     Ok(named)
+}
+
+/// `~/x` → `$HOME/x`; anything else unchanged.
+fn expand_home(path: PathBuf) -> PathBuf {
+    match (
+        path.to_str().and_then(|p| p.strip_prefix("~/")),
+        std::env::var_os("HOME"),
+    ) {
+        (Some(rest), Some(home)) => PathBuf::from(home).join(rest),
+        _ => path,
+    }
 }

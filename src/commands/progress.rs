@@ -19,16 +19,6 @@ impl Progress {
         }
     }
 
-    /// Progress that never draws (library use, tests).
-    pub fn hidden() -> Self {
-        Progress { visible: false }
-    }
-
-    /// Whether anything is drawn.
-    pub fn is_visible(&self) -> bool {
-        self.visible
-    }
-
     /// A bar counting `total` steps of a phase.
     pub fn bar(&self, phase: &str, total: u64) -> ProgressBar {
         let bar = ProgressBar::with_draw_target(Some(total), self.target());

@@ -2,16 +2,16 @@
 //! [--paths PATHS.json [--target TARGET.obj [--no-robustness]]] -o SHAPE.obj` (CONTRACT.md
 //! "Commands"): predicts the shape a printed plate takes, by the forward simulation of
 //! METHOD.md §3, and writes it with the plate's vertex order and faces. With `--paths`, the
-//! plate's layers follow the printed curves (the as-printed plate, [`crate::as_printed`]).
+//! plate's layers follow the printed curves (the as-printed plate, [`shrink_morph::as_printed`]).
 
 use super::args::SimulateArgs;
-use crate::as_printed::{self, AsPrintedOptions, Measured, RobustnessOptions};
-use crate::formats::{PathsFile, PlateFile};
-use crate::mesh::{self, TriMesh};
-use crate::profiles::{load_material, Material, DEFAULT_MATERIAL};
-use crate::simulate::Equilibrium;
-use crate::simulate::{perturbed_flat_start, EquilibriumSolver, NewtonOptions, ShellModel};
-use crate::{Error, Result};
+use shrink_morph::as_printed::{self, AsPrintedOptions, Measured, RobustnessOptions};
+use shrink_morph::formats::{PathsFile, PlateFile};
+use shrink_morph::mesh::{self, TriMesh};
+use shrink_morph::profiles::{load_material, Material, DEFAULT_MATERIAL};
+use shrink_morph::simulate::Equilibrium;
+use shrink_morph::simulate::{perturbed_flat_start, EquilibriumSolver, NewtonOptions, ShellModel};
+use shrink_morph::{Error, Result};
 
 /// Runs `simulate`: reads and checks the inputs, solves, writes the output atomically (nothing
 /// is written when anything fails). Returns the solve's statistics.
@@ -111,7 +111,7 @@ fn simulate_printed(
         &args.output,
         &TriMesh::new(printed.equilibrium.positions.clone(), plate.faces.clone()),
     )?;
-    for warning in crate::design::unsettled(&printed, &options) {
+    for warning in shrink_morph::design::unsettled(&printed, &options) {
         eprintln!("warning: {warning}");
     }
     if !quiet {

@@ -1,14 +1,15 @@
 //! `shrink-morph toolpaths`: plugins → ordered paths → G-code (METHOD.md §6–8) for a plate
-//! file, through [`crate::design::write_print_files`].
+//! file, through [`shrink_morph::design::write_print_files`].
 
+use super::args::plugin_search_path;
 use super::args::{PathArgs, ToolpathsArgs};
 use crate::commands::progress::Progress;
-use crate::design::{write_print_files, PrintFiles, PrintJob, PrintProfiles};
-use crate::formats::{PlateFile, Report};
-use crate::plugin_host::PluginRegistry;
-use crate::profiles::{load_material, load_printer, GcodeFormat, Material};
-use crate::toolpaths;
-use crate::Result;
+use shrink_morph::design::{write_print_files, PrintFiles, PrintJob, PrintProfiles};
+use shrink_morph::formats::{PlateFile, Report};
+use shrink_morph::plugin_host::PluginRegistry;
+use shrink_morph::profiles::{load_material, load_printer, GcodeFormat, Material};
+use shrink_morph::toolpaths;
+use shrink_morph::Result;
 
 /// Runs the trajectory and ordering plugins of `path_args` on `plate`: the ordered layers
 /// in plate coordinates, with their timings in `report`.
@@ -18,8 +19,8 @@ fn generate_paths(
     path_args: &PathArgs,
     report: &mut Report,
     progress: Progress,
-) -> Result<crate::formats::PathsFile> {
-    let registry = PluginRegistry::discover(&path_args.plugin_dirs)?;
+) -> Result<shrink_morph::formats::PathsFile> {
+    let registry = PluginRegistry::discover(&path_args.plugin_dirs, &plugin_search_path())?;
     let trajectory = registry.trajectory(&path_args.trajectory)?;
     let ordering = registry.ordering(&path_args.ordering)?;
     let bar = progress.bar("toolpaths", u64::from(material.print.layers));

@@ -32,8 +32,11 @@ pub struct PathConfig {
     pub trajectory: String,
     /// Ordering plugin name.
     pub ordering: String,
-    /// Extra directories searched for plugins, before the default ones.
+    /// Directories searched for plugins after the built-in ones; each must exist.
     pub plugin_dirs: Vec<PathBuf>,
+    /// Directories searched after [`Self::plugin_dirs`], each skipped when missing (the
+    /// command line puts `SHRINK_MORPH_PLUGIN_PATH` and `plugins/` beside the executable here).
+    pub plugin_search_path: Vec<PathBuf>,
     /// Copies of the plate on the bed (at least 1).
     pub copies: u32,
 }
@@ -44,6 +47,7 @@ impl Default for PathConfig {
             trajectory: "stripes".into(),
             ordering: "2opt".into(),
             plugin_dirs: Vec::new(),
+            plugin_search_path: Vec::new(),
             copies: 1,
         }
     }

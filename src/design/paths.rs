@@ -24,7 +24,8 @@ pub fn print_paths(
     config: &DesignConfig,
     observer: &dyn Observer,
 ) -> Result<PathsFile> {
-    let registry = PluginRegistry::discover(&config.paths.plugin_dirs)?;
+    let registry =
+        PluginRegistry::discover(&config.paths.plugin_dirs, &config.paths.plugin_search_path)?;
     let trajectory = registry.trajectory(&config.paths.trajectory)?;
     let ordering = registry.ordering(&config.paths.ordering)?;
     let follow = FollowOptions {

@@ -2,9 +2,9 @@
 //! ([`paths`]) and `report.json` ([`report`]), plus atomic file writing shared by every
 //! stage that writes output (no half-written file is ever left behind).
 
-pub mod paths;
-pub mod plate;
-pub mod ply;
+pub(crate) mod paths;
+pub(crate) mod plate;
+pub(crate) mod ply;
 pub mod report;
 
 pub use paths::{PathLayer, PathsFile};

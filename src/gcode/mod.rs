@@ -10,13 +10,13 @@
 //! post-processing uses [`plan::plan_print`] and [`body::write_body`] with its own settings.
 
 mod binary;
-pub mod body;
+pub(crate) mod body;
 pub mod estimate;
 mod flavor;
 pub mod format;
-pub mod geometry;
-pub mod plan;
-pub mod template;
+pub(crate) mod geometry;
+pub(crate) mod plan;
+pub(crate) mod template;
 
 pub use binary::to_binary;
 pub use body::{

@@ -7,14 +7,14 @@
 //! mass) the later stages assemble from ([`operators`]) and analytic example surfaces
 //! ([`shapes`]).
 
-pub mod formats;
+pub(crate) mod formats;
 pub mod obj;
-pub mod operators;
+pub(crate) mod operators;
 pub mod shapes;
-pub mod subdivide;
+pub(crate) mod subdivide;
 #[cfg(test)]
 pub(crate) mod test_support;
-pub mod topology;
+pub(crate) mod topology;
 pub mod validate;
 
 pub use formats::{read_mesh, MeshFormat, MeshInfo};

@@ -21,9 +21,7 @@
 
 use faer::sparse::{SparseColMat, Triplet};
 use nalgebra::SVector;
-pub use shrink_morph_geometry::operators::{
-    face_areas, face_cotangents, lumped_mass, lumped_mass_from_areas,
-};
+pub use shrink_morph_geometry::operators::{face_areas, face_cotangents, lumped_mass_from_areas};
 
 /// Cotangent Laplacian (positive semi-definite convention of the module docs) assembled from
 /// precomputed corner cotangents, for callers that already have them.
@@ -134,6 +132,7 @@ mod tests {
     use crate::mesh::test_support::{jittered_grid, TestRng};
     use crate::mesh::Topology;
     use nalgebra::{Vector2, Vector3};
+    use shrink_morph_geometry::operators::lumped_mass;
 
     fn dense(matrix: &SparseColMat<usize, f64>) -> Vec<Vec<f64>> {
         let mut d = vec![vec![0.0; matrix.ncols()]; matrix.nrows()];

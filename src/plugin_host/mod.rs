@@ -29,9 +29,6 @@ pub use shrink_morph_plugin_api::{Ordering, ABI_VERSION};
 
 use crate::{Error, Result};
 
-/// Environment variable holding extra plugin directories, separated like `PATH`.
-pub const PLUGIN_PATH_VAR: &str = "SHRINK_MORPH_PLUGIN_PATH";
-
 /// What a plugin does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum PluginKind {
@@ -113,10 +110,10 @@ pub struct PluginRegistry {
 }
 
 impl PluginRegistry {
-    /// Discovers plugins in `plugin_dirs` (which must exist), then the directories of
-    /// [`PLUGIN_PATH_VAR`] and `plugins/` next to the executable (skipped when missing).
-    pub fn discover(plugin_dirs: &[PathBuf]) -> Result<Self> {
-        let mut dirs = Vec::new();
+    /// Discovers plugins in `plugin_dirs` (which must exist), then in `search_path` (each
+    /// skipped when missing); the built-in plugins come first. The command line passes
+    /// `SHRINK_MORPH_PLUGIN_PATH` and `plugins/` beside the executable as `search_path`.
+    pub fn discover(plugin_dirs: &[PathBuf], search_path: &[PathBuf]) -> Result<Self> {
         for dir in plugin_dirs {
             if !dir.is_dir() {
                 return Err(Error::input(
@@ -124,19 +121,12 @@ impl PluginRegistry {
                     "plugin directory (--plugin-dir) does not exist or is not a directory",
                 ));
             }
-            dirs.push(dir.clone());
         }
-        if let Some(value) = std::env::var_os(PLUGIN_PATH_VAR) {
-            dirs.extend(std::env::split_paths(&value).filter(|d| d.is_dir()));
-        }
-        if let Some(exe_dir) = std::env::current_exe()
-            .ok()
-            .and_then(|exe| exe.parent().map(|p| p.join("plugins")))
-        {
-            if exe_dir.is_dir() {
-                dirs.push(exe_dir);
-            }
-        }
+        let dirs: Vec<PathBuf> = plugin_dirs
+            .iter()
+            .chain(search_path.iter().filter(|d| d.is_dir()))
+            .cloned()
+            .collect();
         Ok(Self::from_dirs(&dirs))
     }
 

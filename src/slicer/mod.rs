@@ -11,10 +11,10 @@
 //! file happens before the design computation starts.
 
 mod labels;
-pub mod layout;
+pub(crate) mod layout;
 mod markers;
-pub mod rewrite;
-pub mod settings;
+pub(crate) mod rewrite;
+pub(crate) mod settings;
 
 pub use layout::{MachineState, SlicedFile, Slicer};
 pub use settings::{SlicerConfig, SlicerSetup};
@@ -81,7 +81,7 @@ impl<'a> Prepared<'a> {
     }
 
     /// The target named by a `; shrink-morph target = …` line of the start G-code, as
-    /// written (`~/` expanded).
+    /// written (a leading `~/` is the caller's to expand).
     pub fn target_from_gcode(&self) -> Option<PathBuf> {
         self.file.prefix().lines().find_map(|l| {
             let rest = l.trim().strip_prefix(TARGET_KEY)?.trim_start();
@@ -89,7 +89,7 @@ impl<'a> Prepared<'a> {
             if value.is_empty() {
                 return None;
             }
-            Some(expand_home(value))
+            Some(PathBuf::from(value))
         })
     }
 
@@ -269,13 +269,5 @@ impl Prepared<'_> {
         let file = &self.file;
         let text = markers::for_file(&text, file.slicer, file.markers, layer_progress);
         (text, labels)
-    }
-}
-
-/// `~/x` → `$HOME/x`; anything else unchanged.
-fn expand_home(path: &str) -> PathBuf {
-    match (path.strip_prefix("~/"), std::env::var_os("HOME")) {
-        (Some(rest), Some(home)) => PathBuf::from(home).join(rest),
-        _ => PathBuf::from(path),
     }
 }
