@@ -30,5 +30,10 @@ pub mod simulate;
 pub mod slicer;
 pub mod toolpaths;
 
+pub use design::{
+    compute, print_paths, write_outputs, write_print_files, ConfigError, Design, DesignConfig,
+    Layers, Observer, PathConfig, Silent,
+};
 pub use error::{Error, Result};
 pub use pool::on_pool_thread;
+pub use profiles::{load_material, load_printer, Material, Printer};

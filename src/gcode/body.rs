@@ -23,6 +23,16 @@ pub enum EMode {
     Relative,
 }
 
+impl EMode {
+    /// The command that selects this mode, with a comment (the same on every firmware).
+    fn command(self) -> &'static str {
+        match self {
+            EMode::Absolute => "M82 ; absolute extrusion distances",
+            EMode::Relative => "M83 ; relative extrusion distances",
+        }
+    }
+}
+
 /// Retraction on travels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RetractionSetup {
@@ -361,7 +371,7 @@ impl<'a> Emitter<'a> {
 
     fn setup(&mut self, layer_count: usize) {
         let s = self.s;
-        self.line(flavor::e_mode_command(s.e_mode));
+        self.line(s.e_mode.command());
         if s.e_mode == EMode::Relative || s.reset_e_each_layer {
             self.reset_e();
         }

@@ -1,17 +1,8 @@
 //! What differs between firmware flavors (METHOD.md §8): how acceleration, pressure advance,
 //! retraction and progress are commanded on Marlin 2, Klipper and RepRapFirmware.
 
-use super::body::EMode;
 use super::format::num;
 use crate::profiles::Firmware;
-
-/// E mode command with a comment.
-pub(crate) fn e_mode_command(mode: EMode) -> &'static str {
-    match mode {
-        EMode::Absolute => "M82 ; absolute extrusion distances",
-        EMode::Relative => "M83 ; relative extrusion distances",
-    }
-}
 
 /// Accelerations set once for the whole body, where the firmware tells printing from travel
 /// moves itself (Marlin and RRF: `M204 P… T…`). Klipper has one acceleration: `None`, and
