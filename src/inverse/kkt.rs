@@ -5,9 +5,9 @@
 //! 2M is diagonal and positive, so Δx = −(2M)⁻¹Hμ is eliminated exactly, leaving
 //! `[[R, Cᵀ], [C, −H(2M)⁻¹H]] · [Δθ; μ] = [−g; 0]`. That matrix is quasi-definite (R positive
 //! definite, −H(2M)⁻¹H negative definite whenever the equilibrium Hessian is nonsingular), so
-//! a sparse LDLᵀ exists for every fill-reducing ordering: no pivoting is needed. Measured on the
-//! bundled cap (5701 unknowns), a general sparse LU of the full KKT matrix took 0.3–0.7 s per
-//! step, far more than everything else in the step; this LDLᵀ is a small fraction of that.
+//! a sparse LDLᵀ exists for every fill-reducing ordering: no pivoting is needed, and it costs a
+//! fraction of a general sparse LU of the full KKT matrix (docs/method.md, "Figures behind
+//! settings in the code").
 //! The symbolic analysis is computed once per sparsity pattern; the system is scaled
 //! symmetrically to unit diagonal before factorizing; one solve gives the step.
 

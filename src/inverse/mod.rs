@@ -249,9 +249,9 @@ pub const DEFAULT_REGULARIZATION: f64 = 1e-5;
 pub const DEFAULT_SMOOTHNESS: f64 = 1e-3;
 
 /// Largest system (unknowns) the generic sparse LU fallbacks may factorize, for equilibria
-/// whose Hessian is singular or indefinite. Its fill grows far faster than the Cholesky's: on
-/// the hat (16.5k free coordinates, 38.5k KKT unknowns) the two LUs peaked at 4.4 GB and took
-/// a minute. Larger systems take the projected Hessian and steepest descent instead.
+/// whose Hessian is singular or indefinite. Its fill grows far faster than the Cholesky's
+/// (gigabytes on the hat, docs/method.md). Larger systems take the projected Hessian and
+/// steepest descent instead.
 const GENERIC_LU_MAX_UNKNOWNS: usize = 12_000;
 
 /// Relative objective increase up to which the equilibrium re-solved from the target counts as
@@ -397,10 +397,9 @@ impl HessianSolver {
 }
 
 /// Factorizes the free block of ∂²W/∂x² (+1e-10 on the diagonal). Cholesky first (the
-/// model's own, with its symbolic analysis, when it has one: on the saddle the generic
-/// factorization took 50 ms per Gauss-Newton step, a third of the step); when the
+/// model's own, with its symbolic analysis, when it has one); when the
 /// equilibrium is not a strict minimum, the model's LDLᵀ of the same exact matrix, then an LU
-/// of it (on the hat the LU peaked at 4.4 GB), which keeps the
+/// of it (bounded by [`GENERIC_LU_MAX_UNKNOWNS`]), which keeps the
 /// gradient exact (the reference switches to a blended or PSD-projected Hessian there, which
 /// gives a wrong gradient); the projected matrix only if even the LU fails.
 fn factorize_hessian<M: EquilibriumModel>(

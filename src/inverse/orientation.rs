@@ -4,9 +4,8 @@
 //! A mesh's face winding is arbitrary, and with it the side of the surface that the flattening
 //! maps to the plate's top (+z). The activated plate curls with its natural curvature
 //! B̄00 = −Δλ·λ1/h along the paths, towards its top. When the target bends the other way along
-//! its paths, the simulation with θ2 = 0 settles on the mirror image of the target (measured:
-//! the saddle at 9.9 % average distance instead of 2.4 %, the bundled cap at 4.6 % instead of
-//! 0.26 %), and θ2, which only adds twist, cannot undo it. Printing the plate upside down
+//! its paths, the simulation with θ2 = 0 settles on the mirror image of the target (several
+//! times farther, docs/method.md), and θ2, which only adds twist, cannot undo it. Printing the plate upside down
 //! fixes that: [`flip_side`] mirrors the plate and its paths and reverses every face, so the
 //! other side of the target faces the top.
 

@@ -23,16 +23,13 @@ use crate::Result;
 /// passes run only when the optimized plate ends farther than this at some vertex.
 pub const DEFAULT_MAX_DISTANCE_GOAL_PCT: f64 = 3.0;
 
-/// At most this many passes (each a whole optimization, warm-started). On the 100 × 10 mm cap
-/// of 1536 faces one pass took the maximum from 3.97 to 2.75 %; meshed from 8 rings instead
-/// of 16, the third pass was the first to reach the goal (3.93 → 3.36 → unstable → 2.78 %).
+/// At most this many passes (each a whole optimization, warm-started): one is usually enough,
+/// a coarse mesh can need three (docs/method.md).
 pub const MAX_PASSES: usize = 3;
 
-/// Vertices farther than this fraction of the goal get heavier. Chosen on the 100 × 10 mm
-/// cap: at 1 (only the vertices beyond the goal) its maximum went 3.97 → 3.43 % in a pass, at
-/// 0.5 to 2.75 %. Lower values weigh more of the plate and moved the maximum erratically
-/// (0.1: 3.36 → 1.57 % on a finer mesh of the cap, 3.93 → 2.44 % on a coarser one, and a
-/// 100 × 8 mm cap no lower than 4.2 %).
+/// Vertices farther than this fraction of the goal get heavier: only those beyond the goal
+/// moved the maximum too little, much lower values weigh most of the plate and move it
+/// erratically (docs/method.md).
 pub const REWEIGHT_FROM: f64 = 0.5;
 
 /// A pass's plate is kept only if its average distance is at most this multiple of the

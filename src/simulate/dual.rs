@@ -4,8 +4,7 @@
 //! The bending term needs the Hessian of the per-edge quantity s = θ·(2A/ℓ) (dihedral angle
 //! times triangle height). Its gradient is written by hand (see `element.rs`); evaluating that
 //! hand-written gradient with `Dual<12>` numbers yields the exact 12×12 Hessian in one pass, at
-//! a fraction of the cost of second-order dual numbers (measured, see the report in the
-//! benchmark example).
+//! a fraction of the cost of second-order dual numbers.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
