@@ -107,15 +107,20 @@ pub enum LayerCount {
     Auto,
 }
 
+/// A `--layers` value that is neither a count nor `auto`.
+#[derive(Debug, thiserror::Error)]
+#[error("expected a number of layers or 'auto', got '{0}'")]
+pub struct LayerCountError(String);
+
 impl std::str::FromStr for LayerCount {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = LayerCountError;
+    fn from_str(s: &str) -> Result<Self, LayerCountError> {
         if s.eq_ignore_ascii_case("auto") {
             return Ok(LayerCount::Auto);
         }
         s.parse()
             .map(LayerCount::Fixed)
-            .map_err(|_| format!("expected a number of layers or 'auto', got '{s}'"))
+            .map_err(|_| LayerCountError(s.to_string()))
     }
 }
 

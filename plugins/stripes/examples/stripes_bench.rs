@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use shrink_morph_stripes::synthetic::{annulus, disc, rectangle, Plate};
 use shrink_morph_stripes::{
-    layer_angle, layer_quality, layer_svg, AngleField, StripeOptions, StripeSolver,
+    layer_angle, layer_quality, layer_svg, AngleField, StripeOptions, StripeResult, StripeSolver,
 };
 
 type FieldFn = fn([f64; 2]) -> f64;
@@ -110,92 +110,105 @@ fn projected_obj(path: &str, width_mm: f64) -> Plate {
     Plate { vertices, faces }
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let value = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
+/// The value after `flag` on the command line.
+fn flag_value(args: &[String], flag: &str) -> Option<String> {
+    args.iter()
+        .position(|a| a == flag)
+        .and_then(|i| args.get(i + 1))
+        .cloned()
+}
+
+/// The stripe options with the command line's overrides.
+fn options_from_args(args: &[String]) -> StripeOptions {
     let mut options = StripeOptions::default();
-    if let Some(v) = value("--edge") {
-        options.max_edge_spacings = v.parse().expect("--edge takes a number");
+    let number = |flag: &str| {
+        flag_value(args, flag).map(|v| {
+            v.parse::<f64>()
+                .unwrap_or_else(|_| panic!("{flag} takes a number"))
+        })
+    };
+    if let Some(v) = number("--edge") {
+        options.max_edge_spacings = v;
     }
-    if let Some(v) = value("--turn") {
-        options.max_turn_deg = v.parse().expect("--turn takes a number");
+    if let Some(v) = number("--turn") {
+        options.max_turn_deg = v;
     }
-    if let Some(v) = value("--min-edge") {
-        options.min_edge_spacings = v.parse().expect("--min-edge takes a number");
+    if let Some(v) = number("--min-edge") {
+        options.min_edge_spacings = v;
     }
-    if let Some(v) = value("--align") {
-        options.alignment_weight = v.parse().expect("--align takes a number");
+    if let Some(v) = number("--align") {
+        options.alignment_weight = v;
     }
-    if let Some(v) = value("--trim") {
-        options.fork_trim_spacings = v.parse().expect("--trim takes a number");
+    if let Some(v) = number("--trim") {
+        options.fork_trim_spacings = v;
     }
-    if let Some(v) = value("--iters") {
+    if let Some(v) = flag_value(args, "--iters") {
         options.max_iterations = v.parse().expect("--iters takes a number");
     }
-    let mesh_mm: f64 = value("--mesh").map_or(2.0, |v| v.parse().expect("--mesh takes mm"));
-    let layers: usize = value("--layers").map_or(10, |v| v.parse().expect("--layers takes N"));
-    let only = value("--only");
-    let svg_dir = value("--svg");
+    options
+}
+
+/// The synthetic plates and fields, meshed at `mesh_mm`.
+fn cases(mesh_mm: f64) -> Vec<Case> {
+    let case = |name, plate, theta1, theta2| Case {
+        name,
+        plate,
+        theta1,
+        theta2,
+    };
+    let disc100 = || disc(50.0, mesh_mm);
+    vec![
+        case("disc100-uniform", disc100(), uniform, zero),
+        case("disc100-concentric", disc100(), concentric, zero),
+        case("disc100-radial", disc100(), radial, zero),
+        case("disc100-smooth", disc100(), smooth, zero),
+        case(
+            "disc100-saddle-like+bending",
+            disc100(),
+            saddle_like,
+            bending,
+        ),
+        case(
+            "rect100x60-smooth+bending",
+            rectangle(100.0, 60.0, mesh_mm),
+            smooth,
+            bending,
+        ),
+        case(
+            "rect100x60-crossply",
+            rectangle(100.0, 60.0, mesh_mm),
+            zero,
+            quarter_turn,
+        ),
+        case(
+            "annulus20-100-concentric",
+            annulus(10.0, 50.0, mesh_mm),
+            concentric,
+            zero,
+        ),
+    ]
+}
+
+/// How one case is run.
+struct Run<'a> {
+    layers: usize,
+    spacing: f64,
+    options: &'a StripeOptions,
+    svg_dir: Option<&'a str>,
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let options = options_from_args(&args);
+    let mesh_mm: f64 =
+        flag_value(&args, "--mesh").map_or(2.0, |v| v.parse().expect("--mesh takes mm"));
+    let layers: usize =
+        flag_value(&args, "--layers").map_or(10, |v| v.parse().expect("--layers takes N"));
+    let only = flag_value(&args, "--only");
+    let svg_dir = flag_value(&args, "--svg");
     let spacing = 0.4;
-
-    let cases: Vec<Case> = vec![
-        Case {
-            name: "disc100-uniform",
-            plate: disc(50.0, mesh_mm),
-            theta1: uniform,
-            theta2: zero,
-        },
-        Case {
-            name: "disc100-concentric",
-            plate: disc(50.0, mesh_mm),
-            theta1: concentric,
-            theta2: zero,
-        },
-        Case {
-            name: "disc100-radial",
-            plate: disc(50.0, mesh_mm),
-            theta1: radial,
-            theta2: zero,
-        },
-        Case {
-            name: "disc100-smooth",
-            plate: disc(50.0, mesh_mm),
-            theta1: smooth,
-            theta2: zero,
-        },
-        Case {
-            name: "disc100-saddle-like+bending",
-            plate: disc(50.0, mesh_mm),
-            theta1: saddle_like,
-            theta2: bending,
-        },
-        Case {
-            name: "rect100x60-smooth+bending",
-            plate: rectangle(100.0, 60.0, mesh_mm),
-            theta1: smooth,
-            theta2: bending,
-        },
-        Case {
-            name: "rect100x60-crossply",
-            plate: rectangle(100.0, 60.0, mesh_mm),
-            theta1: zero,
-            theta2: quarter_turn,
-        },
-        Case {
-            name: "annulus20-100-concentric",
-            plate: annulus(10.0, 50.0, mesh_mm),
-            theta1: concentric,
-            theta2: zero,
-        },
-    ];
-
-    let mut cases = cases;
-    if let Some(path) = value("--obj") {
+    let mut cases = cases(mesh_mm);
+    if let Some(path) = flag_value(&args, "--obj") {
         cases.push(Case {
             name: "obj-projected-saddle-like+bending",
             plate: projected_obj(&path, 100.0),
@@ -206,6 +219,12 @@ fn main() {
     println!(
         "options: {options:?}, input mesh {mesh_mm} mm, spacing {spacing} mm, {layers} layers"
     );
+    let run = Run {
+        layers,
+        spacing,
+        options: &options,
+        svg_dir: svg_dir.as_deref(),
+    };
     for case in cases {
         if only
             .as_ref()
@@ -213,97 +232,113 @@ fn main() {
         {
             continue;
         }
-        let plate = &case.plate;
-        let theta1: Vec<f64> = plate.vertices.iter().map(|&p| (case.theta1)(p)).collect();
-        let theta2: Vec<f64> = plate.vertices.iter().map(|&p| (case.theta2)(p)).collect();
-        let fields: Vec<Vec<f64>> = (1..=layers)
-            .map(|k| {
-                theta1
-                    .iter()
-                    .zip(&theta2)
-                    .map(|(&t1, &t2)| layer_angle(t1, t2, k, layers))
-                    .collect()
-            })
-            .collect();
-        // Refine for the first, middle and last layers' fields.
-        let representative: Vec<AngleField> = [0, layers / 2, layers - 1]
-            .iter()
-            .map(|&k| AngleField::PerVertex(&fields[k]))
-            .collect();
-        println!(
-            "\n== {} ({} vertices, {} faces)",
-            case.name,
-            plate.vertices.len(),
-            plate.faces.len()
-        );
-        let start = Instant::now();
-        let mut solver = StripeSolver::new(
-            &plate.vertices,
-            &plate.faces,
-            spacing,
-            &representative,
-            options.clone(),
-        )
-        .expect("solver setup");
-        let setup = start.elapsed().as_secs_f64();
-        let mut results = Vec::new();
-        for field in &fields {
-            results.push(
-                solver
-                    .solve_layer(AngleField::PerVertex(field))
-                    .expect("layer"),
-            );
-        }
-        let total = start.elapsed().as_secs_f64();
-        let (rv, rf) = solver.refined_plate();
-        println!(
-            "refined plate {} vertices, {} faces; setup {:.3} s; all {} layers {:.3} s",
-            rv.len(),
-            rf.len(),
-            setup,
-            layers,
-            total
-        );
-        let mut all_pass = true;
-        for (k, (result, field)) in results.iter().zip(&fields).enumerate() {
-            let s = &result.stats;
-            let q = layer_quality(
-                &plate.vertices,
-                &plate.faces,
-                AngleField::PerVertex(field),
-                &result.curves,
-                spacing,
-            )
-            .expect("quality");
-            all_pass &= q.meets_targets();
-            println!(
-                "layer {:2}: solve {:.3} s ({} it{}) extract {:.3} s zeros {} sing {} | {} {}",
-                k + 1,
-                s.solve_seconds,
-                s.iterations,
-                if s.warm_started { ", warm" } else { "" },
-                s.extract_seconds,
-                s.zero_faces,
-                s.field_singular_faces,
-                q.summary(),
-                if q.meets_targets() { "PASS" } else { "fail" }
-            );
-            if let Some(dir) = &svg_dir {
-                std::fs::create_dir_all(dir).expect("svg dir");
-                let outline = vec![];
-                let svg = layer_svg(&outline, &result.curves);
-                let path = format!("{dir}/{}-layer-{:02}.svg", case.name, k + 1);
-                std::fs::write(path, svg).expect("write svg");
-            }
-        }
-        println!(
-            "{}: {}",
-            case.name,
-            if all_pass {
-                "every layer meets the targets"
-            } else {
-                "some layers miss a target"
-            }
-        );
+        run_case(&case, &run);
     }
+}
+
+/// Every layer's field of `case`: θ1 + t·θ2 at the vertices.
+fn layer_fields(case: &Case, layers: usize) -> Vec<Vec<f64>> {
+    let plate = &case.plate;
+    let theta1: Vec<f64> = plate.vertices.iter().map(|&p| (case.theta1)(p)).collect();
+    let theta2: Vec<f64> = plate.vertices.iter().map(|&p| (case.theta2)(p)).collect();
+    (1..=layers)
+        .map(|k| {
+            theta1
+                .iter()
+                .zip(&theta2)
+                .map(|(&t1, &t2)| layer_angle(t1, t2, k, layers))
+                .collect()
+        })
+        .collect()
+}
+
+/// Solves every layer of `case` and prints its timings and quality.
+fn run_case(case: &Case, run: &Run) {
+    let plate = &case.plate;
+    let fields = layer_fields(case, run.layers);
+    // Refine for the first, middle and last layers' fields.
+    let representative: Vec<AngleField> = [0, run.layers / 2, run.layers - 1]
+        .iter()
+        .map(|&k| AngleField::PerVertex(&fields[k]))
+        .collect();
+    println!(
+        "\n== {} ({} vertices, {} faces)",
+        case.name,
+        plate.vertices.len(),
+        plate.faces.len()
+    );
+    let start = Instant::now();
+    let mut solver = StripeSolver::new(
+        &plate.vertices,
+        &plate.faces,
+        run.spacing,
+        &representative,
+        run.options.clone(),
+    )
+    .expect("solver setup");
+    let setup = start.elapsed().as_secs_f64();
+    let results: Vec<_> = fields
+        .iter()
+        .map(|field| {
+            solver
+                .solve_layer(AngleField::PerVertex(field))
+                .expect("layer")
+        })
+        .collect();
+    let total = start.elapsed().as_secs_f64();
+    let (rv, rf) = solver.refined_plate();
+    println!(
+        "refined plate {} vertices, {} faces; setup {:.3} s; all {} layers {:.3} s",
+        rv.len(),
+        rf.len(),
+        setup,
+        run.layers,
+        total
+    );
+    let mut all_pass = true;
+    for (k, (result, field)) in results.iter().zip(&fields).enumerate() {
+        all_pass &= report_layer(case, k, result, field, run);
+    }
+    println!(
+        "{}: {}",
+        case.name,
+        if all_pass {
+            "every layer meets the targets"
+        } else {
+            "some layers miss a target"
+        }
+    );
+}
+
+/// Prints layer `k`'s statistics and quality (and writes its SVG); whether it meets the targets.
+fn report_layer(case: &Case, k: usize, result: &StripeResult, field: &[f64], run: &Run) -> bool {
+    let plate = &case.plate;
+    let s = &result.stats;
+    let q = layer_quality(
+        &plate.vertices,
+        &plate.faces,
+        AngleField::PerVertex(field),
+        &result.curves,
+        run.spacing,
+    )
+    .expect("quality");
+    println!(
+        "layer {:2}: solve {:.3} s ({} it{}) extract {:.3} s zeros {} sing {} | {} {}",
+        k + 1,
+        s.solve_seconds,
+        s.iterations,
+        if s.warm_started { ", warm" } else { "" },
+        s.extract_seconds,
+        s.zero_faces,
+        s.field_singular_faces,
+        q.summary(),
+        if q.meets_targets() { "PASS" } else { "fail" }
+    );
+    if let Some(dir) = run.svg_dir {
+        std::fs::create_dir_all(dir).expect("svg dir");
+        let svg = layer_svg(&[], &result.curves);
+        let path = format!("{dir}/{}-layer-{:02}.svg", case.name, k + 1);
+        std::fs::write(path, svg).expect("write svg");
+    }
+    q.meets_targets()
 }
