@@ -119,76 +119,18 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
                 .into(),
         );
     }
-    let (mut l1, mut l2, mut l3, mut kappa) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut ratios = Vec::with_capacity(m.samples.len());
     for (i, s) in m.samples.iter().enumerate() {
-        let n = i + 1;
-        for (key, v) in [
-            ("length_before_mm", s.length_before_mm),
-            ("length_after_mm", s.length_after_mm),
-            ("width_before_mm", s.width_before_mm),
-            ("width_after_mm", s.width_after_mm),
-            ("thickness_before_mm", s.thickness_before_mm),
-            ("thickness_after_mm", s.thickness_after_mm),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(format!("sample {n}: {key} must be positive, got {v}")));
-            }
-        }
-        if s.length_after_mm >= s.length_before_mm {
-            return Err(bad(format!(
-                "sample {n}: length after ({} mm) is not shorter than before ({} mm): bars must shrink along their paths (was it measured across?)",
-                s.length_after_mm, s.length_before_mm
-            )));
-        }
-        if s.width_after_mm < s.width_before_mm {
-            warnings.push(format!(
-                "sample {n}: the width shrank ({} → {} mm); PLA usually grows across its paths",
-                s.width_before_mm, s.width_after_mm
-            ));
-        }
-        let k = match (s.curvature_per_mm, s.chord_mm, s.sagitta_mm) {
-            (Some(k), None, None) => k,
-            (None, Some(c), Some(h)) => {
-                if !(c > 0.0 && h >= 0.0 && h < c) {
-                    return Err(bad(format!(
-                        "sample {n}: chord_mm and sagitta_mm must satisfy 0 ≤ sagitta < chord"
-                    )));
-                }
-                curvature_from_chord(c, h)
-            }
-            (None, None, None) => {
-                return Err(bad(format!(
-                    "sample {n}: give curvature_per_mm, or chord_mm and sagitta_mm"
-                )))
-            }
-            _ => {
-                return Err(bad(format!(
-                "sample {n}: give either curvature_per_mm or chord_mm with sagitta_mm, not a mix"
-            )))
-            }
-        };
-        if !(k.is_finite() && k >= 0.0) {
-            return Err(bad(format!(
-                "sample {n}: curvature must be zero or positive, got {k}"
-            )));
-        }
-        l1.push(s.length_after_mm / s.length_before_mm);
-        l2.push(s.width_after_mm / s.width_before_mm);
-        l3.push(s.thickness_after_mm / s.thickness_before_mm);
-        kappa.push(k);
+        ratios.push(sample_ratios(i + 1, s, path, &mut warnings)?);
     }
-    let (lambda1, sd1) = mean_and_sd(&l1);
-    let (lambda2, sd2) = mean_and_sd(&l2);
-    let (lambda3, sd3) = mean_and_sd(&l3);
-    let (curvature, sdk) = mean_and_sd(&kappa);
+    let h = m.printed_thickness_mm;
+    let fit = Fit::of(&ratios, h);
+    let (lambda1, lambda2) = (fit.lambda1.mean, fit.lambda2.mean);
     if lambda2 <= lambda1 {
         return Err(bad(format!(
             "the width ratio ({lambda2:.4}) is not larger than the length ratio ({lambda1:.4})"
         )));
     }
-    let h = m.printed_thickness_mm;
-    let delta_lambda = h * lambda3 * lambda1 * curvature;
-
     let base_name = m.base_material.as_deref().unwrap_or("generic-pla");
     let base = profiles::load_material(base_name)?;
     let printed = base.printed_thickness_mm();
@@ -197,8 +139,148 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
             "printed_thickness_mm is {h} but base material `{base_name}` prints {printed} mm: its print settings may not be those of the bars"
         ));
     }
+    let t = profile_toml(m, path, base_name, &base, &fit);
+    // Parsing our own output back guarantees it is a valid profile.
+    let material = profiles::parse_material(&t, path)?;
+    Ok(FitOutcome {
+        material,
+        toml: t,
+        warnings,
+    })
+}
+
+/// One bar's ratios after/before heating and its curvature.
+struct Ratios {
+    along: f64,
+    across: f64,
+    thickness: f64,
+    curvature_per_mm: f64,
+}
+
+/// Checks sample `n` and returns its ratios; a width that shrank is a warning. Errors name
+/// `path`.
+fn sample_ratios(n: usize, s: &Sample, path: &Path, warnings: &mut Vec<String>) -> Result<Ratios> {
+    let bad = |msg: String| Error::input(path, msg);
+    for (key, v) in [
+        ("length_before_mm", s.length_before_mm),
+        ("length_after_mm", s.length_after_mm),
+        ("width_before_mm", s.width_before_mm),
+        ("width_after_mm", s.width_after_mm),
+        ("thickness_before_mm", s.thickness_before_mm),
+        ("thickness_after_mm", s.thickness_after_mm),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(format!("sample {n}: {key} must be positive, got {v}")));
+        }
+    }
+    if s.length_after_mm >= s.length_before_mm {
+        return Err(bad(format!(
+            "sample {n}: length after ({} mm) is not shorter than before ({} mm): bars must shrink along their paths (was it measured across?)",
+            s.length_after_mm, s.length_before_mm
+        )));
+    }
+    if s.width_after_mm < s.width_before_mm {
+        warnings.push(format!(
+            "sample {n}: the width shrank ({} → {} mm); PLA usually grows across its paths",
+            s.width_before_mm, s.width_after_mm
+        ));
+    }
+    Ok(Ratios {
+        along: s.length_after_mm / s.length_before_mm,
+        across: s.width_after_mm / s.width_before_mm,
+        thickness: s.thickness_after_mm / s.thickness_before_mm,
+        curvature_per_mm: sample_curvature(n, s, path)?,
+    })
+}
+
+/// Sample `n`'s curvature, given directly or as chord and sagitta (not both); zero or
+/// positive. Errors name `path`.
+fn sample_curvature(n: usize, s: &Sample, path: &Path) -> Result<f64> {
+    let bad = |msg: String| Error::input(path, msg);
+    let k = match (s.curvature_per_mm, s.chord_mm, s.sagitta_mm) {
+        (Some(k), None, None) => k,
+        (None, Some(c), Some(h)) => {
+            if !(c > 0.0 && h >= 0.0 && h < c) {
+                return Err(bad(format!(
+                    "sample {n}: chord_mm and sagitta_mm must satisfy 0 ≤ sagitta < chord"
+                )));
+            }
+            curvature_from_chord(c, h)
+        }
+        (None, None, None) => {
+            return Err(bad(format!(
+                "sample {n}: give curvature_per_mm, or chord_mm and sagitta_mm"
+            )))
+        }
+        _ => {
+            return Err(bad(format!(
+                "sample {n}: give either curvature_per_mm or chord_mm with sagitta_mm, not a mix"
+            )))
+        }
+    };
+    if !(k.is_finite() && k >= 0.0) {
+        return Err(bad(format!(
+            "sample {n}: curvature must be zero or positive, got {k}"
+        )));
+    }
+    Ok(k)
+}
+
+/// Mean and standard deviation of one fitted quantity over the samples.
+struct Spread {
+    mean: f64,
+    sd: f64,
+}
+
+impl Spread {
+    fn of(values: impl Iterator<Item = f64>) -> Self {
+        let values: Vec<f64> = values.collect();
+        let (mean, sd) = mean_and_sd(&values);
+        Spread { mean, sd }
+    }
+}
+
+/// The fitted constants, with `h` the printed thickness (mm).
+struct Fit {
+    lambda1: Spread,
+    lambda2: Spread,
+    lambda3: Spread,
+    curvature: Spread,
+    h: f64,
+    /// Δλ = h·λ3·λ1·κ.
+    delta_lambda: f64,
+}
+
+impl Fit {
+    fn of(ratios: &[Ratios], h: f64) -> Self {
+        let lambda1 = Spread::of(ratios.iter().map(|r| r.along));
+        let lambda2 = Spread::of(ratios.iter().map(|r| r.across));
+        let lambda3 = Spread::of(ratios.iter().map(|r| r.thickness));
+        let curvature = Spread::of(ratios.iter().map(|r| r.curvature_per_mm));
+        let delta_lambda = h * lambda3.mean * lambda1.mean * curvature.mean;
+        Fit {
+            lambda1,
+            lambda2,
+            lambda3,
+            curvature,
+            h,
+            delta_lambda,
+        }
+    }
+}
+
+/// The fitted profile: `fit`'s constants with their spread in comments, the stiffness and
+/// print settings of `base` (named `base_name`).
+fn profile_toml(
+    m: &Measurements,
+    path: &Path,
+    base_name: &str,
+    base: &Material,
+    fit: &Fit,
+) -> String {
     let name = m.name.clone().unwrap_or_else(|| "Fitted PLA".to_string());
     let p = &base.print;
+    let h = fit.h;
     let mut t = String::new();
     let _ = writeln!(
         t,
@@ -209,14 +291,23 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
     let _ = writeln!(t, "# Print settings copied from `{base_name}`: print with them, or the constants do not hold.");
     let _ = writeln!(t, "name = {}", toml_string(&name));
     let _ = writeln!(t, "calibrated = true\n\n[shrinkage]");
-    let _ = writeln!(t, "lambda1 = {lambda1}  # standard deviation {sd1:.5}");
-    let _ = writeln!(t, "lambda2 = {lambda2}  # standard deviation {sd2:.5}");
-    let _ = writeln!(t, "lambda3 = {lambda3}  # standard deviation {sd3:.5}");
+    for (key, spread) in [
+        ("lambda1", &fit.lambda1),
+        ("lambda2", &fit.lambda2),
+        ("lambda3", &fit.lambda3),
+    ] {
+        let _ = writeln!(
+            t,
+            "{key} = {}  # standard deviation {:.5}",
+            spread.mean, spread.sd
+        );
+    }
     let _ = writeln!(
         t,
-        "# Δλ = h·λ3·λ1·κ with h = {h} mm and κ = {curvature:.6}/mm (standard deviation {sdk:.6})"
+        "# Δλ = h·λ3·λ1·κ with h = {h} mm and κ = {:.6}/mm (standard deviation {:.6})",
+        fit.curvature.mean, fit.curvature.sd
     );
-    let _ = writeln!(t, "delta_lambda = {delta_lambda}\n\n[stiffness]");
+    let _ = writeln!(t, "delta_lambda = {}\n\n[stiffness]", fit.delta_lambda);
     let _ = writeln!(
         t,
         "e1 = {}\ne2 = {}\nnu = {}\n\n[print]",
@@ -241,14 +332,8 @@ pub fn fit_material(m: &Measurements, path: &Path) -> Result<FitOutcome> {
         fnum(p.density_g_cm3)
     );
     let _ = writeln!(t, "# Activated thickness: printed thickness × λ3.");
-    let _ = writeln!(t, "simulation_thickness_mm = {}", h * lambda3);
-    // Parsing our own output back guarantees it is a valid profile.
-    let material = profiles::parse_material(&t, path)?;
-    Ok(FitOutcome {
-        material,
-        toml: t,
-        warnings,
-    })
+    let _ = writeln!(t, "simulation_thickness_mm = {}", h * fit.lambda3.mean);
+    t
 }
 
 #[cfg(test)]

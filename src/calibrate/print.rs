@@ -16,7 +16,7 @@ use super::{fnum, toml_string};
 use crate::gcode::format::{duration, num};
 use crate::gcode::geometry::{convex_hull, offset_convex, BoundingBox};
 use crate::gcode::plan::MIN_NOZZLE_TEMPERATURE_C;
-use crate::gcode::{template, write_body, BodySettings, PlannedLayer, PrintPlan};
+use crate::gcode::{template, write_body, BodySettings, PlannedLayer, PrintPlan, RetractionSetup};
 use crate::mesh::shapes::rectangle;
 use crate::plugin_host::{PluginRegistry, TrajectoryRequest};
 use crate::profiles::{BedOrigin, Firmware, Material, Printer};
@@ -171,6 +171,40 @@ fn bar_settings(
     printer: &Printer,
     material: &Material,
 ) -> Result<Vec<BarSettings>> {
+    let thickness_mm = checked_thickness(request, material)?;
+    let heights = per_bar(
+        &request.layer_heights_mm,
+        request.bars,
+        material.print.layer_height_mm,
+        "--layer-heights",
+    )?;
+    let temperatures = per_bar(
+        &request.temperatures_c,
+        request.bars,
+        material.print.nozzle_temperature_c,
+        "--temperatures",
+    )?;
+    let first_layer_offset =
+        material.print.first_layer_nozzle_temperature_c - material.print.nozzle_temperature_c;
+    heights
+        .iter()
+        .zip(&temperatures)
+        .enumerate()
+        .map(|(k, (&h, &t))| {
+            let requested = BarSettings {
+                layer_height_mm: h,
+                layers: 0,
+                nozzle_c: t,
+                first_layer_c: t + first_layer_offset,
+            };
+            one_bar_settings(k + 1, requested, thickness_mm, printer)
+        })
+        .collect()
+}
+
+/// Checks the request's number of bars, their size and gap; returns the bars' thickness
+/// (mm).
+fn checked_thickness(request: &CalibrationRequest, material: &Material) -> Result<f64> {
     if request.bars == 0 {
         return Err(Error::usage("--bars must be at least 1"));
     }
@@ -200,65 +234,56 @@ fn bar_settings(
             "--thickness must be a positive number of mm, got {thickness_mm}"
         )));
     }
-    let heights = per_bar(
-        &request.layer_heights_mm,
-        request.bars,
-        material.print.layer_height_mm,
-        "--layer-heights",
-    )?;
-    let temperatures = per_bar(
-        &request.temperatures_c,
-        request.bars,
-        material.print.nozzle_temperature_c,
-        "--temperatures",
-    )?;
+    Ok(thickness_mm)
+}
+
+/// Bar `bar`'s settings: `requested` (its `layers` unset) checked against `printer`, with the
+/// layers a `thickness_mm` thick bar has.
+fn one_bar_settings(
+    bar: usize,
+    requested: BarSettings,
+    thickness_mm: f64,
+    printer: &Printer,
+) -> Result<BarSettings> {
+    let h = requested.layer_height_mm;
     let max_height = printer.extruder.max_layer_height_mm;
     let max_nozzle = printer.extruder.max_nozzle_temperature_c;
-    let first_layer_offset =
-        material.print.first_layer_nozzle_temperature_c - material.print.nozzle_temperature_c;
-    let mut out = Vec::with_capacity(heights.len());
-    for (k, (&h, &t)) in heights.iter().zip(&temperatures).enumerate() {
-        let bar = k + 1;
-        if !(h.is_finite() && h > 0.0 && h <= max_height + 1e-9) {
+    if !(h.is_finite() && h > 0.0 && h <= max_height + 1e-9) {
+        return Err(Error::usage(format!(
+            "bar {bar}: layer height {h} mm is outside what printer `{}` prints: \
+             more than 0 and at most {max_height} mm (extruder.max_layer_height_mm)",
+            printer.name
+        )));
+    }
+    let layers = (thickness_mm / h).round();
+    if layers < 2.0 {
+        return Err(Error::usage(format!(
+            "bar {bar}: a {} mm thick bar at layer height {h} mm has fewer than 2 layers",
+            num(thickness_mm, 3)
+        )));
+    }
+    if layers > 10_000.0 {
+        return Err(Error::usage(format!(
+            "bar {bar}: a {} mm thick bar at layer height {h} mm would have {layers} layers",
+            num(thickness_mm, 3)
+        )));
+    }
+    for (what, temp) in [
+        ("nozzle temperature", requested.nozzle_c),
+        ("first-layer nozzle temperature", requested.first_layer_c),
+    ] {
+        if !(temp.is_finite() && (MIN_NOZZLE_TEMPERATURE_C..=max_nozzle).contains(&temp)) {
             return Err(Error::usage(format!(
-                "bar {bar}: layer height {h} mm is outside what printer `{}` prints: \
-                 more than 0 and at most {max_height} mm (extruder.max_layer_height_mm)",
+                "bar {bar}: {what} {temp} °C is outside what printer `{}` allows: \
+                 {MIN_NOZZLE_TEMPERATURE_C}–{max_nozzle} °C (extruder.max_nozzle_temperature_c)",
                 printer.name
             )));
         }
-        let layers = (thickness_mm / h).round();
-        if layers < 2.0 {
-            return Err(Error::usage(format!(
-                "bar {bar}: a {} mm thick bar at layer height {h} mm has fewer than 2 layers",
-                num(thickness_mm, 3)
-            )));
-        }
-        if layers > 10_000.0 {
-            return Err(Error::usage(format!(
-                "bar {bar}: a {} mm thick bar at layer height {h} mm would have {layers} layers",
-                num(thickness_mm, 3)
-            )));
-        }
-        for (what, temp) in [
-            ("nozzle temperature", t),
-            ("first-layer nozzle temperature", t + first_layer_offset),
-        ] {
-            if !(temp.is_finite() && (MIN_NOZZLE_TEMPERATURE_C..=max_nozzle).contains(&temp)) {
-                return Err(Error::usage(format!(
-                    "bar {bar}: {what} {temp} °C is outside what printer `{}` allows: \
-                     {MIN_NOZZLE_TEMPERATURE_C}–{max_nozzle} °C (extruder.max_nozzle_temperature_c)",
-                    printer.name
-                )));
-            }
-        }
-        out.push(BarSettings {
-            layer_height_mm: h,
-            layers: layers as u32,
-            nozzle_c: t,
-            first_layer_c: t + first_layer_offset,
-        });
     }
-    Ok(out)
+    Ok(BarSettings {
+        layers: layers as u32,
+        ..requested
+    })
 }
 
 /// Bed coordinates of the bed's lowest corner and its centre.
@@ -384,6 +409,32 @@ pub fn calibration_print(
     let settings = bar_settings(request, printer, material)?;
     let line_mm = material.print.path_spacing_mm;
     let centres = layout(request, printer, line_mm)?;
+    let safe_z = travel_z(&settings, printer)?;
+    let rasters = BarRasters::new(request, &settings, line_mm)?;
+    let mut bars = Vec::with_capacity(settings.len());
+    let mut plans = Vec::with_capacity(settings.len());
+    for (i, (s, &centre)) in settings.iter().zip(&centres).enumerate() {
+        let (bar, plan) = rasters.place(i, s, centre)?;
+        bars.push(bar);
+        plans.push(plan);
+    }
+    // Skirt around every bar, printed with the first layer of bar 1.
+    plans[0].layers[0].skirt = skirt(&bars, line_mm);
+    check_on_bed(printer, &bars, &plans)?;
+    let program = write_program(request, printer, material, &bars, &plans, safe_z)?;
+    let sheet = measurement_sheet(request, material, &bars);
+    Ok(CalibrationPrint {
+        bars,
+        gcode: program.text,
+        sheet,
+        filament_mm: program.filament_mm,
+        print_time_s: program.print_time_s,
+    })
+}
+
+/// The height of travels between bars: the tallest bar plus a clearance (at least the
+/// z-hop); refused above what the printer reaches.
+fn travel_z(settings: &[BarSettings], printer: &Printer) -> Result<f64> {
     let tallest = settings
         .iter()
         .map(|s| f64::from(s.layers) * s.layer_height_mm)
@@ -398,85 +449,81 @@ pub fn calibration_print(
             printer.name
         )));
     }
+    Ok(safe_z)
+}
 
-    // The bar plate, shortened by a line width so the beads span the requested length.
-    let mesh = rectangle(request.length_mm - line_mm, request.width_mm, 8)?;
-    let plate: (Vec<[f64; 2]>, Vec<[usize; 3]>) = (
-        mesh.positions.iter().map(|p| [p.x, p.y]).collect(),
-        mesh.faces.clone(),
-    );
-    let plugin = PluginRegistry::builtins_only().trajectory("raster")?;
-    let x_end = plate
-        .0
-        .iter()
-        .map(|p| p[0])
-        .fold(f64::NEG_INFINITY, f64::max);
+/// Every bar's raster lines and how the bars are numbered.
+struct BarRasters {
+    /// Per bar, per layer: the lines in bar coordinates (see [`bar_lines`]).
+    layers: Vec<Vec<Vec<Vec<[f64; 2]>>>>,
+    /// The +X end of the bar plate, where notches are cut.
+    x_end: f64,
+    /// Every bar is notched with its number (all numbers fit).
+    notched: bool,
+    line_mm: f64,
+}
 
-    // Paths of every bar in bar coordinates, layer by layer.
-    let mut bar_layers: Vec<Vec<Vec<Vec<[f64; 2]>>>> = Vec::with_capacity(settings.len());
-    for s in &settings {
-        let layers = (1..=s.layers)
-            .map(|k| bar_lines(&plugin, &plate, s, line_mm, k))
-            .collect::<Result<Vec<_>>>()?;
-        bar_layers.push(layers);
+impl BarRasters {
+    /// The raster plugin's lines for every layer of every bar in `settings`.
+    fn new(request: &CalibrationRequest, settings: &[BarSettings], line_mm: f64) -> Result<Self> {
+        // The bar plate, shortened by a line width so the beads span the requested length.
+        let mesh = rectangle(request.length_mm - line_mm, request.width_mm, 8)?;
+        let plate: (Vec<[f64; 2]>, Vec<[usize; 3]>) = (
+            mesh.positions.iter().map(|p| [p.x, p.y]).collect(),
+            mesh.faces.clone(),
+        );
+        let plugin = PluginRegistry::builtins_only().trajectory("raster")?;
+        let x_end = plate
+            .0
+            .iter()
+            .map(|p| p[0])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut layers: Vec<Vec<Vec<Vec<[f64; 2]>>>> = Vec::with_capacity(settings.len());
+        for s in settings {
+            let bar = (1..=s.layers)
+                .map(|k| bar_lines(&plugin, &plate, s, line_mm, k))
+                .collect::<Result<Vec<_>>>()?;
+            layers.push(bar);
+        }
+        let min_lines = layers.iter().flatten().map(Vec::len).min().unwrap_or(0);
+        let notched = request.notches
+            && request.length_mm > 3.0 * NOTCH_DEPTH_MM
+            && request.bars as usize <= notch_capacity(min_lines);
+        Ok(BarRasters {
+            layers,
+            x_end,
+            notched,
+            line_mm,
+        })
     }
-    let min_lines = bar_layers.iter().flatten().map(Vec::len).min().unwrap_or(0);
-    let notched = request.notches
-        && request.length_mm > 3.0 * NOTCH_DEPTH_MM
-        && request.bars as usize <= notch_capacity(min_lines);
 
-    let (lo, _) = bed_frame(printer);
-    let bed_hi = [lo[0] + printer.bed.size_x_mm, lo[1] + printer.bed.size_y_mm];
-    let mut bars = Vec::with_capacity(settings.len());
-    let mut plans = Vec::with_capacity(settings.len());
-    for (i, (s, layers)) in settings.iter().zip(&bar_layers).enumerate() {
+    /// Bar `i` (0-based, in print order) with settings `s`, centred at `centre` on the bed:
+    /// the bar as printed and its layers.
+    fn place(&self, i: usize, s: &BarSettings, centre: [f64; 2]) -> Result<(Bar, PrintPlan)> {
         let number = i as u32 + 1;
-        let notches = if notched { number as usize } else { 0 };
+        let notches = if self.notched { number as usize } else { 0 };
         let notch_lines: Vec<usize> = (0..notches)
             .flat_map(|j| {
                 let first = NOTCH_EDGE_LINES + 2 * NOTCH_LINES * j;
                 first..first + NOTCH_LINES
             })
             .collect();
-        let c = centres[i];
         let mut end_at_high_x = false;
-        let mut planned = Vec::with_capacity(layers.len());
-        for (k, lines) in layers.iter().enumerate() {
-            // Alternate the sweep across the bar so each layer starts where the last ended.
-            let order: Vec<usize> = if k % 2 == 0 {
-                (0..lines.len()).collect()
-            } else {
-                (0..lines.len()).rev().collect()
-            };
-            let mut paths = Vec::with_capacity(lines.len());
-            for li in order {
-                let mut line = if notch_lines.contains(&li) {
-                    clip_at_x(&lines[li], x_end - NOTCH_DEPTH_MM)
-                } else {
-                    lines[li].clone()
-                };
-                if line.len() < 2 {
-                    continue;
-                }
-                if end_at_high_x {
-                    line.reverse();
-                }
-                end_at_high_x = !end_at_high_x;
-                paths.push(line.iter().map(|p| [p[0] + c[0], p[1] + c[1]]).collect());
-            }
+        let mut planned = Vec::with_capacity(self.layers[i].len());
+        for (k, lines) in self.layers[i].iter().enumerate() {
             planned.push(PlannedLayer {
                 index: k as u32 + 1,
                 z_mm: (k as f64 + 1.0) * s.layer_height_mm,
                 height_mm: s.layer_height_mm,
                 skirt: Vec::new(),
-                paths,
+                paths: self.layer_paths(k, lines, &notch_lines, centre, &mut end_at_high_x),
             });
         }
         let paths_box =
             BoundingBox::of_points(planned.iter().flat_map(|l| l.paths.iter().flatten()))
                 .ok_or_else(|| Error::computation("calibrate print", "a bar has no paths"))?;
-        let half = 0.5 * line_mm;
-        bars.push(Bar {
+        let half = 0.5 * self.line_mm;
+        let bar = Bar {
             number,
             layer_height_mm: s.layer_height_mm,
             layers: s.layers,
@@ -487,11 +534,53 @@ pub fn calibration_print(
                 max: [paths_box.max[0] + half, paths_box.max[1] + half],
             },
             notches: notches as u32,
-        });
-        plans.push(PrintPlan { layers: planned });
+        };
+        Ok((bar, PrintPlan { layers: planned }))
     }
 
-    // Skirt around every bar, printed with the first layer of bar 1.
+    /// Layer `k`'s `lines` on the bed around `centre`, those in `notch_lines` stopping short
+    /// of the +X end. `end_at_high_x` says where the last path ended, across layers: each
+    /// path starts at that end, so the nozzle zigzags.
+    fn layer_paths(
+        &self,
+        k: usize,
+        lines: &[Vec<[f64; 2]>],
+        notch_lines: &[usize],
+        centre: [f64; 2],
+        end_at_high_x: &mut bool,
+    ) -> Vec<Vec<[f64; 2]>> {
+        // Alternate the sweep across the bar so each layer starts where the last ended.
+        let order: Vec<usize> = if k.is_multiple_of(2) {
+            (0..lines.len()).collect()
+        } else {
+            (0..lines.len()).rev().collect()
+        };
+        let mut paths = Vec::with_capacity(lines.len());
+        for li in order {
+            let mut line = if notch_lines.contains(&li) {
+                clip_at_x(&lines[li], self.x_end - NOTCH_DEPTH_MM)
+            } else {
+                lines[li].clone()
+            };
+            if line.len() < 2 {
+                continue;
+            }
+            if *end_at_high_x {
+                line.reverse();
+            }
+            *end_at_high_x = !*end_at_high_x;
+            paths.push(
+                line.iter()
+                    .map(|p| [p[0] + centre[0], p[1] + centre[1]])
+                    .collect(),
+            );
+        }
+        paths
+    }
+}
+
+/// The skirt loops around every bar's footprint (`line_mm` apart), outermost first.
+fn skirt(bars: &[Bar], line_mm: f64) -> Vec<Vec<[f64; 2]>> {
     let corners: Vec<[f64; 2]> = bars
         .iter()
         .flat_map(|b| {
@@ -500,11 +589,17 @@ pub fn calibration_print(
         })
         .collect();
     let hull = convex_hull(&corners);
-    plans[0].layers[0].skirt = (0..SKIRT_LOOPS)
+    (0..SKIRT_LOOPS)
         .rev()
         .map(|i| offset_convex(&hull, SKIRT_DISTANCE_MM + f64::from(i) * line_mm))
-        .collect();
-    for (plan, bar) in plans.iter().zip(&bars) {
+        .collect()
+}
+
+/// Refuses a bar (`plans` in the order of `bars`) with a path or skirt point off the bed.
+fn check_on_bed(printer: &Printer, bars: &[Bar], plans: &[PrintPlan]) -> Result<()> {
+    let (lo, _) = bed_frame(printer);
+    let bed_hi = [lo[0] + printer.bed.size_x_mm, lo[1] + printer.bed.size_y_mm];
+    for (plan, bar) in plans.iter().zip(bars) {
         for layer in &plan.layers {
             for p in layer.skirt.iter().chain(&layer.paths).flatten() {
                 if (0..2).any(|k| p[k] < lo[k] - 1e-6 || p[k] > bed_hi[k] + 1e-6) {
@@ -519,16 +614,7 @@ pub fn calibration_print(
             }
         }
     }
-
-    let program = write_program(request, printer, material, &bars, &plans, safe_z)?;
-    let sheet = measurement_sheet(request, material, &bars);
-    Ok(CalibrationPrint {
-        bars,
-        gcode: program.0,
-        sheet,
-        filament_mm: program.1,
-        print_time_s: program.2,
-    })
+    Ok(())
 }
 
 /// Sets the nozzle temperature and waits for it, heating or cooling: Marlin's `M109 S`
@@ -563,8 +649,16 @@ fn print_area(plans: &[PrintPlan]) -> Result<BoundingBox> {
         .ok_or_else(|| Error::computation("calibrate print", "the bars have no paths"))
 }
 
-/// Header, start G-code, the bars with the moves between them, end G-code. Returns the
-/// text, the filament (mm) and the estimated time (s).
+/// The calibration G-code and what it feeds and takes.
+struct Program {
+    text: String,
+    /// Filament fed (mm), retractions excluded.
+    filament_mm: f64,
+    /// Estimated time (s), heating and start/end G-code excluded.
+    print_time_s: f64,
+}
+
+/// Header, start G-code, the bars with the moves between them, end G-code.
 fn write_program(
     request: &CalibrationRequest,
     printer: &Printer,
@@ -572,7 +666,7 @@ fn write_program(
     bars: &[Bar],
     plans: &[PrintPlan],
     safe_z: f64,
-) -> Result<(String, f64, f64)> {
+) -> Result<Program> {
     let first = bar_material(material, &bars[0]);
     let area = print_area(plans)?;
     let values = template::TemplateValues::new(printer, &first, bars[0].layer_height_mm, &area);
@@ -581,12 +675,60 @@ fn write_program(
     let end = template::fill(&printer.gcode.end, &values, label, "gcode.end")?;
     let heating = template::missing_heating(&printer.gcode.start, &first);
 
-    let mut body = String::new();
-    let (mut filament_mm, mut time_s) = (0.0, 0.0);
-    let mut nozzle_c = bars[0].first_layer_nozzle_temperature_c;
+    let mut body = BarsBody {
+        printer,
+        safe_z,
+        text: String::new(),
+        filament_mm: 0.0,
+        time_s: 0.0,
+        nozzle_c: bars[0].first_layer_nozzle_temperature_c,
+    };
     for (k, (bar, plan)) in bars.iter().zip(plans).enumerate() {
+        let previous = k.checked_sub(1).map(|j| &plans[j]);
+        body.push(material, bar, plan, previous)?;
+    }
+    let mut text = String::new();
+    for line in header(request, material, bars, &body) {
+        text.push_str(&line);
+        text.push('\n');
+    }
+    text.push_str(";TYPE:Custom\n");
+    text.push_str(&heating);
+    text.push_str(&start);
+    text.push_str(&body.text);
+    text.push_str(";TYPE:Custom\n");
+    text.push_str(&end);
+    Ok(Program {
+        text,
+        filament_mm: body.filament_mm,
+        print_time_s: body.time_s,
+    })
+}
+
+/// The bars one after the other with the moves between them, and what they feed and take.
+struct BarsBody<'a> {
+    printer: &'a Printer,
+    /// Height of the travels between bars (mm).
+    safe_z: f64,
+    text: String,
+    filament_mm: f64,
+    time_s: f64,
+    /// Nozzle temperature the G-code so far left (°C).
+    nozzle_c: f64,
+}
+
+impl BarsBody<'_> {
+    /// Appends `bar`, printed as `plan` from `material`; `previous` is the plan of the bar
+    /// before it, if any.
+    fn push(
+        &mut self,
+        material: &Material,
+        bar: &Bar,
+        plan: &PrintPlan,
+        previous: Option<&PrintPlan>,
+    ) -> Result<()> {
         let m = bar_material(material, bar);
-        let mut settings = BodySettings::from_profiles(printer, &m);
+        let mut settings = BodySettings::from_profiles(self.printer, &m);
         // Progress commands would restart at 0 % for every bar.
         settings.progress = false;
         let start_point = plan.layers[0]
@@ -596,72 +738,93 @@ fn write_program(
             .and_then(|p| p.first())
             .copied()
             .ok_or_else(|| Error::computation("calibrate print", "a bar has no paths"))?;
-        let _ = writeln!(body, "; {}", bar.label());
-        if k > 0 {
-            // The previous bar ended retracted and lifted: rise above every bar, go to this
-            // bar's first point, heat, and undo the retraction before its body retracts and
-            // lowers for its first travel.
-            let travel_speed = printer.speeds.travel_mm_s;
-            let _ = writeln!(
-                body,
-                "G1 Z{} F{} ; above every bar",
-                num(safe_z, 3),
-                num(printer.speeds.z_mm_s * 60.0, 0)
-            );
-            let _ = writeln!(
-                body,
-                "G1 X{} Y{} F{} ; to bar {}",
-                num(start_point[0], 3),
-                num(start_point[1], 3),
-                num(travel_speed * 60.0, 0),
-                bar.number
-            );
-            let previous = &plans[k - 1].layers;
-            let from = previous
-                .last()
-                .and_then(|l| l.paths.last())
-                .and_then(|p| p.last())
-                .copied()
-                .unwrap_or(start_point);
-            let rise = safe_z - previous.last().map_or(0.0, |l| l.z_mm);
-            time_s += (start_point[0] - from[0]).hypot(start_point[1] - from[1]) / travel_speed
-                + rise / printer.speeds.z_mm_s;
-            if (bar.first_layer_nozzle_temperature_c - nozzle_c).abs() > 1e-9 {
-                let _ = writeln!(
-                    body,
-                    "{} ; nozzle temperature of bar {}, wait",
-                    nozzle_wait(printer.firmware, bar.first_layer_nozzle_temperature_c),
-                    bar.number
-                );
-            }
-            let r = &settings.retraction;
-            if r.length_mm > 0.0 {
-                if r.firmware_retraction {
-                    body.push_str("G11 ; unretract\n");
-                } else {
-                    let _ = writeln!(
-                        body,
-                        "G92 E0\nG1 E{} F{} ; unretract",
-                        num(r.length_mm, 5),
-                        num(r.speed_mm_s * 60.0, 0)
-                    );
-                }
-            }
+        let _ = writeln!(self.text, "; {}", bar.label());
+        if let Some(previous) = previous {
+            self.move_to(bar, start_point, &previous.layers, &settings.retraction);
         }
         let out = write_body(plan, &settings)?;
-        body.push_str(&out.text);
-        filament_mm += out.filament_mm;
-        time_s += out.print_time_s;
-        nozzle_c = bar.nozzle_temperature_c;
+        self.text.push_str(&out.text);
+        self.filament_mm += out.filament_mm;
+        self.time_s += out.print_time_s;
+        self.nozzle_c = bar.nozzle_temperature_c;
+        Ok(())
     }
 
+    /// From the end of the previous bar's layers `previous`, which ended retracted and
+    /// lifted, to `bar`'s first point `start_point`: rise above every bar, go there, heat,
+    /// and undo the retraction before the bar's body retracts and lowers for its first
+    /// travel.
+    fn move_to(
+        &mut self,
+        bar: &Bar,
+        start_point: [f64; 2],
+        previous: &[PlannedLayer],
+        retraction: &RetractionSetup,
+    ) {
+        let (printer, body) = (self.printer, &mut self.text);
+        let travel_speed = printer.speeds.travel_mm_s;
+        let _ = writeln!(
+            body,
+            "G1 Z{} F{} ; above every bar",
+            num(self.safe_z, 3),
+            num(printer.speeds.z_mm_s * 60.0, 0)
+        );
+        let _ = writeln!(
+            body,
+            "G1 X{} Y{} F{} ; to bar {}",
+            num(start_point[0], 3),
+            num(start_point[1], 3),
+            num(travel_speed * 60.0, 0),
+            bar.number
+        );
+        let from = previous
+            .last()
+            .and_then(|l| l.paths.last())
+            .and_then(|p| p.last())
+            .copied()
+            .unwrap_or(start_point);
+        let rise = self.safe_z - previous.last().map_or(0.0, |l| l.z_mm);
+        self.time_s += (start_point[0] - from[0]).hypot(start_point[1] - from[1]) / travel_speed
+            + rise / printer.speeds.z_mm_s;
+        if (bar.first_layer_nozzle_temperature_c - self.nozzle_c).abs() > 1e-9 {
+            let _ = writeln!(
+                body,
+                "{} ; nozzle temperature of bar {}, wait",
+                nozzle_wait(printer.firmware, bar.first_layer_nozzle_temperature_c),
+                bar.number
+            );
+        }
+        let r = retraction;
+        if r.length_mm > 0.0 {
+            if r.firmware_retraction {
+                body.push_str("G11 ; unretract\n");
+            } else {
+                let _ = writeln!(
+                    body,
+                    "G92 E0\nG1 E{} F{} ; unretract",
+                    num(r.length_mm, 5),
+                    num(r.speed_mm_s * 60.0, 0)
+                );
+            }
+        }
+    }
+}
+
+/// The file's header comments: profiles, what the bars are and the statistics of `body`,
+/// in PrusaSlicer's and Cura's forms.
+fn header(
+    request: &CalibrationRequest,
+    material: &Material,
+    bars: &[Bar],
+    body: &BarsBody,
+) -> [String; 12] {
+    let (printer, filament_mm, time_s) = (body.printer, body.filament_mm, body.time_s);
     let filament_g = filament_mm
         * crate::gcode::body::filament_area_mm2(printer.extruder.filament_diameter_mm)
         * material.print.density_g_cm3
         / 1000.0;
     let layer_count: u32 = bars.iter().map(|b| b.layers).sum();
-    let mut text = String::new();
-    let header = [
+    [
         format!(
             "; generated by shrink-morph {} calibrate print",
             env!("CARGO_PKG_VERSION")
@@ -698,18 +861,7 @@ fn write_program(
         format!(";TIME:{}", num(time_s.round(), 0)),
         format!(";Filament used: {}m", num(filament_mm / 1000.0, 5)),
         format!(";LAYER_COUNT:{layer_count}"),
-    ];
-    for line in header {
-        text.push_str(&line);
-        text.push('\n');
-    }
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&heating);
-    text.push_str(&start);
-    text.push_str(&body);
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&end);
-    Ok((text, filament_mm, time_s))
+    ]
 }
 
 /// The measurement sheet: `calibrate fit`'s input with the before values filled in and the

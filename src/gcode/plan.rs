@@ -45,18 +45,7 @@ pub fn plan_print(
     check_options(options)?;
     check_temperatures(printer, material)?;
     let heights = check_layers(paths, printer)?;
-    if plate_outline
-        .iter()
-        .any(|p| !p[0].is_finite() || !p[1].is_finite())
-    {
-        return Err(Error::usage("the plate outline has a non-finite point"));
-    }
-    let plate_bbox = BoundingBox::of_points(
-        plate_outline
-            .iter()
-            .chain(paths.layers.iter().flat_map(|l| l.paths.iter().flatten())),
-    )
-    .ok_or_else(|| Error::usage("nothing to print: the layers have no paths"))?;
+    let plate_bbox = plate_bbox(paths, plate_outline)?;
     let width = material.print.path_spacing_mm;
     let skirt_margin = if options.skirt_loops == 0 {
         0.0
@@ -64,91 +53,157 @@ pub fn plan_print(
         options.skirt_distance_mm + f64::from(options.skirt_loops - 1) * width
     };
     let grid = choose_grid(printer, options, plate_bbox.size(), skirt_margin)?;
-    let (columns, rows) = grid;
-    let size = plate_bbox.size();
-    let pitch = [size[0] + options.copy_gap_mm, size[1] + options.copy_gap_mm];
-    let bed_center = options.center_mm.unwrap_or(match printer.bed.origin {
-        BedOrigin::Corner => [0.5 * printer.bed.size_x_mm, 0.5 * printer.bed.size_y_mm],
-        BedOrigin::Center => [0.0, 0.0],
-    });
-    let copy_centers_mm: Vec<[f64; 2]> = (0..options.copies)
-        .map(|i| {
-            let (r, c) = (i / columns, i % columns);
-            [
-                bed_center[0] + (f64::from(c) - 0.5 * f64::from(columns - 1)) * pitch[0],
-                bed_center[1] + (f64::from(r) - 0.5 * f64::from(rows - 1)) * pitch[1],
-            ]
-        })
-        .collect();
-    // Copies in a serpentine through the rows, so consecutive copies are neighbours.
-    let mut copy_order: Vec<usize> = Vec::with_capacity(copy_centers_mm.len());
-    for r in 0..rows {
-        let mut row: Vec<usize> = (0..columns)
-            .map(|c| (r * columns + c) as usize)
-            .filter(|&i| i < copy_centers_mm.len())
-            .collect();
-        if r % 2 == 1 {
-            row.reverse();
-        }
-        copy_order.extend(row);
-    }
-    let plate_center = plate_bbox.center();
-    let to_bed = |p: [f64; 2], copy: usize| {
-        let c = copy_centers_mm[copy];
-        [p[0] - plate_center[0] + c[0], p[1] - plate_center[1] + c[1]]
-    };
-
-    let mut layers: Vec<PlannedLayer> = paths
-        .layers
-        .iter()
-        .zip(&heights)
-        .map(|(layer, &height_mm)| PlannedLayer {
-            index: layer.index,
-            z_mm: layer.z,
-            height_mm,
-            skirt: Vec::new(),
-            paths: copy_order
-                .iter()
-                .flat_map(|&copy| {
-                    layer
-                        .paths
-                        .iter()
-                        .map(move |path| path.iter().map(|&p| to_bed(p, copy)).collect())
-                })
-                .collect(),
-        })
-        .collect();
-
+    let copies = Copies::on_bed(printer, options, &plate_bbox, grid);
+    let mut layers = copies.layers(paths, &heights);
     if options.skirt_loops > 0 {
-        // The skirt surrounds the outline and the first layer of every copy.
+        layers[0].skirt = copies.skirt(paths, plate_outline, options, width);
+    }
+    let print_area = check_on_bed(&layers, printer)?;
+    Ok((
+        PrintPlan { layers },
+        Placement {
+            columns: copies.columns,
+            rows: copies.rows,
+            copy_centers_mm: copies.centers_mm,
+            plate_size_mm: plate_bbox.size(),
+            print_area,
+        },
+    ))
+}
+
+/// The bounding box of the plate's outline and paths; refuses a non-finite outline and a
+/// plate with nothing to print.
+fn plate_bbox(paths: &PathsFile, plate_outline: &[[f64; 2]]) -> Result<BoundingBox> {
+    if plate_outline
+        .iter()
+        .any(|p| !p[0].is_finite() || !p[1].is_finite())
+    {
+        return Err(Error::usage("the plate outline has a non-finite point"));
+    }
+    BoundingBox::of_points(
+        plate_outline
+            .iter()
+            .chain(paths.layers.iter().flat_map(|l| l.paths.iter().flatten())),
+    )
+    .ok_or_else(|| Error::usage("nothing to print: the layers have no paths"))
+}
+
+/// The grid of copies on the bed and the order they are printed in.
+struct Copies {
+    columns: u32,
+    rows: u32,
+    /// Bed position of each copy's plate centre, in copy order (row by row).
+    centers_mm: Vec<[f64; 2]>,
+    /// Copies in print order.
+    order: Vec<usize>,
+    /// Centre of the plate's bounding box in plate coordinates.
+    plate_center: [f64; 2],
+}
+
+impl Copies {
+    /// `grid` (columns, rows) of copies of the plate in `plate_bbox`, centred on the
+    /// requested centre or the bed's.
+    fn on_bed(
+        printer: &Printer,
+        options: &GcodeOptions,
+        plate_bbox: &BoundingBox,
+        (columns, rows): (u32, u32),
+    ) -> Self {
+        let size = plate_bbox.size();
+        let pitch = [size[0] + options.copy_gap_mm, size[1] + options.copy_gap_mm];
+        let bed_center = options.center_mm.unwrap_or(match printer.bed.origin {
+            BedOrigin::Corner => [0.5 * printer.bed.size_x_mm, 0.5 * printer.bed.size_y_mm],
+            BedOrigin::Center => [0.0, 0.0],
+        });
+        let centers_mm: Vec<[f64; 2]> = (0..options.copies)
+            .map(|i| {
+                let (r, c) = (i / columns, i % columns);
+                [
+                    bed_center[0] + (f64::from(c) - 0.5 * f64::from(columns - 1)) * pitch[0],
+                    bed_center[1] + (f64::from(r) - 0.5 * f64::from(rows - 1)) * pitch[1],
+                ]
+            })
+            .collect();
+        // Copies in a serpentine through the rows, so consecutive copies are neighbours.
+        let mut order: Vec<usize> = Vec::with_capacity(centers_mm.len());
+        for r in 0..rows {
+            let mut row: Vec<usize> = (0..columns)
+                .map(|c| (r * columns + c) as usize)
+                .filter(|&i| i < centers_mm.len())
+                .collect();
+            if r % 2 == 1 {
+                row.reverse();
+            }
+            order.extend(row);
+        }
+        Copies {
+            columns,
+            rows,
+            centers_mm,
+            order,
+            plate_center: plate_bbox.center(),
+        }
+    }
+
+    /// Plate point `p` on the bed in copy `copy`.
+    fn to_bed(&self, p: [f64; 2], copy: usize) -> [f64; 2] {
+        let c = self.centers_mm[copy];
+        [
+            p[0] - self.plate_center[0] + c[0],
+            p[1] - self.plate_center[1] + c[1],
+        ]
+    }
+
+    /// Each layer of `paths` (`heights` thick) with every copy's paths, in print order and
+    /// without a skirt.
+    fn layers(&self, paths: &PathsFile, heights: &[f64]) -> Vec<PlannedLayer> {
+        paths
+            .layers
+            .iter()
+            .zip(heights)
+            .map(|(layer, &height_mm)| PlannedLayer {
+                index: layer.index,
+                z_mm: layer.z,
+                height_mm,
+                skirt: Vec::new(),
+                paths: self
+                    .order
+                    .iter()
+                    .flat_map(|&copy| {
+                        layer
+                            .paths
+                            .iter()
+                            .map(move |path| path.iter().map(|&p| self.to_bed(p, copy)).collect())
+                    })
+                    .collect(),
+            })
+            .collect()
+    }
+
+    /// The skirt loops (`width` apart) around the outline and the first layer of every
+    /// copy, outermost first so the last ends next to the plate.
+    fn skirt(
+        &self,
+        paths: &PathsFile,
+        plate_outline: &[[f64; 2]],
+        options: &GcodeOptions,
+        width: f64,
+    ) -> Vec<Vec<[f64; 2]>> {
         let first_layer_points: Vec<[f64; 2]> = plate_outline
             .iter()
             .chain(paths.layers[0].paths.iter().flatten())
             .copied()
             .collect();
         let plate_hull = convex_hull(&first_layer_points);
-        let all_copies: Vec<[f64; 2]> = (0..copy_centers_mm.len())
-            .flat_map(|copy| plate_hull.iter().map(move |&p| to_bed(p, copy)))
+        let all_copies: Vec<[f64; 2]> = (0..self.centers_mm.len())
+            .flat_map(|copy| plate_hull.iter().map(move |&p| self.to_bed(p, copy)))
             .collect();
         let hull = convex_hull(&all_copies);
-        // Outermost loop first, ending next to the plate.
-        layers[0].skirt = (0..options.skirt_loops)
+        (0..options.skirt_loops)
             .rev()
             .map(|i| offset_convex(&hull, options.skirt_distance_mm + f64::from(i) * width))
-            .collect();
+            .collect()
     }
-
-    let print_area = check_on_bed(&layers, printer)?;
-    Ok((
-        PrintPlan { layers },
-        Placement {
-            columns,
-            rows,
-            copy_centers_mm,
-            plate_size_mm: size,
-            print_area,
-        },
-    ))
 }
 
 fn check_options(options: &GcodeOptions) -> Result<()> {

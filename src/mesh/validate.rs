@@ -222,6 +222,18 @@ pub fn validate(mesh: &TriMesh) -> std::result::Result<MeshSummary, MeshError> {
 pub fn validate_with_topology(
     mesh: &TriMesh,
 ) -> std::result::Result<(Topology, MeshSummary), MeshError> {
+    check_indices_and_coordinates(mesh)?;
+    check_all_vertices_used(mesh)?;
+    check_face_areas(mesh)?;
+    let mut topology =
+        Topology::build(mesh.vertex_count(), &mesh.faces).map_err(MeshError::Topology)?;
+    let boundary_loops = check_disc(mesh, &topology)?;
+    let summary = summarize(mesh, &mut topology, boundary_loops);
+    Ok((topology, summary))
+}
+
+/// Not empty, face indices in range, finite coordinates, three distinct vertices per face.
+fn check_indices_and_coordinates(mesh: &TriMesh) -> std::result::Result<(), MeshError> {
     let vertex_count = mesh.vertex_count();
     if vertex_count == 0 || mesh.faces.is_empty() {
         return Err(MeshError::Empty {
@@ -257,7 +269,12 @@ pub fn validate_with_topology(
     {
         return Err(MeshError::Topology(TopologyError::DegenerateFace { face }));
     }
-    let mut used = vec![false; vertex_count];
+    Ok(())
+}
+
+/// Every vertex is a corner of some face. Face indices must be in range.
+fn check_all_vertices_used(mesh: &TriMesh) -> std::result::Result<(), MeshError> {
+    let mut used = vec![false; mesh.vertex_count()];
     for f in &mesh.faces {
         for &v in f {
             used[v] = true;
@@ -271,6 +288,12 @@ pub fn validate_with_topology(
             count: unused,
         });
     }
+    Ok(())
+}
+
+/// No face's area is below [`ZERO_AREA_RELATIVE_TOLERANCE`] of the squared bounding-box
+/// diagonal.
+fn check_face_areas(mesh: &TriMesh) -> std::result::Result<(), MeshError> {
     let diagonal = mesh.bounding_box_diagonal();
     let tolerance = ZERO_AREA_RELATIVE_TOLERANCE * diagonal * diagonal;
     for face in 0..mesh.face_count() {
@@ -284,8 +307,11 @@ pub fn validate_with_topology(
             });
         }
     }
+    Ok(())
+}
 
-    let mut topology = Topology::build(vertex_count, &mesh.faces).map_err(MeshError::Topology)?;
+/// One piece, open, without handles; returns the number of boundary loops.
+fn check_disc(mesh: &TriMesh, topology: &Topology) -> std::result::Result<usize, MeshError> {
     let (component_of_face, components) = topology.face_components();
     if components > 1 {
         let mut sizes = vec![0usize; components];
@@ -303,7 +329,8 @@ pub fn validate_with_topology(
         return Err(MeshError::NoBoundary);
     }
     // Euler characteristic of a connected orientable surface: χ = 2 − 2g − b.
-    let euler = vertex_count as i64 - topology.edge_count() as i64 + mesh.face_count() as i64;
+    let euler =
+        mesh.vertex_count() as i64 - topology.edge_count() as i64 + mesh.face_count() as i64;
     let twice_genus = 2 - boundary_loops as i64 - euler;
     if twice_genus != 0 {
         return Err(MeshError::NotADisc {
@@ -311,7 +338,12 @@ pub fn validate_with_topology(
             boundary_loops,
         });
     }
+    Ok(boundary_loops)
+}
 
+/// The summary of a valid mesh; sorts `topology`'s boundary loops by perimeter, outline
+/// first.
+fn summarize(mesh: &TriMesh, topology: &mut Topology, boundary_loops: usize) -> MeshSummary {
     let positions = &mesh.positions;
     topology.sort_loops_by_length(|a, b| (positions[a] - positions[b]).norm());
     let outline = &topology.boundary_loops[0];
@@ -319,8 +351,8 @@ pub fn validate_with_topology(
         .map(|i| (positions[outline[i]] - positions[outline[(i + 1) % outline.len()]]).norm())
         .sum();
     let (bbox_min, bbox_max) = mesh.bounding_box();
-    let summary = MeshSummary {
-        vertices: vertex_count,
+    MeshSummary {
+        vertices: mesh.vertex_count(),
         faces: mesh.face_count(),
         edges: topology.edge_count(),
         boundary_loops,
@@ -330,8 +362,7 @@ pub fn validate_with_topology(
         bbox_min,
         bbox_max,
         unreferenced_vertices_dropped: 0,
-    };
-    Ok((topology, summary))
+    }
 }
 
 /// Reads (in any format [`read_mesh`] reads) and validates a target mesh: the file's problems

@@ -92,14 +92,9 @@ impl<'a> SlicedFile<'a> {
             )
         })?;
         let newline = if text.contains("\r\n") { "\r\n" } else { "\n" };
-        let lines = line_spans(text);
-        let find_first = |from: usize, pred: &dyn Fn(&str) -> bool| {
-            lines[from..]
-                .iter()
-                .position(|&(s, e)| pred(text[s..e].trim()))
-                .map(|k| k + from)
-        };
+        let lines = Lines::new(text);
         if lines
+            .spans
             .iter()
             .any(|&(s, e)| text[s..e].starts_with(PROCESSED_MARKER))
         {
@@ -108,80 +103,18 @@ impl<'a> SlicedFile<'a> {
                 "already post-processed by shrink-morph: slice the placeholder again",
             ));
         }
-        let (markers, first_layer, end_line) = match slicer {
-            Slicer::Cura => {
-                let first = find_first(0, &|l| l == ";LAYER:0").ok_or_else(|| {
-                    Error::input(path, "Cura G-code without a `;LAYER:0` line: no toolpaths")
-                })?;
-                // Each Cura layer ends with `;TIME_ELAPSED:`; the end G-code follows the last.
-                let last_elapsed = lines
-                    .iter()
-                    .rposition(|&(s, e)| text[s..e].trim().starts_with(";TIME_ELAPSED:"))
-                    .filter(|&k| k > first)
-                    .ok_or_else(|| {
-                        Error::input(
-                            path,
-                            "Cura G-code without `;TIME_ELAPSED:` after the layers",
-                        )
-                    })?;
-                (Markers::Cura, first, last_elapsed + 1)
-            }
-            _ => {
-                let first = find_first(0, &|l| l == ";LAYER_CHANGE" || l == "; CHANGE_LAYER")
-                    .ok_or_else(|| {
-                        Error::input(
-                            path,
-                            format!(
-                                "{} G-code without a `;LAYER_CHANGE` or `; CHANGE_LAYER` line: no toolpaths",
-                                slicer.name()
-                            ),
-                        )
-                    })?;
-                let (s, e) = lines[first];
-                let markers = if text[s..e].trim() == "; CHANGE_LAYER" {
-                    Markers::Bambu
-                } else {
-                    Markers::Prusa
-                };
-                let end_custom = lines
-                    .iter()
-                    .rposition(|&(s, e)| is_custom_marker(text[s..e].trim()))
-                    .filter(|&k| k > first);
-                // Bambu's end G-code opens with `; FEATURE: Custom` then
-                // `; MACHINE_END_GCODE_START`: the first of such a run starts it.
-                let end_custom = end_custom.map(|mut k| {
-                    while k > first + 1 && {
-                        let (s, e) = lines[k - 1];
-                        is_custom_marker(text[s..e].trim())
-                    } {
-                        k -= 1;
-                    }
-                    k
-                });
-                let end = match end_custom {
-                    Some(k) => k,
-                    None => find_first(first, &|l| l.starts_with("; filament used")).ok_or_else(
-                        || {
-                            Error::input(
-                                path,
-                                "no end G-code (`;TYPE:Custom`) or statistics after the layers",
-                            )
-                        },
-                    )?,
-                };
-                let tail = lines[first + 1..end]
-                    .iter()
-                    .rev()
-                    .take_while(|&&(s, e)| is_end_sequence(text[s..e].trim()))
-                    .count();
-                (markers, first, end - tail)
-            }
+        let body = match slicer {
+            Slicer::Cura => cura_body(path, &lines)?,
+            _ => marked_body(path, slicer, &lines)?,
         };
-        let body_start = lines[first_layer].0;
-        let body_end = lines.get(end_line).map_or(text.len(), |&(s, _)| s);
+        let body_start = lines.spans[body.first_layer].0;
+        let body_end = lines
+            .spans
+            .get(body.end_line)
+            .map_or(text.len(), |&(s, _)| s);
         Ok(SlicedFile {
             slicer,
-            markers,
+            markers: body.markers,
             text,
             newline,
             body_start,
@@ -203,6 +136,121 @@ impl<'a> SlicedFile<'a> {
     pub fn suffix(&self) -> &'a str {
         &self.text[self.body_end..]
     }
+}
+
+/// A file's lines as (start, end) byte offsets, line endings excluded.
+struct Lines<'a> {
+    text: &'a str,
+    spans: Vec<(usize, usize)>,
+}
+
+impl<'a> Lines<'a> {
+    fn new(text: &'a str) -> Self {
+        Lines {
+            text,
+            spans: line_spans(text),
+        }
+    }
+
+    /// Line `k` without its surrounding whitespace.
+    fn trimmed(&self, k: usize) -> &'a str {
+        let (s, e) = self.spans[k];
+        self.text[s..e].trim()
+    }
+
+    /// The first line from `from` on whose trimmed text satisfies `pred`.
+    fn find_first(&self, from: usize, pred: impl Fn(&str) -> bool) -> Option<usize> {
+        (from..self.spans.len()).find(|&k| pred(self.trimmed(k)))
+    }
+
+    /// The last line whose trimmed text satisfies `pred`.
+    fn find_last(&self, pred: impl Fn(&str) -> bool) -> Option<usize> {
+        (0..self.spans.len()).rev().find(|&k| pred(self.trimmed(k)))
+    }
+}
+
+/// Where a file's toolpaths are, as line indices.
+struct Body {
+    markers: Markers,
+    /// The first layer marker.
+    first_layer: usize,
+    /// The first line of the end G-code (one past the last line when there is none).
+    end_line: usize,
+}
+
+/// Cura's toolpaths: from `;LAYER:0` through the last layer's `;TIME_ELAPSED:`.
+fn cura_body(path: &Path, lines: &Lines) -> Result<Body> {
+    let first = lines
+        .find_first(0, |l| l == ";LAYER:0")
+        .ok_or_else(|| Error::input(path, "Cura G-code without a `;LAYER:0` line: no toolpaths"))?;
+    // Each Cura layer ends with `;TIME_ELAPSED:`; the end G-code follows the last.
+    let last_elapsed = lines
+        .find_last(|l| l.starts_with(";TIME_ELAPSED:"))
+        .filter(|&k| k > first)
+        .ok_or_else(|| {
+            Error::input(
+                path,
+                "Cura G-code without `;TIME_ELAPSED:` after the layers",
+            )
+        })?;
+    Ok(Body {
+        markers: Markers::Cura,
+        first_layer: first,
+        end_line: last_elapsed + 1,
+    })
+}
+
+/// The toolpaths of the PrusaSlicer family and Bambu Studio: from the first layer change to
+/// the end G-code, without the lines the slicer writes just before that
+/// ([`is_end_sequence`]).
+fn marked_body(path: &Path, slicer: Slicer, lines: &Lines) -> Result<Body> {
+    let first = lines
+        .find_first(0, |l| l == ";LAYER_CHANGE" || l == "; CHANGE_LAYER")
+        .ok_or_else(|| {
+            Error::input(
+                path,
+                format!(
+                    "{} G-code without a `;LAYER_CHANGE` or `; CHANGE_LAYER` line: no toolpaths",
+                    slicer.name()
+                ),
+            )
+        })?;
+    let markers = if lines.trimmed(first) == "; CHANGE_LAYER" {
+        Markers::Bambu
+    } else {
+        Markers::Prusa
+    };
+    let end = end_gcode_line(path, lines, first)?;
+    let tail = (first + 1..end)
+        .rev()
+        .take_while(|&k| is_end_sequence(lines.trimmed(k)))
+        .count();
+    Ok(Body {
+        markers,
+        first_layer: first,
+        end_line: end - tail,
+    })
+}
+
+/// The line the end G-code starts on, after the first layer marker `first`: its custom
+/// G-code marker, else the statistics.
+fn end_gcode_line(path: &Path, lines: &Lines, first: usize) -> Result<usize> {
+    if let Some(mut k) = lines.find_last(is_custom_marker).filter(|&k| k > first) {
+        // Bambu's end G-code opens with `; FEATURE: Custom` then
+        // `; MACHINE_END_GCODE_START`: the first of such a run starts it.
+        while k > first + 1 && is_custom_marker(lines.trimmed(k - 1)) {
+            k -= 1;
+        }
+        return Ok(k);
+    }
+    lines
+        .find_first(first, |l| l.starts_with("; filament used"))
+        .ok_or_else(|| {
+            Error::input(
+                path,
+                "no end G-code (`;TYPE:Custom`) or statistics after the layers",
+            )
+        })
 }
 
 fn is_custom_marker(line: &str) -> bool {
@@ -242,7 +290,6 @@ fn line_spans(text: &str) -> Vec<(usize, usize)> {
     spans
 }
 
-/// Which slicer wrote `text`, from its first lines or its configuration block.
 /// The version in PrusaSlicer's `; generated by PrusaSlicer X.Y.Z…` header line (missing
 /// parts are 0; suffixes such as `-rc1` or `+win64` are ignored).
 fn prusaslicer_version(text: &str) -> Option<[u32; 3]> {
@@ -260,6 +307,7 @@ fn prusaslicer_version(text: &str) -> Option<[u32; 3]> {
     Some(version)
 }
 
+/// Which slicer wrote `text`, from its first lines or its configuration block.
 fn detect(text: &str) -> Option<Slicer> {
     for line in text.lines().take(60) {
         let l = line.trim();
@@ -348,27 +396,40 @@ impl MachineState {
 /// extrusion modes, E resets, retractions, temperatures and the extent of extrusion.
 /// Lines it does not know (macros, comments) change nothing.
 pub fn scan(text: &str, mut state: MachineState) -> MachineState {
-    let mut pos = [None::<f64>; 3];
-    let mut feed: Option<f64> = None;
-    let mut skirt = false;
-    let mut feeds: Vec<(f64, usize)> = std::mem::take(&mut state.travel_feeds);
+    let feeds = std::mem::take(&mut state.travel_feeds);
+    let mut scanner = Scanner {
+        state,
+        pos: [None; 3],
+        feed: None,
+        skirt: false,
+        feeds,
+    };
     for raw in text.lines() {
-        let line = raw.trim();
-        if let Some(kind) = line
-            .strip_prefix(";TYPE:")
-            .or_else(|| line.strip_prefix("; FEATURE:"))
-        {
-            let k = kind.trim().to_ascii_lowercase();
-            skirt = k.contains("skirt") || k.contains("brim");
-            continue;
-        }
+        scanner.line(raw.trim());
+    }
+    let Scanner {
+        mut state,
+        mut feeds,
+        ..
+    } = scanner;
+    feeds.sort_by_key(|f| std::cmp::Reverse(f.1));
+    state.travel_feeds = feeds;
+    state
+}
+
+/// A G-code command word (upper case) and its numeric arguments (letters upper case).
+struct Command {
+    name: String,
+    args: Vec<(char, f64)>,
+}
+
+impl Command {
+    /// The command of `line` (trimmed); `None` for a blank or comment-only line.
+    fn parse(line: &str) -> Option<Command> {
         let code = line.split(';').next().unwrap_or("").trim();
         let mut words = code.split_whitespace();
-        let Some(command) = words.next() else {
-            continue;
-        };
-        let command = command.to_ascii_uppercase();
-        let mut args: Vec<(char, f64)> = Vec::new();
+        let name = words.next()?.to_ascii_uppercase();
+        let mut args = Vec::new();
         for w in words {
             let mut chars = w.chars();
             if let Some(letter) = chars.next() {
@@ -377,60 +438,45 @@ pub fn scan(text: &str, mut state: MachineState) -> MachineState {
                 }
             }
         }
-        let arg = |l: char| args.iter().find(|a| a.0 == l).map(|a| a.1);
-        match command.as_str() {
-            "G0" | "G00" | "G1" | "G01" => {
-                if let Some(f) = arg('F') {
-                    feed = Some(f);
-                }
-                let before = pos;
-                for (k, l) in ['X', 'Y', 'Z'].into_iter().enumerate() {
-                    if let Some(v) = arg(l) {
-                        pos[k] = if state.relative_xyz {
-                            pos[k].map(|p| p + v)
-                        } else {
-                            Some(v)
-                        };
-                    }
-                }
-                let de = match arg('E') {
-                    Some(v) if state.relative_e => v,
-                    Some(v) => v - state.e_mm,
-                    None => 0.0,
-                };
-                state.e_mm += de;
-                let moved_xy = arg('X').is_some() || arg('Y').is_some();
-                if de != 0.0 && !moved_xy && arg('Z').is_none() {
-                    // E-only move: a retraction (de < 0) or a prime.
-                    if de < 0.0 {
-                        state.retracted_mm += -de;
-                        state.retract_speed_mm_s = feed.map(|f| f / 60.0);
-                    } else {
-                        state.retracted_mm = (state.retracted_mm - de).max(0.0);
-                    }
-                } else if de > 0.0 && moved_xy {
-                    state.retracted_mm = 0.0;
-                    if let (Some(z), false) = (pos[2], skirt) {
-                        state.max_print_z_mm = Some(state.max_print_z_mm.map_or(z, |m| m.max(z)));
-                    }
-                    if !skirt {
-                        for p in [before, pos] {
-                            if let (Some(x), Some(y)) = (p[0], p[1]) {
-                                let (lo, hi) = state.print_bbox.get_or_insert(([x, y], [x, y]));
-                                *lo = [lo[0].min(x), lo[1].min(y)];
-                                *hi = [hi[0].max(x), hi[1].max(y)];
-                            }
-                        }
-                    }
-                } else if de == 0.0 && moved_xy {
-                    if let Some(f) = feed {
-                        match feeds.iter_mut().find(|(v, _)| *v == f) {
-                            Some(entry) => entry.1 += 1,
-                            None => feeds.push((f, 1)),
-                        }
-                    }
-                }
-            }
+        Some(Command { name, args })
+    }
+
+    fn arg(&self, letter: char) -> Option<f64> {
+        self.args.iter().find(|a| a.0 == letter).map(|a| a.1)
+    }
+}
+
+/// [`scan`]'s interpreter: the machine state and what it tracks between lines.
+struct Scanner {
+    state: MachineState,
+    /// Position; an axis is unknown until a move sets it.
+    pos: [Option<f64>; 3],
+    /// Last feed rate (mm/min).
+    feed: Option<f64>,
+    /// Inside a skirt or brim feature.
+    skirt: bool,
+    /// Travel feed rates (mm/min) with how many moves used each.
+    feeds: Vec<(f64, usize)>,
+}
+
+impl Scanner {
+    /// Interprets one trimmed line.
+    fn line(&mut self, line: &str) {
+        if let Some(kind) = line
+            .strip_prefix(";TYPE:")
+            .or_else(|| line.strip_prefix("; FEATURE:"))
+        {
+            let k = kind.trim().to_ascii_lowercase();
+            self.skirt = k.contains("skirt") || k.contains("brim");
+            return;
+        }
+        let Some(command) = Command::parse(line) else {
+            return;
+        };
+        let arg = |l: char| command.arg(l);
+        let state = &mut self.state;
+        match command.name.as_str() {
+            "G0" | "G00" | "G1" | "G01" => self.linear_move(&command),
             "G90" => state.relative_xyz = false,
             "G91" => state.relative_xyz = true,
             "M82" => state.relative_e = false,
@@ -462,9 +508,70 @@ pub fn scan(text: &str, mut state: MachineState) -> MachineState {
             _ => {}
         }
     }
-    feeds.sort_by_key(|f| std::cmp::Reverse(f.1));
-    state.travel_feeds = feeds;
-    state
+
+    /// `G0`/`G1`: an E-only move retracts or primes, an extruding one extends the print,
+    /// a travel counts its feed rate.
+    fn linear_move(&mut self, command: &Command) {
+        let arg = |l: char| command.arg(l);
+        if let Some(f) = arg('F') {
+            self.feed = Some(f);
+        }
+        let before = self.pos;
+        for (k, l) in ['X', 'Y', 'Z'].into_iter().enumerate() {
+            if let Some(v) = arg(l) {
+                self.pos[k] = if self.state.relative_xyz {
+                    self.pos[k].map(|p| p + v)
+                } else {
+                    Some(v)
+                };
+            }
+        }
+        let de = match arg('E') {
+            Some(v) if self.state.relative_e => v,
+            Some(v) => v - self.state.e_mm,
+            None => 0.0,
+        };
+        self.state.e_mm += de;
+        let moved_xy = arg('X').is_some() || arg('Y').is_some();
+        if de != 0.0 && !moved_xy && arg('Z').is_none() {
+            // E-only move: a retraction (de < 0) or a prime.
+            if de < 0.0 {
+                self.state.retracted_mm += -de;
+                self.state.retract_speed_mm_s = self.feed.map(|f| f / 60.0);
+            } else {
+                self.state.retracted_mm = (self.state.retracted_mm - de).max(0.0);
+            }
+        } else if de > 0.0 && moved_xy {
+            self.extruded(before);
+        } else if de == 0.0 && moved_xy {
+            if let Some(f) = self.feed {
+                match self.feeds.iter_mut().find(|(v, _)| *v == f) {
+                    Some(entry) => entry.1 += 1,
+                    None => self.feeds.push((f, 1)),
+                }
+            }
+        }
+    }
+
+    /// An extruding move from `before` to the current position: primes, and outside skirt
+    /// and brim extends the print's height and extent.
+    fn extruded(&mut self, before: [Option<f64>; 3]) {
+        let state = &mut self.state;
+        state.retracted_mm = 0.0;
+        if self.skirt {
+            return;
+        }
+        if let Some(z) = self.pos[2] {
+            state.max_print_z_mm = Some(state.max_print_z_mm.map_or(z, |m| m.max(z)));
+        }
+        for p in [before, self.pos] {
+            if let (Some(x), Some(y)) = (p[0], p[1]) {
+                let (lo, hi) = state.print_bbox.get_or_insert(([x, y], [x, y]));
+                *lo = [lo[0].min(x), lo[1].min(y)];
+                *hi = [hi[0].max(x), hi[1].max(y)];
+            }
+        }
+    }
 }
 
 #[cfg(test)]

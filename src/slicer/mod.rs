@@ -20,7 +20,7 @@ pub use layout::{MachineState, SlicedFile, Slicer};
 pub use settings::{SlicerConfig, SlicerSetup};
 
 use crate::formats::PathsFile;
-use crate::gcode::{self, BodySettings, EMode, GcodeOptions};
+use crate::gcode::{self, BodySettings, EMode, GcodeOptions, Placement};
 use crate::profiles::{Material, Printer};
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -130,6 +130,25 @@ impl<'a> Prepared<'a> {
                 format!("the morphing plate cannot replace the placeholder: {e}"),
             )
         })?;
+        let body = gcode::write_body(&plan, &self.body_settings())?;
+        let mut warnings = setup.warnings.clone();
+        let (body_text, labels) = self.layers_text(&body.text, &plan, &mut warnings);
+        let top_z = plan.layers.last().map_or(0.0, |l| l.z_mm);
+        self.warn_about_size(top_z, &placement, &mut warnings);
+        let stats = self.stats(&plan, &body, &placement, top_z);
+        let text = self.file_text(notes, &warnings, &body_text, labels.as_ref(), &stats);
+        Ok(Rewritten {
+            text,
+            stats,
+            warnings,
+        })
+    }
+
+    /// The profiles' body settings in the machine state the start G-code leaves: its E
+    /// mode and retraction, no machine configuration of our own (the slicer's start G-code
+    /// set it), and the slicer's choice of firmware retraction.
+    fn body_settings(&self) -> BodySettings {
+        let setup = &self.setup;
         let mut body_settings = BodySettings::from_profiles(&setup.printer, &setup.material);
         body_settings.e_mode = if self.start.relative_e {
             EMode::Relative
@@ -141,14 +160,14 @@ impl<'a> Prepared<'a> {
         if let Some(fw) = setup.firmware_retraction {
             body_settings.retraction.firmware_retraction = fw;
         }
-        let body = gcode::write_body(&plan, &body_settings)?;
+        body_settings
+    }
 
-        let mut warnings = setup.warnings.clone();
-        let layer_z: Vec<f64> = plan.layers.iter().map(|l| l.z_mm).collect();
-        let (body_text, labels) = self.layers_text(&body.text, &plan, &mut warnings);
-        let top_z = layer_z.last().copied().unwrap_or(0.0);
+    /// Warns when the plate (its top at `top_z`) is thicker or larger than the
+    /// placeholder the end G-code and the user's placement were made for.
+    fn warn_about_size(&self, top_z: f64, placement: &Placement, warnings: &mut Vec<String>) {
         if let Some(slicer_top) = self.end.max_print_z_mm {
-            if top_z > slicer_top + 0.5 * setup.material.print.layer_height_mm {
+            if top_z > slicer_top + 0.5 * self.setup.material.print.layer_height_mm {
                 warnings.push(format!(
                     "the morphing plate is {} mm thick, the placeholder {} mm: the end G-code's moves were computed for the placeholder",
                     crate::gcode::format::num(top_z, 3),
@@ -169,11 +188,21 @@ impl<'a> Prepared<'a> {
                 ));
             }
         }
+    }
 
+    /// Statistics of the new print, for the header and end comments the slicer wrote.
+    fn stats(
+        &self,
+        plan: &gcode::PrintPlan,
+        body: &gcode::BodyOutput,
+        placement: &Placement,
+        top_z: f64,
+    ) -> rewrite::PrintStats {
+        let setup = &self.setup;
         let area = gcode::body::filament_area_mm2(setup.printer.extruder.filament_diameter_mm);
         let filament_cm3 = body.filament_mm * area / 1000.0;
         let area_box = placement.print_area;
-        let stats = rewrite::PrintStats {
+        rewrite::PrintStats {
             layers: plan.layers.len(),
             print_time_s: body.print_time_s,
             filament_mm: body.filament_mm,
@@ -183,20 +212,32 @@ impl<'a> Prepared<'a> {
                 [area_box.min[0], area_box.min[1], plan.layers[0].z_mm],
                 [area_box.max[0], area_box.max[1], top_z],
             ),
-        };
+        }
+    }
 
+    /// The whole new file: the slicer's prefix with our statistics (and label definitions),
+    /// our block with `notes`, what was taken from the slicer and `warnings` before
+    /// `body_text`, then the slicer's suffix; in the file's line ending.
+    fn file_text(
+        &self,
+        notes: &[String],
+        warnings: &[String],
+        body_text: &str,
+        labels: Option<&Labelled>,
+        stats: &rewrite::PrintStats,
+    ) -> String {
         let mut all_notes: Vec<String> = notes.to_vec();
         all_notes.push(format!(
             "from {}: {}",
             self.file.slicer.name(),
-            setup.applied.join(", ")
+            self.setup.applied.join(", ")
         ));
         all_notes.extend(warnings.iter().map(|w| format!("warning: {w}")));
         let restore_e = (!self.start.relative_e).then_some(self.end.e_mm);
-        let block = rewrite::our_block(&all_notes, &body_text, restore_e);
+        let block = rewrite::our_block(&all_notes, body_text, restore_e);
         let newline = self.file.newline;
-        let mut text = rewrite::rewrite_prefix(&self.file, &stats);
-        if let Some(l) = &labels {
+        let mut text = rewrite::rewrite_prefix(&self.file, stats);
+        if let Some(l) = labels {
             text = l.labels.rewrite_definitions(&text, &l.outline);
         }
         if !text.is_empty() && !text.ends_with('\n') {
@@ -205,14 +246,10 @@ impl<'a> Prepared<'a> {
         text.push_str(&rewrite::with_newlines(&block, newline));
         text.push_str(&rewrite::rewrite_suffix(
             &self.file,
-            &stats,
+            stats,
             self.config.number("filament_cost"),
         ));
-        Ok(Rewritten {
-            text,
-            stats,
-            warnings,
-        })
+        text
     }
 }
 

@@ -152,7 +152,7 @@ pub struct SlicerSetup {
     pub warnings: Vec<String>,
 }
 
-/// Maps the slicer's settings onto `printer` and `material`. `state` is the machine state
+/// Maps the slicer's settings onto `printer` and `material`. `start` is the machine state
 /// the start G-code leaves; `body` the state after the placeholder's toolpaths (Cura's
 /// retraction and travel speed are read from them). Errors name `path`.
 pub fn apply(
@@ -164,15 +164,18 @@ pub fn apply(
     mut printer: Printer,
     mut material: Material,
 ) -> Result<SlicerSetup> {
-    let (slicer, text) = (file.slicer, file.text);
-    let mut applied = Vec::new();
-    let mut warnings = Vec::new();
-    let mut note = |what: &str, value: String| applied.push(format!("{what} {value}"));
-
-    printer.firmware = firmware(path, slicer, text, config, printer.firmware)?;
-    note("flavor", format!("{:?}", printer.firmware).to_lowercase());
+    let mut mapping = Mapping {
+        config,
+        slicer: file.slicer,
+        start,
+        body,
+        applied: Vec::new(),
+        warnings: Vec::new(),
+    };
+    printer.firmware = firmware(path, file.slicer, file.text, config, printer.firmware)?;
+    mapping.note("flavor", format!("{:?}", printer.firmware).to_lowercase());
     printer.extruder.relative_e = start.relative_e;
-    note(
+    mapping.note(
         "E mode",
         if start.relative_e {
             "relative (M83)"
@@ -181,119 +184,12 @@ pub fn apply(
         }
         .to_string(),
     );
-
-    let positive = |key: &str| config.number(key).filter(|&v| v > 0.0);
-    let non_negative = |key: &str| config.number(key).filter(|&v| v >= 0.0);
-    if let Some(v) = positive("nozzle_diameter") {
-        printer.extruder.nozzle_diameter_mm = v;
-        printer.extruder.max_layer_height_mm = 0.75 * v;
-        note("nozzle", format!("{v} mm"));
-    }
-    if let Some(v) = positive("max_layer_height") {
-        printer.extruder.max_layer_height_mm = v;
-    }
-    if let Some(v) = positive("filament_diameter") {
-        printer.extruder.filament_diameter_mm = v;
-        note("filament", format!("{v} mm"));
-    }
-    if let Some(shape) = config.raw("bed_shape") {
-        let bed = parse_bed_shape(shape).ok_or_else(|| {
-            Error::input(
-                path,
-                format!("bed_shape `{shape}` is not a list of XxY points"),
-            )
-        })?;
-        printer.bed.size_x_mm = bed.0[0];
-        printer.bed.size_y_mm = bed.0[1];
-        printer.bed.origin = bed.1;
-        note("bed", format!("{} x {} mm", bed.0[0], bed.0[1]));
-    }
-    if let Some(v) = positive("printable_height") {
-        printer.bed.max_z_mm = v;
-    }
-    if let Some(v) = non_negative("retract_length") {
-        printer.retraction.length_mm = v;
-    } else if slicer == Slicer::Cura && start.retracted_mm > 0.0 {
-        printer.retraction.length_mm = start.retracted_mm;
-    }
-    if let Some(v) = positive("retract_speed") {
-        printer.retraction.speed_mm_s = v;
-    } else if let Some(v) = start.retract_speed_mm_s.filter(|_| slicer == Slicer::Cura) {
-        printer.retraction.speed_mm_s = v;
-    }
-    if let Some(v) = non_negative("retract_lift") {
-        printer.retraction.z_hop_mm = v;
-    }
-    if let Some(v) = non_negative("retract_before_travel") {
-        printer.retraction.min_travel_mm = v;
-    }
-    note(
-        "retraction",
-        format!(
-            "{} mm at {} mm/s, z-hop {} mm",
-            printer.retraction.length_mm,
-            printer.retraction.speed_mm_s,
-            printer.retraction.z_hop_mm
-        ),
-    );
-    if let Some(v) = positive("travel_speed") {
-        printer.speeds.travel_mm_s = v;
-    } else if let Some(&(feed, _)) = body.travel_feeds.first().filter(|_| slicer == Slicer::Cura) {
-        printer.speeds.travel_mm_s = feed / 60.0;
-    }
-    note("travel", format!("{} mm/s", printer.speeds.travel_mm_s));
-    let cooling =
-        config.flag("cooling").unwrap_or(true) || config.flag("fan_always_on") == Some(true);
-    if let Some(v) = non_negative("max_fan_speed") {
-        printer.fan.speed_percent = if cooling { v.min(100.0) } else { 0.0 };
-    }
-    if let Some(v) = non_negative("disable_fan_first_layers") {
-        printer.fan.off_first_layers = v.round() as u32;
-    }
-
-    if let Some(a) = start.print_accel_mm_s2 {
-        printer.acceleration.print_mm_s2 = a;
-    }
-    if let Some(a) = start.travel_accel_mm_s2 {
-        printer.acceleration.travel_mm_s2 = a;
-    }
-
-    // Temperatures: the slicer's, which its start G-code already heated to.
-    let nozzle = config.number("temperature").or(start.nozzle_temperature_c);
-    let first = config
-        .number("first_layer_temperature")
-        .or(start.nozzle_temperature_c);
-    let measured_at = material.print.nozzle_temperature_c;
-    if let Some(t) = nozzle.filter(|&t| t > 0.0) {
-        material.print.nozzle_temperature_c = t;
-        note("nozzle temperature", format!("{t} °C"));
-    }
-    if let Some(t) = first.filter(|&t| t > 0.0) {
-        material.print.first_layer_nozzle_temperature_c = t;
-    }
-    if (material.print.nozzle_temperature_c - measured_at).abs() > 5.0 {
-        warnings.push(format!(
-            "the slicer prints at {} °C but material `{}` was measured at {} °C: its shrinkage may differ",
-            material.print.nozzle_temperature_c, material.name, measured_at
-        ));
-    }
-    if let Some(t) = bed_temperature(config).or(start.bed_temperature_c) {
-        material.print.bed_temperature_c = t;
-    }
-    if let Some(v) = positive("extrusion_multiplier") {
-        material.print.flow = v;
-    }
-    if let Some(v) = positive("filament_density") {
-        material.print.density_g_cm3 = v;
-    }
-    if let Some(h) = positive("layer_height") {
-        if (h - material.print.layer_height_mm).abs() > 1e-6 {
-            warnings.push(format!(
-                "the slicer's layer height is {h} mm; the plate is printed with the material's {} mm, which its shrinkage was measured with",
-                material.print.layer_height_mm
-            ));
-        }
-    }
+    mapping.extruder(&mut printer);
+    mapping.bed(path, &mut printer)?;
+    mapping.retraction(&mut printer);
+    mapping.travel_fan_and_acceleration(&mut printer);
+    mapping.temperatures(&mut material);
+    mapping.material(&mut material);
     let skirt = match (config.number("skirts"), config.number("skirt_distance")) {
         (Some(n), d) if n >= 0.0 => Some((n.round() as u32, d.unwrap_or(3.0).max(0.0))),
         _ => None,
@@ -305,9 +201,173 @@ pub fn apply(
         firmware_retraction: config.flag("use_firmware_retraction"),
         before_layer_gcode: config.template("before_layer_gcode"),
         layer_gcode: config.template("layer_gcode"),
-        applied,
-        warnings,
+        applied: mapping.applied,
+        warnings: mapping.warnings,
     })
+}
+
+/// What the steps of [`apply`] read, and the notes and warnings they collect in the order
+/// the file's comments list them.
+struct Mapping<'a> {
+    config: &'a SlicerConfig,
+    slicer: Slicer,
+    start: &'a MachineState,
+    body: &'a MachineState,
+    applied: Vec<String>,
+    warnings: Vec<String>,
+}
+
+impl Mapping<'_> {
+    fn note(&mut self, what: &str, value: String) {
+        self.applied.push(format!("{what} {value}"));
+    }
+
+    fn positive(&self, key: &str) -> Option<f64> {
+        self.config.number(key).filter(|&v| v > 0.0)
+    }
+
+    fn non_negative(&self, key: &str) -> Option<f64> {
+        self.config.number(key).filter(|&v| v >= 0.0)
+    }
+
+    /// Nozzle, layer height limit and filament.
+    fn extruder(&mut self, printer: &mut Printer) {
+        if let Some(v) = self.positive("nozzle_diameter") {
+            printer.extruder.nozzle_diameter_mm = v;
+            printer.extruder.max_layer_height_mm = 0.75 * v;
+            self.note("nozzle", format!("{v} mm"));
+        }
+        if let Some(v) = self.positive("max_layer_height") {
+            printer.extruder.max_layer_height_mm = v;
+        }
+        if let Some(v) = self.positive("filament_diameter") {
+            printer.extruder.filament_diameter_mm = v;
+            self.note("filament", format!("{v} mm"));
+        }
+    }
+
+    /// Bed size, origin and height; a `bed_shape` that does not parse is an error naming
+    /// `path`.
+    fn bed(&mut self, path: &Path, printer: &mut Printer) -> Result<()> {
+        if let Some(shape) = self.config.raw("bed_shape") {
+            let bed = parse_bed_shape(shape).ok_or_else(|| {
+                Error::input(
+                    path,
+                    format!("bed_shape `{shape}` is not a list of XxY points"),
+                )
+            })?;
+            printer.bed.size_x_mm = bed.0[0];
+            printer.bed.size_y_mm = bed.0[1];
+            printer.bed.origin = bed.1;
+            self.note("bed", format!("{} x {} mm", bed.0[0], bed.0[1]));
+        }
+        if let Some(v) = self.positive("printable_height") {
+            printer.bed.max_z_mm = v;
+        }
+        Ok(())
+    }
+
+    /// Retraction; Cura's length and speed come from what its start G-code did.
+    fn retraction(&mut self, printer: &mut Printer) {
+        let cura = self.slicer == Slicer::Cura;
+        if let Some(v) = self.non_negative("retract_length") {
+            printer.retraction.length_mm = v;
+        } else if cura && self.start.retracted_mm > 0.0 {
+            printer.retraction.length_mm = self.start.retracted_mm;
+        }
+        if let Some(v) = self.positive("retract_speed") {
+            printer.retraction.speed_mm_s = v;
+        } else if let Some(v) = self.start.retract_speed_mm_s.filter(|_| cura) {
+            printer.retraction.speed_mm_s = v;
+        }
+        if let Some(v) = self.non_negative("retract_lift") {
+            printer.retraction.z_hop_mm = v;
+        }
+        if let Some(v) = self.non_negative("retract_before_travel") {
+            printer.retraction.min_travel_mm = v;
+        }
+        self.note(
+            "retraction",
+            format!(
+                "{} mm at {} mm/s, z-hop {} mm",
+                printer.retraction.length_mm,
+                printer.retraction.speed_mm_s,
+                printer.retraction.z_hop_mm
+            ),
+        );
+    }
+
+    /// Travel speed (Cura's from its toolpaths' travel moves), fan and accelerations.
+    fn travel_fan_and_acceleration(&mut self, printer: &mut Printer) {
+        let cura = self.slicer == Slicer::Cura;
+        if let Some(v) = self.positive("travel_speed") {
+            printer.speeds.travel_mm_s = v;
+        } else if let Some(&(feed, _)) = self.body.travel_feeds.first().filter(|_| cura) {
+            printer.speeds.travel_mm_s = feed / 60.0;
+        }
+        self.note("travel", format!("{} mm/s", printer.speeds.travel_mm_s));
+        let config = self.config;
+        let cooling =
+            config.flag("cooling").unwrap_or(true) || config.flag("fan_always_on") == Some(true);
+        if let Some(v) = self.non_negative("max_fan_speed") {
+            printer.fan.speed_percent = if cooling { v.min(100.0) } else { 0.0 };
+        }
+        if let Some(v) = self.non_negative("disable_fan_first_layers") {
+            printer.fan.off_first_layers = v.round() as u32;
+        }
+        if let Some(a) = self.start.print_accel_mm_s2 {
+            printer.acceleration.print_mm_s2 = a;
+        }
+        if let Some(a) = self.start.travel_accel_mm_s2 {
+            printer.acceleration.travel_mm_s2 = a;
+        }
+    }
+
+    /// Nozzle and bed temperatures: the slicer's, which its start G-code already heated
+    /// to; a nozzle far from the one the material was measured at is a warning.
+    fn temperatures(&mut self, material: &mut Material) {
+        let (config, start) = (self.config, self.start);
+        let nozzle = config.number("temperature").or(start.nozzle_temperature_c);
+        let first = config
+            .number("first_layer_temperature")
+            .or(start.nozzle_temperature_c);
+        let measured_at = material.print.nozzle_temperature_c;
+        if let Some(t) = nozzle.filter(|&t| t > 0.0) {
+            material.print.nozzle_temperature_c = t;
+            self.note("nozzle temperature", format!("{t} °C"));
+        }
+        if let Some(t) = first.filter(|&t| t > 0.0) {
+            material.print.first_layer_nozzle_temperature_c = t;
+        }
+        if (material.print.nozzle_temperature_c - measured_at).abs() > 5.0 {
+            self.warnings.push(format!(
+                "the slicer prints at {} °C but material `{}` was measured at {} °C: its shrinkage may differ",
+                material.print.nozzle_temperature_c, material.name, measured_at
+            ));
+        }
+        if let Some(t) = bed_temperature(config).or(start.bed_temperature_c) {
+            material.print.bed_temperature_c = t;
+        }
+    }
+
+    /// Flow and density; the material keeps its layer height, which its shrinkage was
+    /// measured with, and a different one in the slicer is a warning.
+    fn material(&mut self, material: &mut Material) {
+        if let Some(v) = self.positive("extrusion_multiplier") {
+            material.print.flow = v;
+        }
+        if let Some(v) = self.positive("filament_density") {
+            material.print.density_g_cm3 = v;
+        }
+        if let Some(h) = self.positive("layer_height") {
+            if (h - material.print.layer_height_mm).abs() > 1e-6 {
+                self.warnings.push(format!(
+                    "the slicer's layer height is {h} mm; the plate is printed with the material's {} mm, which its shrinkage was measured with",
+                    material.print.layer_height_mm
+                ));
+            }
+        }
+    }
 }
 
 /// Bambu Studio's and OrcaSlicer's plate types (`curr_bed_type`) and the key of each one's
