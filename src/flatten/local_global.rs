@@ -10,8 +10,8 @@ use rayon::prelude::*;
 
 use super::geometry::{invariants_to_jacobian, SurfaceFrames};
 use crate::numerics::{
-    parallelism_for, CholeskyVariant, FactorParams, FreeDofs, Storage, SymmetricFactor,
-    SymmetricPattern,
+    parallelism_for, CholeskyVariant, FactorError, FactorParams, FreeDofs, Storage,
+    SymmetricFactor, SymmetricPattern,
 };
 use faer::Par;
 
@@ -30,6 +30,20 @@ pub struct LocalGlobalSolver<'a> {
     anderson_memory: usize,
 }
 
+/// Why the cotangent Laplacian of a [`LocalGlobalSolver`] could not be factorized.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LaplacianError {
+    /// The surface has no face to pin the translation at.
+    #[error("the mesh has no faces")]
+    NoFaces,
+    /// The symbolic analysis of the Laplacian's pattern failed.
+    #[error(transparent)]
+    Analysis(FactorError),
+    /// The Laplacian is singular: a vertex without faces, or a second component.
+    #[error("{0} (is the mesh one connected piece?)")]
+    Singular(FactorError),
+}
+
 /// What a local/global run did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalGlobalReport {
@@ -44,8 +58,8 @@ pub struct LocalGlobalReport {
 impl<'a> LocalGlobalSolver<'a> {
     /// Assembles and factorizes the cotangent Laplacian of `frames` over `vertex_count`
     /// vertices, with one vertex pinned to remove the translation.
-    pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, String> {
-        let pinned_vertex = frames.faces.first().ok_or("the mesh has no faces")?[0];
+    pub fn new(frames: &'a SurfaceFrames, vertex_count: usize) -> Result<Self, LaplacianError> {
+        let pinned_vertex = frames.faces.first().ok_or(LaplacianError::NoFaces)?[0];
         let free = FreeDofs::new(vertex_count, |v| v != pinned_vertex);
         let elements: Vec<_> = frames.faces.iter().map(|f| free.of_element(f)).collect();
         let pattern = SymmetricPattern::new(free.count(), &elements, Storage::Lower);
@@ -69,10 +83,9 @@ impl<'a> LocalGlobalSolver<'a> {
             rhs_columns: 2,
             max_parallelism: par,
         };
-        let mut factor = SymmetricFactor::new(&pattern, &params).map_err(|e| e.to_string())?;
-        factor
-            .llt(&values, par)
-            .map_err(|e| format!("{e} (is the mesh one connected piece?)"))?;
+        let mut factor =
+            SymmetricFactor::new(&pattern, &params).map_err(LaplacianError::Analysis)?;
+        factor.llt(&values, par).map_err(LaplacianError::Singular)?;
         Ok(LocalGlobalSolver {
             frames,
             factor,

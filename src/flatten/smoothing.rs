@@ -12,7 +12,8 @@
 //! The Newton matrix is (1 − β)·exact Hessian + β·(sum of per-element PSD parts), with β
 //! adapted between iterations (and a growing diagonal shift once β = 1); steps are
 //! backtracked until the energy decreases (Armijo) and no face turns over. Translation and
-//! rotation are pinned. With wD = 0 the same code finishes the anisotropic local/global (the
+//! rotation are pinned (the loop is the shared driver [`crate::numerics::newton_minimize`]
+//! with its [`Regularization::Blend`]). With wD = 0 the same code finishes the anisotropic local/global (the
 //! distortion term is the energy local/global decreases).
 //!
 //! Cost per iteration, for speed: the sparsity pattern, symbolic Cholesky and factor buffers
@@ -27,10 +28,11 @@ use rayon::prelude::*;
 
 use super::geometry::{singular_values, SurfaceFrames};
 use crate::numerics::{
-    parallelism_for, CholeskyVariant, FactorParams, FreeDofs, Storage, SymmetricFactor,
-    SymmetricPattern,
+    newton_minimize, parallelism_for, CholeskyVariant, Derivatives, FactorError, FactorParams,
+    FreeDofs, NewtonEnergy, NewtonError, NewtonMatrix, NewtonProblem, NewtonSettings, NewtonStart,
+    Regularization, Storage, SymmetricFactor, SymmetricPattern, Tolerance,
 };
-use faer::Par;
+use std::time::Instant;
 
 /// Maps a face's six plate coordinates (x0, y0, x1, y1, x2, y2) to `[E, H, F, G]`.
 type InvariantMap = SMatrix<f64, 4, 6>;
@@ -78,6 +80,20 @@ pub struct NewtonReport {
     /// True when Newton stopped because the energy no longer decreased (to round-off, or
     /// because every further step would turn a face over) before meeting the tolerance.
     pub stalled: bool,
+}
+
+/// Why [`SmoothingEnergy::minimize`] failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SmoothingError {
+    /// The surface has no face to pin the plate's translation at.
+    #[error("the mesh has no faces")]
+    NoFaces,
+    /// The symbolic analysis of the Newton matrix's pattern failed.
+    #[error(transparent)]
+    Factor(#[from] FactorError),
+    /// The Newton run failed (a non-finite direction, or no factorizable Newton matrix).
+    #[error(transparent)]
+    Newton(#[from] NewtonError),
 }
 
 impl<'a> SmoothingEnergy<'a> {
@@ -339,7 +355,7 @@ impl<'a> SmoothingEnergy<'a> {
         &self,
         plate: &[Vector2<f64>],
         system: &NewtonSystem,
-        out: &mut Assembled,
+        out: &mut Derivatives,
         with_hessians: bool,
     ) {
         let (terms, edge_values) = self.face_terms(plate, with_hessians);
@@ -382,35 +398,14 @@ impl<'a> SmoothingEnergy<'a> {
         }
     }
 
-    /// Solves `factor`·d = −g for the assembled gradient into `direction` and returns the
-    /// Newton decrement −gᵀd/2.
-    fn solve_direction(
-        &self,
-        factor: &mut SymmetricFactor,
-        assembled: &Assembled,
-        direction: &mut [f64],
-    ) -> f64 {
-        for (d, g) in direction.iter_mut().zip(&assembled.gradient) {
-            *d = -g;
-        }
-        factor.solve_slice_in_place(direction, parallelism_for(factor.dimension()));
-        let slope: f64 = assembled
-            .gradient
-            .iter()
-            .zip(direction.iter())
-            .map(|(g, d)| g * d)
-            .sum();
-        -0.5 * slope
-    }
-
     /// The Newton system over `plate`'s vertices: the first face's first vertex is pinned
     /// (translation) and so is the y coordinate of the vertex farthest from it in x
     /// (rotation: the energy is invariant under rotations of the plate, which otherwise
     /// leave a null direction in the Hessian).
-    fn newton_system(&self, plate: &[Vector2<f64>]) -> Result<NewtonSystem, String> {
+    fn newton_system(&self, plate: &[Vector2<f64>]) -> Result<NewtonSystem, SmoothingError> {
         let frames = self.frames;
         let n_vertices = plate.len();
-        let pinned = frames.faces.first().ok_or("the mesh has no faces")?[0];
+        let pinned = frames.faces.first().ok_or(SmoothingError::NoFaces)?[0];
         let far = (0..n_vertices)
             .max_by(|&a, &b| {
                 (plate[a].x - plate[pinned].x)
@@ -446,277 +441,111 @@ impl<'a> SmoothingEnergy<'a> {
 
     /// Newton's method from `plate` (modified in place) until the Newton decrement −gᵀd/2 is
     /// below `tolerance` times the energy, the energy stalls, or `max_iterations` steps were
-    /// taken. Translation and rotation are pinned (see [`Self::newton_system`]).
+    /// taken. Translation and rotation are pinned (see [`Self::newton_system`]). The Newton
+    /// matrix is the adaptive blend of the exact and projected Hessians
+    /// ([`Regularization::Blend`]); after a full step the last factor is reused (to test
+    /// convergence, and for chord steps once the blend sits at its floor).
     pub fn minimize(
         &self,
         plate: &mut [Vector2<f64>],
         tolerance: f64,
         max_iterations: usize,
-    ) -> Result<NewtonReport, String> {
+    ) -> Result<NewtonReport, SmoothingError> {
         let system = self.newton_system(plate)?;
-        let pattern = &system.pattern;
         let par = parallelism_for(system.free.count());
         let params = FactorParams {
             variant: CholeskyVariant::Supernodal,
             rhs_columns: 2,
             max_parallelism: par,
         };
-        let mut factor = SymmetricFactor::new(pattern, &params).map_err(|e| e.to_string())?;
-        let mut assembled = Assembled {
-            gradient: vec![0.0; system.free.count()],
-            exact: pattern.zero_values(),
-            projected: pattern.zero_values(),
+        let factor = SymmetricFactor::new(&system.pattern, &params)?;
+        let mut matrix = NewtonMatrix::new(factor, &system.pattern);
+        let initial_energy = self.energy(plate);
+        let settings = NewtonSettings {
+            // Convergence is relative to the energy: its scale depends on wD and on how far
+            // the target is from developable.
+            tolerance: Tolerance::RelativeToEnergy(tolerance),
+            max_iterations,
+            regularization: Regularization::Blend,
+            par,
+            max_halvings: 50,
+            reuse_factor: true,
+            stall_after: Some(3),
+            stop_when_snapping: false,
+            time_limit_s: f64::INFINITY,
+            refusal: None,
         };
-        let mut matrix = pattern.zero_values();
-        let mut direction = vec![0.0; system.free.count()];
-
-        let mut energy = self.energy(plate);
-        let mut report = NewtonReport {
-            iterations: 0,
-            initial_energy: energy,
-            final_energy: energy,
-            decrement: f64::INFINITY,
-            converged: false,
-            stalled: false,
+        let problem = NewtonProblem {
+            energy: &PlateEnergy {
+                energy: self,
+                system: &system,
+            },
+            pattern: &system.pattern,
+            matrix: &mut matrix,
         };
-        // Convergence is relative to the energy: its scale depends on wD and on how far the
-        // target is from developable.
-        let converged = |decrement: f64, energy: f64| {
-            decrement < tolerance * energy.abs().max(f64::MIN_POSITIVE)
+        let start = NewtonStart {
+            point: plate.to_vec(),
+            energy: initial_energy,
+            started: Instant::now(),
         };
-        let mut blend = Blend::exact();
-        let mut previous_energy = energy;
-        let mut stagnant_steps = 0;
-        let mut start = plate.to_vec();
-        // The factor of the last Newton matrix stays usable for the next iterate: after a
-        // full step it tests convergence there (saving the factorization that would only
-        // confirm it), and once the blend sits at its floor, where convergence is linear
-        // anyway, it gives the step too (a chord step: gradient only, no refactorization)
-        // for as long as those steps are taken in full.
-        let mut stale_usable = false;
-        while report.iterations < max_iterations {
-            let chord = stale_usable && blend.floor > 0.0 && blend.beta <= blend.floor;
-            let mut fresh = true;
-            let mut factorization_failed = false;
-            let near_tolerance =
-                report.decrement < 1e3 * tolerance * energy.abs().max(f64::MIN_POSITIVE);
-            if stale_usable && (chord || near_tolerance) {
-                self.assemble(plate, &system, &mut assembled, false);
-                let decrement = self.solve_direction(&mut factor, &assembled, &mut direction);
-                if !decrement.is_finite() {
-                    return Err("Newton direction is not finite".into());
-                }
-                if converged(decrement, energy) {
-                    report.decrement = decrement;
-                    report.converged = true;
-                    break;
-                }
-                if chord {
-                    report.decrement = decrement;
-                    fresh = false;
-                }
-            }
-            if fresh {
-                self.assemble(plate, &system, &mut assembled, true);
-                let first = report.iterations == 0;
-                factorization_failed =
-                    blend.factorize(pattern, &assembled, &mut matrix, &mut factor, par, first)?;
-                report.decrement = self.solve_direction(&mut factor, &assembled, &mut direction);
-                if !report.decrement.is_finite() {
-                    return Err("Newton direction is not finite".into());
-                }
-                if converged(report.decrement, energy) {
-                    report.converged = true;
-                    break;
-                }
-            }
-            let slope = -2.0 * report.decrement;
-            start.copy_from_slice(plate);
-            let accepted = self.backtrack(plate, &start, &direction, &system.free, energy, slope);
-            report.iterations += 1;
-            stale_usable = accepted.is_some_and(|(step, _)| step == 1.0);
-            let Some((step, trial_energy)) = accepted else {
-                plate.copy_from_slice(&start);
-                // A chord step that had to be cut: the next iteration refactorizes (and the
-                // blend is left as it was, it was not what failed).
-                if fresh && !blend.after_rejected_step() {
-                    report.stalled = true;
-                    break;
-                }
-                continue;
-            };
-            energy = trial_energy;
-            if !fresh {
-                continue;
-            }
-            if previous_energy - energy <= 1e-9 * previous_energy.abs() {
-                stagnant_steps += 1;
-                if stagnant_steps >= 3 {
-                    report.stalled = true;
-                    break;
-                }
-            } else {
-                stagnant_steps = 0;
-            }
-            previous_energy = energy;
-            blend.after_step(step, factorization_failed);
-        }
-        report.final_energy = energy;
-        Ok(report)
+        let run = newton_minimize(problem, start, &settings)?;
+        plate.copy_from_slice(&run.point);
+        Ok(NewtonReport {
+            iterations: run.iterations,
+            initial_energy,
+            final_energy: run.energy,
+            decrement: run.decrement,
+            converged: run.converged,
+            stalled: run.stalled,
+        })
     }
 
-    /// Backtracking from `start` along the free-unknown `direction`, whose slope at the
-    /// energy `energy` is `slope` < 0: sufficient decrease and no face turned over, at most
-    /// 50 halvings from length 1. Leaves `plate` at the accepted trial and returns its
-    /// (length, energy); None when no trial passes (`plate` is then at the last one).
-    fn backtrack(
-        &self,
-        plate: &mut [Vector2<f64>],
-        start: &[Vector2<f64>],
-        direction: &[f64],
-        free: &FreeDofs,
-        energy: f64,
-        slope: f64,
-    ) -> Option<(f64, f64)> {
-        let mut step = 1.0;
-        for _ in 0..50 {
-            for (v, p) in plate.iter_mut().enumerate() {
-                let dx = free.get(2 * v).map_or(0.0, |r| direction[r]);
-                let dy = free.get(2 * v + 1).map_or(0.0, |r| direction[r]);
-                *p = start[v] + step * Vector2::new(dx, dy);
-            }
-            let no_flip = (0..self.frames.face_count())
-                .into_par_iter()
-                .with_min_len(512)
-                .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0);
-            if no_flip {
-                let trial = self.energy(plate);
-                if trial <= energy + 1e-4 * step * slope {
-                    return Some((step, trial));
-                }
-            }
-            step *= 0.5;
-        }
-        None
+    /// Whether no face of `plate` is turned over (or degenerate).
+    fn no_face_flipped(&self, plate: &[Vector2<f64>]) -> bool {
+        (0..self.frames.face_count())
+            .into_par_iter()
+            .with_min_len(512)
+            .all(|f| singular_values(self.invariants(f, plate).into()).1 > 0.0)
     }
 }
 
-/// The Newton matrix of [`SmoothingEnergy::minimize`], (1 − β)·exact + β·projected: β = 0 is
-/// the exact Hessian (quadratic convergence near the optimum), β = 1 the sum of PSD-projected
-/// element Hessians with a gauge shift raised until it factorizes. β adapts across
-/// iterations: it grows when the matrix does not factorize or the step had to be cut, and
-/// shrinks after full steps, so the exact Hessian takes over near the optimum.
-struct Blend {
-    beta: f64,
-    /// Smallest β once the exact Hessian has been found untrustworthy (0 until then).
-    floor: f64,
-    /// Gauge shift at β = 1, relative to the mean diagonal.
-    shift_scale: f64,
+/// The smoothing energy over one Newton system's free unknowns, as the Newton driver sees
+/// it.
+struct PlateEnergy<'a, 'f> {
+    energy: &'a SmoothingEnergy<'f>,
+    system: &'a NewtonSystem,
 }
 
-impl Blend {
-    /// The exact Hessian, no floor, the smallest shift.
-    fn exact() -> Self {
-        Blend {
-            beta: 0.0,
-            floor: 0.0,
-            shift_scale: 1e-10,
-        }
+impl NewtonEnergy for PlateEnergy<'_, '_> {
+    type Point = Vec<Vector2<f64>>;
+
+    fn energy(&self, plate: &Self::Point) -> f64 {
+        self.energy.energy(plate)
     }
 
-    /// Factorizes the blended matrix of `assembled` plus its shift into `factor` (`matrix`
-    /// is the scratch it is built in), raising β (at the `first` iteration straight to 1) or
-    /// the shift until it factorizes. True when a factorization failed on the way; an error
-    /// when even the largest shift fails.
-    fn factorize(
-        &mut self,
-        pattern: &SymmetricPattern,
-        assembled: &Assembled,
-        matrix: &mut [f64],
-        factor: &mut SymmetricFactor,
-        par: Par,
-        first: bool,
-    ) -> Result<bool, String> {
-        let mut failed = false;
-        loop {
-            for ((m, e), p) in matrix
-                .iter_mut()
-                .zip(&assembled.exact)
-                .zip(&assembled.projected)
-            {
-                *m = e + self.beta * (p - e);
-            }
-            let scale = pattern.mean_diagonal(matrix).abs().max(f64::MIN_POSITIVE);
-            let shift = if self.beta >= 1.0 {
-                self.shift_scale
-            } else {
-                1e-10
-            };
-            pattern.shift_diagonal(matrix, shift * scale);
-            if factor.llt(matrix, par).is_ok() {
-                return Ok(failed);
-            }
-            failed = true;
-            if self.beta >= 1.0 {
-                if self.shift_scale > 1.0 {
-                    return Err("the Newton matrix cannot be factorized".into());
-                }
-                self.shift_scale *= 100.0;
-            } else if first {
-                // Nothing is known about this energy yet: rather than climbing the blend
-                // ladder (a failed factorization per rung), take the projected matrix, which
-                // is where the ladder ends on every mesh measured.
-                self.beta = 1.0;
-            } else {
-                self.beta = raise_blend(self.beta);
-            }
-        }
+    fn admissible(&self, plate: &Self::Point) -> bool {
+        self.energy.no_face_flipped(plate)
     }
 
-    /// After a step of length `step` was accepted: the shift relaxes; a full step brings the
-    /// matrix closer to the exact Hessian, a much shortened one moves it away.
-    fn after_step(&mut self, step: f64, factorization_failed: bool) {
-        self.shift_scale = (self.shift_scale * 0.1).max(1e-10);
-        if step == 1.0 && factorization_failed {
-            // A smaller blend failed to factorize in this very iteration: retrying it right
-            // away would most likely fail again (a wasted factorization).
-        } else if step == 1.0 {
-            self.beta = if self.beta <= min_blend() {
-                self.floor
-            } else {
-                self.beta / 4.0
-            };
-        } else if step < 0.25 {
-            if self.beta <= 0.0 {
-                // The exact Hessian factorized but its step had to be cut: it is not trusted
-                // again.
-                self.floor = min_blend();
-            }
-            self.beta = raise_blend(self.beta);
-        }
+    fn gradient(&self, plate: &Self::Point, out: &mut Derivatives) {
+        self.energy.assemble(plate, self.system, out, false);
     }
 
-    /// After no step was accepted (the local model is poor: a face about to turn over, or
-    /// round-off): towards the projected Hessian, then towards gradient descent by raising
-    /// the shift. False when there is nothing left to raise.
-    fn after_rejected_step(&mut self) -> bool {
-        if self.beta < 1.0 {
-            self.beta = raise_blend(self.beta);
-            return true;
-        }
-        if self.shift_scale >= 1e2 {
-            return false;
-        }
-        self.shift_scale = (self.shift_scale * 1e3).min(1e2);
-        true
+    fn derivatives(&self, plate: &Self::Point, out: &mut Derivatives) {
+        self.energy.assemble(plate, self.system, out, true);
     }
-}
 
-/// Gradient and Newton matrices assembled at one plate.
-struct Assembled {
-    gradient: Vec<f64>,
-    exact: Vec<f64>,
-    projected: Vec<f64>,
+    /// Nothing to do: [`Self::derivatives`] assembles the projected Hessian in its pass.
+    fn projected_hessian(&self, _: &Self::Point, _: &mut Derivatives) {}
+
+    fn step(&self, plate: &Self::Point, direction: &[f64], t: f64, trial: &mut Self::Point) {
+        let free = &self.system.free;
+        for (v, p) in trial.iter_mut().enumerate() {
+            let dx = free.get(2 * v).map_or(0.0, |r| direction[r]);
+            let dy = free.get(2 * v + 1).map_or(0.0, |r| direction[r]);
+            *p = plate[v] + t * Vector2::new(dx, dy);
+        }
+    }
 }
 
 /// The sparsity pattern and unknown numbering of a Newton run.
@@ -747,21 +576,6 @@ struct FaceTerms {
     projected: SMatrix<f64, 6, 6>,
     /// Plate-coordinate gradient of the doubled angle β + γ.
     angle_gradient: SVector<f64, 6>,
-}
-
-/// Smallest nonzero projected fraction of the Newton matrix (the floor the blend stays at
-/// once the exact Hessian gave a step that had to be cut).
-fn min_blend() -> f64 {
-    0.01
-}
-
-/// Next projected fraction of the Newton matrix after a failure: 0 → 1 % → ×4 → 1.
-fn raise_blend(beta: f64) -> f64 {
-    if beta <= 0.0 {
-        min_blend()
-    } else {
-        (beta * 4.0).min(1.0)
-    }
 }
 
 /// The 4×6 linear map from a face's plate coordinates to its `[E, H, F, G]`, given the
@@ -1058,11 +872,7 @@ mod tests {
         let energy = SmoothingEnergy::new(&frames, &topology.edge_faces, &w, 0.3, 1.72, 0.93);
         assert!(energy.edge_term_count() > 10);
         let system = energy.newton_system(&plate).unwrap();
-        let mut fast = Assembled {
-            gradient: vec![0.0; system.free.count()],
-            exact: system.pattern.zero_values(),
-            projected: system.pattern.zero_values(),
-        };
+        let mut fast = Derivatives::zeros(&system.pattern);
         energy.assemble(&plate, &system, &mut fast, true);
         for project in [false, true] {
             let mut gradient = vec![0.0; system.free.count()];

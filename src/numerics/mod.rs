@@ -8,11 +8,14 @@
 //!   numeric refactorization into reused buffers, with a typed [`FactorError`];
 //! - [`CholeskySolver`] and [`LuSolver`]: the same reuse for matrices in full storage of any
 //!   pattern (the generic fallbacks, LU for singular or indefinite systems);
+//! - [`newton_minimize`]: the projected-Newton driver over a [`NewtonEnergy`], with its
+//!   Newton-matrix strategies ([`Regularization`]), line search and stopping tests;
 //! - [`anderson_coefficients`] and [`DistanceStats`].
 
 mod anderson;
 mod factor;
 mod free;
+mod newton;
 mod pattern;
 mod solvers;
 mod sparse;
@@ -23,6 +26,11 @@ pub use factor::{
     parallelism_for, CholeskyVariant, FactorError, FactorKind, FactorParams, SymmetricFactor,
 };
 pub use free::FreeDofs;
+pub use newton::{
+    newton_minimize, Derivatives, NewtonEnergy, NewtonError, NewtonMatrix, NewtonProblem,
+    NewtonRun, NewtonSettings, NewtonStart, NewtonStep, NewtonTimings, RefusalTest, Regularization,
+    Tolerance,
+};
 pub(crate) use pattern::compress;
 pub use pattern::{Storage, SymmetricExpansion, SymmetricPattern};
 pub use solvers::{CholeskySolver, LuSolver};

@@ -11,6 +11,8 @@
 //! A shift of 1e-9 to 1e-4 of the largest diagonal entry keeps the exact curvature everywhere
 //! else: such a solve converges in a few steps, or leaves the saddle.
 //!
+//! The loop is the shared driver [`crate::numerics::newton_minimize`] with its
+//! [`Regularization::Ladder`]; this module supplies the shell energy over the free unknowns.
 //! [`EquilibriumSolver`] keeps the sparsity pattern and the symbolic Cholesky factorization,
 //! so repeated solves on one model (the inverse design stage) pay for them once.
 
@@ -18,8 +20,9 @@ use super::element::project_psd;
 use super::model::ShellModel;
 use super::pattern::MixedPattern;
 use crate::numerics::{
-    FactorError, FactorKind, FactorParams, FreeDofs, Storage, SymmetricExpansion, SymmetricFactor,
-    SymmetricPattern,
+    newton_minimize, Derivatives, FactorError, FactorKind, FactorParams, FreeDofs, NewtonEnergy,
+    NewtonError, NewtonMatrix, NewtonProblem, NewtonRun, NewtonSettings, NewtonStart, RefusalTest,
+    Regularization, Storage, SymmetricExpansion, SymmetricFactor, SymmetricPattern, Tolerance,
 };
 use crate::{Error, Result};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
@@ -108,12 +111,9 @@ pub struct EquilibriumSolver {
     /// Reduced index of each of the 3n unknowns (`None` for fixed vertices).
     free: FreeDofs,
     pattern: SymmetricPattern,
-    /// LLᵀ (or, for an indefinite Hessian, LDLᵀ) of `shifted`, buffers reused.
-    factor: SymmetricFactor,
-    /// Shifted copy of the Hessian values handed to the factorization, reused.
-    shifted: Vec<f64>,
-    /// Diagonal shift included in `shifted`.
-    loaded_shift: f64,
+    /// The (shifted) Hessian last handed to the factorization and its LLᵀ (or, for an
+    /// indefinite Hessian, LDLᵀ), buffers reused.
+    matrix: NewtonMatrix,
     /// Both triangles of the reduced Hessian's pattern, built on first use.
     expansion: Option<SymmetricExpansion>,
     /// Pattern of the mixed Hessian over the free unknowns, built on first use.
@@ -121,37 +121,46 @@ pub struct EquilibriumSolver {
     vertex_count: usize,
 }
 
-/// Counters and timings of one equilibrium solve, and the state its Hessian ladder keeps
-/// between iterations.
-#[derive(Default)]
-struct SolveStats {
-    projected_iterations: usize,
-    shifted_iterations: usize,
-    /// Last shift that made the exact Hessian definite: the next try starts just below it.
-    shift_memory: f64,
-    /// Whether the last factorization, at the current positions, was of the unshifted exact
-    /// Hessian.
-    exact_at_x: bool,
-    seconds_derivatives: f64,
-    seconds_factorization: f64,
-    seconds_line_search: f64,
+/// The energy of one model at one θ2 over the solver's free unknowns, as the Newton driver
+/// sees it.
+struct ShellEnergy<'a> {
+    model: &'a ShellModel,
+    theta2: &'a [f64],
+    pattern: &'a SymmetricPattern,
+    free: &'a FreeDofs,
 }
 
-/// How the Newton matrices of a solve are factorized.
-#[derive(Clone, Copy)]
-struct MatrixSettings {
-    /// Diagonal shift added to every matrix.
-    shift: f64,
-    /// Parallelism of the factorizations and solves.
-    par: Par,
-}
+impl NewtonEnergy for ShellEnergy<'_> {
+    type Point = Vec<Vector3<f64>>;
 
-/// A step the line search accepted.
-struct AcceptedStep {
-    positions: Vec<Vector3<f64>>,
-    energy: f64,
-    /// Step length along the Newton direction.
-    length: f64,
+    fn energy(&self, x: &Self::Point) -> f64 {
+        self.model.energy_unchecked(x, self.theta2)
+    }
+
+    /// Every trial is admitted: a degenerate one has a non-finite energy.
+    fn admissible(&self, _: &Self::Point) -> bool {
+        true
+    }
+
+    fn derivatives(&self, x: &Self::Point, out: &mut Derivatives) {
+        let (full_gradient, exact) = self
+            .model
+            .assemble(self.pattern, x, self.theta2, |h| h, true);
+        out.gradient = self.free.gather(&full_gradient);
+        out.exact = exact;
+    }
+
+    fn projected_hessian(&self, x: &Self::Point, out: &mut Derivatives) {
+        out.projected = self
+            .model
+            .assemble_hessian(self.pattern, x, self.theta2, |h| project_psd(&h));
+    }
+
+    fn step(&self, x: &Self::Point, direction: &[f64], t: f64, trial: &mut Self::Point) {
+        for (i, r) in self.free.iter() {
+            trial[i / 3][i % 3] = x[i / 3][i % 3] + t * direction[r];
+        }
+    }
 }
 
 /// A caller's test of nearly converged positions: true when it will discard them.
@@ -165,6 +174,9 @@ pub const REFUSAL_DECREMENT: f64 = 1e-2;
 
 /// Iterative refinement steps of solves with an unpivoted LDLᵀ of an indefinite Hessian.
 const LDLT_REFINEMENT_STEPS: usize = 3;
+
+/// Most halvings of the step length in one line search.
+const LINE_SEARCH_HALVINGS: usize = 60;
 
 impl EquilibriumSolver {
     /// Prepares the solver for `model`: numbering, pattern, symbolic factorization.
@@ -187,13 +199,11 @@ impl EquilibriumSolver {
             };
             Error::computation("simulate", message)
         })?;
-        let shifted = pattern.zero_values();
+        let matrix = NewtonMatrix::new(factor, &pattern);
         Ok(EquilibriumSolver {
             free,
             pattern,
-            factor,
-            shifted,
-            loaded_shift: 0.0,
+            matrix,
             expansion: None,
             mixed: None,
             vertex_count: n,
@@ -203,27 +213,13 @@ impl EquilibriumSolver {
     /// Numerically factorizes the reduced Hessian `values` plus `shift` on the diagonal into
     /// the solver's factor buffer; false when it is not positive definite.
     fn factorize(&mut self, values: &[f64], shift: f64, par: Par) -> bool {
-        self.load_shifted(values, shift);
-        self.factor.llt(&self.shifted, par).is_ok()
+        self.matrix.factorize(&self.pattern, values, shift, par)
     }
 
-    /// Copies the reduced Hessian `values` plus `shift` on the diagonal into `shifted`, the
-    /// matrix the next factorization reads.
-    fn load_shifted(&mut self, values: &[f64], shift: f64) {
-        self.loaded_shift = shift;
-        self.shifted.copy_from_slice(values);
-        self.pattern.shift_diagonal(&mut self.shifted, shift);
-    }
-
-    /// Solves `H d = rhs` in place with the last successful factorization.
-    fn solve_factored(&mut self, rhs: &mut faer::Mat<f64>, par: Par) {
-        self.factor.solve_in_place(rhs.as_mut(), par);
-    }
-
-    /// y = H·v with H the last factorized matrix (`shifted`, stored as its lower triangle).
+    /// y = H·v with H the last factorized matrix (stored as its lower triangle).
     fn multiply_factorized(&self, v: &[f64]) -> Vec<f64> {
         let p = &self.pattern;
-        crate::numerics::mul_symmetric_lower(p.col_ptr(), p.row_idx(), &self.shifted, v)
+        crate::numerics::mul_symmetric_lower(p.col_ptr(), p.row_idx(), self.matrix.values(), v)
     }
 
     /// The matrix the last factorization read, without its diagonal shift, over the free
@@ -232,9 +228,9 @@ impl EquilibriumSolver {
     /// Hessian: after [`EquilibriumSolver::factorize_hessian_at`], or after a solve that
     /// ended [`Equilibrium::stable`].
     pub fn last_factorized_hessian(&mut self) -> SparseColMat<usize, f64> {
-        let mut lower = self.shifted.clone();
+        let mut lower = self.matrix.values().to_vec();
         for &d in self.pattern.diagonal() {
-            lower[d] -= self.loaded_shift;
+            lower[d] -= self.matrix.shift();
         }
         self.symmetric(&lower)
     }
@@ -320,12 +316,9 @@ impl EquilibriumSolver {
         shift: f64,
     ) -> bool {
         let exact = model.assemble_hessian(&self.pattern, x, theta2, |h| h);
-        self.load_shifted(&exact, shift);
-        let factorized = self
-            .factor
-            .ldlt(&self.shifted, Default::default(), Par::Seq)
-            .is_ok();
-        if !factorized || !self.factor.is_finite() {
+        self.matrix.load(&self.pattern, &exact, shift);
+        let factorized = self.matrix.factorize_ldlt(Par::Seq);
+        if !factorized || !self.matrix.factor().is_finite() {
             return false;
         }
         // Without pivoting the factor can be unstable: accept it only if it solves a known
@@ -351,11 +344,11 @@ impl EquilibriumSolver {
     pub fn solve_free(&mut self, rhs: &[f64]) -> Vec<f64> {
         let solve = |solver: &mut Self, b: &[f64]| {
             let mut m = faer::Mat::<f64>::from_fn(b.len(), 1, |i, _| b[i]);
-            solver.solve_factored(&mut m, Par::Seq);
+            solver.matrix.factor().solve_in_place(m.as_mut(), Par::Seq);
             (0..b.len()).map(|i| m[(i, 0)]).collect::<Vec<f64>>()
         };
         let mut d = solve(self, rhs);
-        if self.factor.kind() == Some(FactorKind::Ldlt) {
+        if self.matrix.factor().kind() == Some(FactorKind::Ldlt) {
             for _ in 0..LDLT_REFINEMENT_STEPS {
                 let hd = self.multiply_factorized(&d);
                 let residual: Vec<f64> = rhs.iter().zip(&hd).map(|(b, y)| b - y).collect();
@@ -396,227 +389,92 @@ impl EquilibriumSolver {
         options: &NewtonOptions,
         refuse: Option<&Refusal<'_>>,
     ) -> Result<Equilibrium> {
-        let start = Instant::now();
+        let started = Instant::now();
         if model.vertex_count() != self.vertex_count {
             return Err(Error::computation(
                 "simulate",
                 "the solver was prepared for another model",
             ));
         }
-        let mut energy = model.energy(x0, theta2)?;
+        let energy = model.energy(x0, theta2)?;
         if !energy.is_finite() {
             return Err(Error::computation(
                 "simulate",
                 "the starting shape has a degenerate triangle (energy is not finite)",
             ));
         }
-        let mut x = x0.to_vec();
-        let mut decrement = f64::INFINITY;
-        let mut iterations = 0;
-        let par = if options.parallel_factorization {
-            Par::rayon(0)
-        } else {
-            Par::Seq
+        let shell = ShellEnergy {
+            model,
+            theta2,
+            pattern: &self.pattern,
+            free: &self.free,
         };
-        let mut stats = SolveStats::default();
-        let mut history = Vec::new();
-        let mut smallest_decrement = f64::INFINITY;
-        let mut gave_up = false;
-        while iterations < options.max_iterations {
-            if start.elapsed().as_secs_f64() > options.time_limit_s {
-                break;
-            }
-            let settings = MatrixSettings {
+        let test = |x: &Vec<Vector3<f64>>| refuse.is_some_and(|refuse| refuse(x));
+        let settings = NewtonSettings {
+            tolerance: Tolerance::Absolute(options.tolerance),
+            max_iterations: options.max_iterations,
+            regularization: Regularization::Ladder {
                 shift: options.regularization,
-                par,
-            };
-            let (step, slope, used_exact) =
-                self.newton_direction(model, &x, theta2, settings, &mut stats)?;
-            decrement = 0.5 * (-slope);
-            if !decrement.is_finite() {
-                return Err(Error::computation(
-                    "simulate",
-                    "the Newton step is not finite",
-                ));
-            }
-            if decrement < options.tolerance {
-                break;
-            }
-            smallest_decrement = smallest_decrement.min(decrement);
-            if options.stop_when_snapping
-                && ((smallest_decrement < 1e-3 && decrement > 10.0 * smallest_decrement)
-                    || stats.projected_iterations >= 2)
-            {
-                break;
-            }
-            iterations += 1;
-            let clock = Instant::now();
-            let accepted = self.line_search(model, theta2, &x, &step, energy, slope);
-            stats.seconds_line_search += clock.elapsed().as_secs_f64();
-            // None: no decrease is measurable any more, the energy is at rounding level.
-            let Some(accepted) = accepted else { break };
-            energy = accepted.energy;
-            history.push((decrement, accepted.length, used_exact));
-            x = accepted.positions;
-            stats.exact_at_x = false;
-            if let Some(refuse) = refuse {
-                if accepted.length == 1.0 && decrement < REFUSAL_DECREMENT && refuse(&x) {
-                    gave_up = true;
-                    break;
-                }
-            }
-        }
-        Ok(Equilibrium {
-            positions: x,
-            iterations,
-            decrement,
+            },
+            par: if options.parallel_factorization {
+                Par::rayon(0)
+            } else {
+                Par::Seq
+            },
+            max_halvings: LINE_SEARCH_HALVINGS,
+            reuse_factor: false,
+            stall_after: None,
+            stop_when_snapping: options.stop_when_snapping,
+            time_limit_s: options.time_limit_s,
+            refusal: refuse.map(|_| RefusalTest {
+                below_decrement: REFUSAL_DECREMENT,
+                refuse: &test,
+            }),
+        };
+        let problem = NewtonProblem {
+            energy: &shell,
+            pattern: &self.pattern,
+            matrix: &mut self.matrix,
+        };
+        let start = NewtonStart {
+            point: x0.to_vec(),
             energy,
-            seconds: start.elapsed().as_secs_f64(),
-            converged: !gave_up && decrement < options.tolerance,
-            projected_iterations: stats.projected_iterations,
-            shifted_iterations: stats.shifted_iterations,
-            stable: stats.exact_at_x,
-            seconds_derivatives: stats.seconds_derivatives,
-            seconds_factorization: stats.seconds_factorization,
-            seconds_line_search: stats.seconds_line_search,
-            history,
-            gave_up,
-        })
+            started,
+        };
+        let run = newton_minimize(problem, start, &settings).map_err(|e| {
+            let message = match e {
+                NewtonError::NotFinite => "the Newton step is not finite",
+                NewtonError::Unfactorizable => {
+                    "the projected Hessian could not be factorized (degenerate plate?)"
+                }
+            };
+            Error::computation("simulate", message)
+        })?;
+        Ok(equilibrium(run, started))
     }
+}
 
-    /// The Newton direction at `x` over the free unknowns, with gᵀd and whether the exact
-    /// Hessian (shifted or not) gave it; see [`Self::factorize_newton_matrix`].
-    fn newton_direction(
-        &mut self,
-        model: &ShellModel,
-        x: &[Vector3<f64>],
-        theta2: &[f64],
-        settings: MatrixSettings,
-        stats: &mut SolveStats,
-    ) -> Result<(Vec<f64>, f64, bool)> {
-        let clock = Instant::now();
-        let (full_gradient, exact) = model.assemble(&self.pattern, x, theta2, |h| h, true);
-        let g = self.free.gather(&full_gradient);
-        stats.seconds_derivatives += clock.elapsed().as_secs_f64();
-        let used_exact = self.factorize_newton_matrix(model, x, theta2, &exact, settings, stats)?;
-        let par = settings.par;
-        let clock = Instant::now();
-        let dim = self.pattern.dimension();
-        let mut rhs = faer::Mat::<f64>::from_fn(dim, 1, |i, _| -g[i]);
-        self.solve_factored(&mut rhs, par);
-        let step: Vec<f64> = (0..dim).map(|i| rhs[(i, 0)]).collect();
-        let slope: f64 = g.iter().zip(&step).map(|(a, b)| a * b).sum();
-        stats.seconds_factorization += clock.elapsed().as_secs_f64();
-        Ok((step, slope, used_exact))
-    }
-
-    /// Factorizes the Newton matrix at `x`, whose exact reduced Hessian is `exact`: that
-    /// Hessian plus the settings' shift, else with the smallest small shift that makes it definite
-    /// ([`Self::factorize_shifted`]), else 0.9·H + 0.1·H_psd, else H_psd. True when the
-    /// exact Hessian was used; an error when even H_psd cannot be factorized.
-    fn factorize_newton_matrix(
-        &mut self,
-        model: &ShellModel,
-        x: &[Vector3<f64>],
-        theta2: &[f64],
-        exact: &[f64],
-        settings: MatrixSettings,
-        stats: &mut SolveStats,
-    ) -> Result<bool> {
-        let MatrixSettings { shift, par } = settings;
-        let clock = Instant::now();
-        let mut used_exact = self.factorize(exact, shift, par);
-        stats.exact_at_x = used_exact;
-        if !used_exact {
-            if let Some(tau) = self.factorize_shifted(exact, stats.shift_memory / 10.0, par) {
-                stats.shift_memory = tau;
-                stats.shifted_iterations += 1;
-                used_exact = true;
-            }
-        }
-        stats.seconds_factorization += clock.elapsed().as_secs_f64();
-        if used_exact {
-            return Ok(true);
-        }
-        stats.projected_iterations += 1;
-        // The projection pass is derivative work; keep the timings honest.
-        let clock = Instant::now();
-        let psd = model.assemble_hessian(&self.pattern, x, theta2, |h| project_psd(&h));
-        stats.seconds_derivatives += clock.elapsed().as_secs_f64();
-        let clock = Instant::now();
-        let blended: Vec<f64> = exact
+/// The equilibrium a Newton run from `started` reached.
+fn equilibrium(run: NewtonRun<Vec<Vector3<f64>>>, started: Instant) -> Equilibrium {
+    Equilibrium {
+        positions: run.point,
+        iterations: run.iterations,
+        decrement: run.decrement,
+        energy: run.energy,
+        seconds: started.elapsed().as_secs_f64(),
+        converged: run.converged,
+        projected_iterations: run.projected_iterations,
+        shifted_iterations: run.shifted_iterations,
+        stable: run.exact_at_point,
+        seconds_derivatives: run.timings.derivatives,
+        seconds_factorization: run.timings.factorization,
+        seconds_line_search: run.timings.line_search,
+        history: run
+            .history
             .iter()
-            .zip(&psd)
-            .map(|(h, p)| 0.9 * h + 0.1 * p)
-            .collect();
-        if !self.factorize(&blended, shift, par) {
-            self.factorize_projected(&psd, shift, par)?;
-        }
-        stats.seconds_factorization += clock.elapsed().as_secs_f64();
-        Ok(false)
-    }
-
-    /// Backtracking (Armijo) line search on the energy from `x` (energy `energy`) along the
-    /// free-unknown `step` with directional derivative `slope` < 0: at most 60 halvings from
-    /// length 1. None when none decreases the energy enough.
-    fn line_search(
-        &self,
-        model: &ShellModel,
-        theta2: &[f64],
-        x: &[Vector3<f64>],
-        step: &[f64],
-        energy: f64,
-        slope: f64,
-    ) -> Option<AcceptedStep> {
-        let mut t = 1.0;
-        let mut trial = x.to_vec();
-        for _ in 0..60 {
-            for (i, r) in self.free.iter() {
-                trial[i / 3][i % 3] = x[i / 3][i % 3] + t * step[r];
-            }
-            let e = model.energy_unchecked(&trial, theta2);
-            if e.is_finite() && e <= energy + 1e-4 * t * slope {
-                return Some(AcceptedStep {
-                    positions: trial,
-                    energy: e,
-                    length: t,
-                });
-            }
-            t *= 0.5;
-        }
-        None
-    }
-
-    /// Factorizes the exact Hessian `values` plus the smallest shift τ = 10ᵏ·`from` (at least
-    /// 1e-9 of the largest diagonal entry, at most 1e-4 of it) that makes it positive
-    /// definite; the shift used, or `None` when even the largest fails (then the mode is
-    /// not merely soft and the projected Hessians take over).
-    fn factorize_shifted(&mut self, values: &[f64], from: f64, par: Par) -> Option<f64> {
-        let scale = self.pattern.largest_diagonal(values);
-        let mut tau = from.max(1e-9 * scale);
-        while tau <= 1e-4 * scale {
-            if self.factorize(values, tau, par) {
-                return Some(tau);
-            }
-            tau *= 10.0;
-        }
-        None
-    }
-
-    /// Factorizes the projected Hessian, raising the shift when it is only semi-definite.
-    fn factorize_projected(&mut self, psd: &[f64], shift: f64, par: Par) -> Result<()> {
-        let scale = self.pattern.largest_diagonal(psd).max(f64::MIN_POSITIVE);
-        let mut s = shift;
-        for _ in 0..12 {
-            if self.factorize(psd, s, par) {
-                return Ok(());
-            }
-            s = (s * 10.0).max(1e-12 * scale);
-        }
-        Err(Error::computation(
-            "simulate",
-            "the projected Hessian could not be factorized (degenerate plate?)",
-        ))
+            .map(|step| (step.decrement, step.length, step.exact))
+            .collect(),
+        gave_up: run.gave_up,
     }
 }
 
