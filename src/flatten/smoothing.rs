@@ -13,8 +13,8 @@
 //! adapted between iterations (and a growing diagonal shift once β = 1); steps are
 //! backtracked until the energy decreases (Armijo) and no face turns over. Translation and
 //! rotation are pinned (the loop is the shared driver [`crate::numerics::newton_minimize`]
-//! with its [`Regularization::Blend`]). With wD = 0 the same code finishes the anisotropic local/global (the
-//! distortion term is the energy local/global decreases).
+//! with its [`Regularization::Blend`]). With wD = 0 the same code finishes the anisotropic
+//! local/global (the distortion term is the energy local/global decreases).
 //!
 //! Cost per iteration, for speed: the sparsity pattern, symbolic Cholesky and factor buffers
 //! are built once per run; the assembly is one pass that computes the exact and projected

@@ -1,5 +1,6 @@
-//! Projected Newton over the free unknowns of an energy: one driver loop ([`newton_minimize`]) for
-//! every stage that minimizes one (flattening's smoothing, the simulation's equilibrium).
+//! Projected Newton over the free unknowns of an energy: one driver loop
+//! ([`newton_minimize`]) for every stage that minimizes one (flattening's smoothing, the
+//! simulation's equilibrium).
 //!
 //! Per iteration: gradient and exact Hessian from the [`NewtonEnergy`], a Newton matrix
 //! made definite by the run's [`Regularization`] and factorized into a [`NewtonMatrix`]
@@ -179,8 +180,9 @@ pub enum Regularization {
     Blend,
 }
 
-/// A caller's test of nearly converged points: [`newton_minimize`] stops (`gave_up`) after a full
-/// step from a decrement below `below_decrement` when `refuse` says so of the new point.
+/// A caller's test of nearly converged points: [`newton_minimize`] stops (`gave_up`) after
+/// a full step from a decrement below `below_decrement` when `refuse` says so of the new
+/// point.
 pub struct RefusalTest<'a, P> {
     /// Decrement below which full steps are offered to the test.
     pub below_decrement: f64,
@@ -292,8 +294,8 @@ pub struct NewtonStart<P> {
     pub started: Instant,
 }
 
-/// The problem of a [`newton_minimize`] run: the energy, its Hessians' pattern, and the Newton
-/// matrix buffers (left holding the last factorization).
+/// The problem of a [`newton_minimize`] run: the energy, its Hessians' pattern, and the
+/// Newton matrix buffers (left holding the last factorization).
 pub struct NewtonProblem<'a, E> {
     /// The energy.
     pub energy: &'a E,
