@@ -78,7 +78,7 @@ fn measure(dir: &Path, paths_name: &str, timing: bool) -> shrink_morph::Result<b
             &layer.paths,
             spacing_mm,
         )
-        .map_err(|m| shrink_morph::Error::computation("path quality", m))?;
+        .map_err(|e| shrink_morph::Error::computation("path quality", e.to_string()))?;
         // The same request the host's `toolpaths::generate` makes for this layer.
         let seconds = if timing {
             let field = layer_field(&theta1_vertex, &plate.theta2, k, layers);

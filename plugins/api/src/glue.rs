@@ -9,7 +9,7 @@ use std::sync::Once;
 
 use crate::{
     CurvesOutput, Ordering, OrderingFn, OrderingInput, OrderingOutput, OrderingRequest,
-    TrajectoryFn, TrajectoryInput, TrajectoryRequest, STATUS_ERROR, STATUS_OK,
+    PluginError, TrajectoryFn, TrajectoryInput, TrajectoryRequest, STATUS_ERROR, STATUS_OK,
 };
 
 thread_local! {
@@ -47,8 +47,8 @@ fn install_quiet_panic_hook() {
     });
 }
 
-/// Runs `body` with panics caught; a panic becomes `Err("panicked: …")`.
-fn run_guarded<T>(body: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+/// Runs `body` with panics caught; a panic becomes [`PluginError::Panicked`].
+fn run_guarded<T>(body: impl FnOnce() -> Result<T, PluginError>) -> Result<T, PluginError> {
     install_quiet_panic_hook();
     PLUGIN_CALL_DEPTH.with(|depth| depth.set(depth.get() + 1));
     let outcome = catch_unwind(AssertUnwindSafe(body));
@@ -59,20 +59,21 @@ fn run_guarded<T>(body: impl FnOnce() -> Result<T, String>) -> Result<T, String>
             let message = CAUGHT_PANIC
                 .with(|slot| slot.borrow_mut().take())
                 .unwrap_or_else(|| "unknown panic".to_string());
-            Err(format!("panicked: {message}"))
+            Err(PluginError::Panicked(message))
         }
     }
 }
 
-/// Writes `message` into `*error` as a string that [`free_error`] releases.
+/// Writes the message of `failure` (its `Display`, the ABI's error text) into `*error` as a
+/// string that [`free_error`] releases.
 ///
 /// # Safety
 /// `error` is null or valid for writing one pointer.
-unsafe fn set_error(error: *mut *mut c_char, message: &str) {
+unsafe fn set_error(error: *mut *mut c_char, failure: &PluginError) {
     if error.is_null() {
         return;
     }
-    let cleaned = message.replace('\0', " ");
+    let cleaned = failure.to_string().replace('\0', " ");
     let owned = CString::new(cleaned).unwrap_or_default();
     // SAFETY: checked non-null above; the caller guarantees it is writable.
     unsafe { *error = owned.into_raw() };
@@ -82,12 +83,14 @@ unsafe fn set_error(error: *mut *mut c_char, message: &str) {
 ///
 /// # Safety
 /// When `len > 0`, `ptr` points to `len` initialized values living during the call.
-unsafe fn slice_or_empty<'a, T>(ptr: *const T, len: usize) -> Result<&'a [T], String> {
+unsafe fn slice_or_empty<'a, T>(ptr: *const T, len: usize) -> Result<&'a [T], PluginError> {
     if len == 0 {
         return Ok(&[]);
     }
     if ptr.is_null() {
-        return Err("null array with a non-zero length in the input".to_string());
+        return Err(PluginError::InvalidRequest(
+            "null array with a non-zero length in the input".to_string(),
+        ));
     }
     // SAFETY: the caller guarantees `len` valid values at `ptr`.
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
@@ -97,14 +100,14 @@ unsafe fn slice_or_empty<'a, T>(ptr: *const T, len: usize) -> Result<&'a [T], St
 ///
 /// # Safety
 /// `options` is null or a NUL-terminated string living during the call.
-unsafe fn options_str<'a>(options: *const c_char) -> Result<&'a str, String> {
+unsafe fn options_str<'a>(options: *const c_char) -> Result<&'a str, PluginError> {
     if options.is_null() {
         return Ok("");
     }
     // SAFETY: the caller guarantees a NUL-terminated string.
-    unsafe { CStr::from_ptr(options) }
-        .to_str()
-        .map_err(|_| "the options string is not valid UTF-8".to_string())
+    unsafe { CStr::from_ptr(options) }.to_str().map_err(|_| {
+        PluginError::InvalidRequest("the options string is not valid UTF-8".to_string())
+    })
 }
 
 /// Moves a vector's content to the C side as a raw pointer to a boxed slice.
@@ -135,7 +138,9 @@ pub unsafe fn generate_via(
 ) -> i32 {
     let result = run_guarded(|| {
         if input.is_null() || output.is_null() {
-            return Err("null input or output pointer".to_string());
+            return Err(PluginError::InvalidRequest(
+                "null input or output pointer".to_string(),
+            ));
         }
         // SAFETY: non-null and valid per the ABI.
         let raw = unsafe { &*input };
@@ -160,7 +165,9 @@ pub unsafe fn generate_via(
             .iter()
             .find(|f| f.iter().any(|&v| v as usize >= n))
         {
-            return Err(format!("face {face:?} refers to a vertex beyond {n}"));
+            return Err(PluginError::InvalidRequest(format!(
+                "face {face:?} refers to a vertex beyond {n}"
+            )));
         }
         generate(&request)
     });
@@ -185,9 +192,9 @@ pub unsafe fn generate_via(
             unsafe { *output = filled };
             STATUS_OK
         }
-        Err(message) => {
+        Err(failure) => {
             // SAFETY: `error` is null or writable per the ABI.
-            unsafe { set_error(error, &message) };
+            unsafe { set_error(error, &failure) };
             STATUS_ERROR
         }
     }
@@ -205,7 +212,9 @@ pub unsafe fn order_via(
 ) -> i32 {
     let result = run_guarded(|| {
         if input.is_null() || output.is_null() {
-            return Err("null input or output pointer".to_string());
+            return Err(PluginError::InvalidRequest(
+                "null input or output pointer".to_string(),
+            ));
         }
         // SAFETY: non-null and valid per the ABI.
         let raw = unsafe { &*input };
@@ -227,16 +236,18 @@ pub unsafe fn order_via(
             && request.offsets.windows(2).all(|w| w[0] < w[1])
             && *request.offsets.last().unwrap_or(&0) == request.points.len();
         if !well_formed {
-            return Err("curve offsets are not increasing from 0 to the point count".to_string());
+            return Err(PluginError::InvalidRequest(
+                "curve offsets are not increasing from 0 to the point count".to_string(),
+            ));
         }
         let ordering: Ordering = order(&request)?;
         if ordering.order.len() != raw.curve_count || ordering.reversed.len() != raw.curve_count {
-            return Err(format!(
+            return Err(PluginError::Failed(format!(
                 "the plugin ordered {} curves (reversal flags for {}) instead of {}",
                 ordering.order.len(),
                 ordering.reversed.len(),
                 raw.curve_count
-            ));
+            )));
         }
         Ok(ordering)
     });
@@ -251,9 +262,9 @@ pub unsafe fn order_via(
             unsafe { *output = filled };
             STATUS_OK
         }
-        Err(message) => {
+        Err(failure) => {
             // SAFETY: `error` is null or writable per the ABI.
-            unsafe { set_error(error, &message) };
+            unsafe { set_error(error, &failure) };
             STATUS_ERROR
         }
     }

@@ -12,14 +12,16 @@
 //! functions (named in its descriptor), so host and plugin never mix allocators.
 //!
 //! For Rust plugins, [`trajectory_plugin!`] / [`ordering_plugin!`] turn a safe function into
-//! a descriptor (catching panics and turning them into error messages), and
+//! a descriptor (catching panics and turning them and [`PluginError`]s into error messages), and
 //! [`export_plugin!`] exports it under [`ENTRY_SYMBOL`] from a `cdylib`.
 
+mod error;
 pub mod glue;
 pub mod options;
 
 use std::ffi::c_char;
 
+pub use error::PluginError;
 pub use options::{OptionError, Options};
 
 /// Version of this ABI. A host refuses a plugin whose descriptor carries another value.
@@ -278,10 +280,10 @@ pub struct Ordering {
 }
 
 /// Safe signature of a Rust trajectory plugin.
-pub type TrajectoryFn = fn(&TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, String>;
+pub type TrajectoryFn = fn(&TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError>;
 
 /// Safe signature of a Rust ordering plugin.
-pub type OrderingFn = fn(&OrderingRequest<'_>) -> Result<Ordering, String>;
+pub type OrderingFn = fn(&OrderingRequest<'_>) -> Result<Ordering, PluginError>;
 
 /// Builds a static trajectory [`PluginDescriptor`] around a safe function and defines
 /// `pub fn descriptor() -> &'static PluginDescriptor` in the calling module.

@@ -16,12 +16,6 @@ impl fmt::Display for OptionError {
 
 impl std::error::Error for OptionError {}
 
-impl From<OptionError> for String {
-    fn from(e: OptionError) -> String {
-        e.0
-    }
-}
-
 /// Parsed `key=value` options, in the order given.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Options {

@@ -7,7 +7,7 @@
 //!
 //! Endpoint ids: endpoint `2c` is the first point of curve `c`, `2c + 1` its last point.
 
-use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest};
+use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest, PluginError};
 
 shrink_morph_plugin_api::ordering_plugin! {
     name: "greedy",
@@ -17,7 +17,7 @@ shrink_morph_plugin_api::ordering_plugin! {
 }
 
 /// Orders the curves of a request greedily (the plugin entry point).
-pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
+pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, PluginError> {
     Options::parse(request.options, &[])?;
     let endpoints = request_endpoints(request)?;
     Ok(greedy_ordering(&endpoints, request.start))
@@ -25,9 +25,11 @@ pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
 
 /// First and last point of every curve of `request`, checking that they and the start point
 /// are finite (a NaN would make every comparison meaningless).
-pub fn request_endpoints(request: &OrderingRequest<'_>) -> Result<Vec<[[f64; 2]; 2]>, String> {
+pub fn request_endpoints(request: &OrderingRequest<'_>) -> Result<Vec<[[f64; 2]; 2]>, PluginError> {
     if request.start.iter().any(|c| !c.is_finite()) {
-        return Err("the start point is not finite".to_string());
+        return Err(PluginError::InvalidRequest(
+            "the start point is not finite".to_string(),
+        ));
     }
     let endpoints: Vec<[[f64; 2]; 2]> = (0..request.curve_count())
         .map(|i| request.endpoints(i))
@@ -36,7 +38,9 @@ pub fn request_endpoints(request: &OrderingRequest<'_>) -> Result<Vec<[[f64; 2];
         .iter()
         .position(|e| e.iter().flatten().any(|c| !c.is_finite()))
     {
-        return Err(format!("curve {i} has a non-finite endpoint"));
+        return Err(PluginError::InvalidRequest(format!(
+            "curve {i} has a non-finite endpoint"
+        )));
     }
     Ok(endpoints)
 }
@@ -280,13 +284,19 @@ mod tests {
             options: "",
             seed: 0,
         };
-        assert!(order(&request).unwrap_err().contains("non-finite"));
+        assert!(order(&request)
+            .unwrap_err()
+            .to_string()
+            .contains("non-finite"));
         let points = [[0.0, 0.0], [1.0, 1.0]];
         let request = OrderingRequest {
             points: &points,
             options: "k=3",
             ..request
         };
-        assert!(order(&request).unwrap_err().contains("unknown option"));
+        assert!(order(&request)
+            .unwrap_err()
+            .to_string()
+            .contains("unknown option"));
     }
 }

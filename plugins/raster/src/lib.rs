@@ -10,7 +10,7 @@
 //! non-convex plates need no special case: each line is cut by every triangle it crosses and
 //! the touching pieces are merged.
 
-use shrink_morph_plugin_api::{Options, TrajectoryRequest};
+use shrink_morph_plugin_api::{Options, PluginError, TrajectoryRequest};
 
 shrink_morph_plugin_api::trajectory_plugin! {
     name: "raster",
@@ -24,14 +24,18 @@ pub const OPTION_KEYS: &[&str] = &["angle_deg", "offset_mm", "min_length_mm"];
 
 /// Generates the raster lines of one layer, each as a 2-point curve in the direction of the
 /// lines, sorted across the plate then along each line.
-pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, String> {
+pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError> {
     let options = Options::parse(request.options, OPTION_KEYS)?;
     let spacing_mm = request.spacing_mm;
     if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
-        return Err(format!("spacing {spacing_mm} mm is not a positive number"));
+        return Err(PluginError::InvalidRequest(format!(
+            "spacing {spacing_mm} mm is not a positive number"
+        )));
     }
     if request.vertices.iter().flatten().any(|c| !c.is_finite()) {
-        return Err("a plate vertex has a non-finite coordinate".to_string());
+        return Err(PluginError::InvalidRequest(
+            "a plate vertex has a non-finite coordinate".to_string(),
+        ));
     }
     let angle_rad = match options.f64("angle_deg")? {
         Some(deg) => deg.to_radians(),
@@ -48,10 +52,10 @@ pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, S
                 (lo.min(s), hi.max(s))
             });
     if (s_hi - s_lo) / spacing_mm > 1e7 {
-        return Err(format!(
+        return Err(PluginError::InvalidRequest(format!(
             "spacing {spacing_mm} mm is too small for a plate {:.1} mm across",
             s_hi - s_lo
-        ));
+        )));
     }
     let min_length_mm = options.f64("min_length_mm")?.unwrap_or(0.5 * spacing_mm);
     Ok(raster_lines(
@@ -66,9 +70,11 @@ pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, S
 
 /// Area-weighted mean of a line field given per vertex: averages e^{2iθ} (θ and θ + π are
 /// the same line) and halves the angle of the result. 0 when the field cancels out.
-pub fn mean_line_angle(request: &TrajectoryRequest<'_>) -> Result<f64, String> {
+pub fn mean_line_angle(request: &TrajectoryRequest<'_>) -> Result<f64, PluginError> {
     if request.field_angle_rad.iter().any(|a| !a.is_finite()) {
-        return Err("the direction field has a non-finite angle".to_string());
+        return Err(PluginError::InvalidRequest(
+            "the direction field has a non-finite angle".to_string(),
+        ));
     }
     let (mut sum_cos, mut sum_sin) = (0.0, 0.0);
     for face in request.faces {
@@ -314,7 +320,10 @@ mod tests {
             spacing_mm: 1e-9,
             ..request(&v, &f, &field, "")
         };
-        assert!(generate(&tiny).unwrap_err().contains("too small"));
+        assert!(generate(&tiny)
+            .unwrap_err()
+            .to_string()
+            .contains("too small"));
         let nan_field = vec![f64::NAN; v.len()];
         assert!(generate(&request(&v, &f, &nan_field, "")).is_err());
     }

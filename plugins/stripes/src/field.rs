@@ -6,6 +6,8 @@
 pub use shrink_morph_geometry::{interpolate_line_angle, layer_angle, line_angle_difference};
 use shrink_morph_geometry::{plate_face_areas, vertex_angles_from_faces};
 
+use crate::StripeError;
+
 /// Where the samples of an angle field live.
 #[derive(Debug, Clone, Copy)]
 pub enum AngleField<'a> {
@@ -53,16 +55,17 @@ pub fn vertex_angles_from_face_angles(
     vertices: &[[f64; 2]],
     faces: &[[usize; 3]],
     face_angles_rad: &[f64],
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, StripeError> {
     if face_angles_rad.len() != faces.len() {
-        return Err(format!(
-            "{} face angles given for {} faces",
-            face_angles_rad.len(),
-            faces.len()
-        ));
+        return Err(StripeError::WrongCount {
+            given: face_angles_rad.len(),
+            what: "face angles".to_string(),
+            expected: faces.len(),
+            per: "faces",
+        });
     }
     if face_angles_rad.iter().any(|theta| !theta.is_finite()) {
-        return Err("a face angle is not finite".into());
+        return Err(StripeError::NotFinite("face angle".to_string()));
     }
     let areas = plate_face_areas(vertices, faces);
     Ok(vertex_angles_from_faces(
@@ -79,7 +82,7 @@ pub fn vertex_angles(
     vertices: &[[f64; 2]],
     faces: &[[usize; 3]],
     field: AngleField<'_>,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, StripeError> {
     match field {
         AngleField::PerVertex(angles) => {
             check_per_vertex(angles, vertices.len(), "vertex angle")?;
@@ -95,15 +98,17 @@ pub fn vertex_angles(
 }
 
 /// An error unless `values` has one finite `what` per vertex.
-fn check_per_vertex(values: &[f64], vertex_count: usize, what: &str) -> Result<(), String> {
+fn check_per_vertex(values: &[f64], vertex_count: usize, what: &str) -> Result<(), StripeError> {
     if values.len() != vertex_count {
-        return Err(format!(
-            "{} {what}s given for {vertex_count} vertices",
-            values.len()
-        ));
+        return Err(StripeError::WrongCount {
+            given: values.len(),
+            what: format!("{what}s"),
+            expected: vertex_count,
+            per: "vertices",
+        });
     }
     if values.iter().any(|a| !a.is_finite()) {
-        return Err(format!("a {what} is not finite"));
+        return Err(StripeError::NotFinite(what.to_string()));
     }
     Ok(())
 }

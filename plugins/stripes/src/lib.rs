@@ -26,6 +26,7 @@
 //! This crate is plain Rust: the plugin ABI wrapper calls [`StripeSolver`] or
 //! [`stripe_curves`]; [`layer_quality`] measures a layer's curves, [`layer_svg`] draws one.
 
+mod error;
 pub mod field;
 mod isolines;
 mod mesh;
@@ -38,6 +39,7 @@ pub mod synthetic;
 
 use std::time::Instant;
 
+pub use error::StripeError;
 pub use field::{layer_angle, line_angle_difference, vertex_angles_from_face_angles, AngleField};
 pub use isolines::{polyline_length, simplify_polyline};
 pub use quality::{layer_quality, Quality};
@@ -169,7 +171,7 @@ impl StripeSolver {
         spacing_mm: f64,
         refinement_fields: &[AngleField<'_>],
         options: StripeOptions,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, StripeError> {
         let start = Instant::now();
         validate_plate(vertices, faces)?;
         check_options(spacing_mm, &options)?;
@@ -206,14 +208,13 @@ impl StripeSolver {
 
     /// Starts the next layer from `solution` (a previous [`StripeResult::solution`] of this
     /// solver), or from scratch with `None`.
-    pub fn set_warm_start(&mut self, solution: Option<Vec<f64>>) -> Result<(), String> {
+    pub fn set_warm_start(&mut self, solution: Option<Vec<f64>>) -> Result<(), StripeError> {
         if let Some(s) = &solution {
             if s.len() != 2 * self.mesh.positions.len() || s.iter().any(|v| !v.is_finite()) {
-                return Err(format!(
-                    "warm start has {} values, the refined plate needs {} finite ones",
-                    s.len(),
-                    2 * self.mesh.positions.len()
-                ));
+                return Err(StripeError::WarmStartMismatch {
+                    given: s.len(),
+                    needed: 2 * self.mesh.positions.len(),
+                });
             }
         }
         self.previous = solution;
@@ -222,7 +223,7 @@ impl StripeSolver {
 
     /// Curves for one layer's `field`, warm-started from the previous layer solved by this
     /// solver (if any).
-    pub fn solve_layer(&mut self, field: AngleField<'_>) -> Result<StripeResult, String> {
+    pub fn solve_layer(&mut self, field: AngleField<'_>) -> Result<StripeResult, StripeError> {
         let solve_start = Instant::now();
         let input_angles = field::vertex_angles(&self.input_positions, &self.input_faces, field)?;
         let angles = self.refined_angles(&input_angles);
@@ -308,11 +309,9 @@ impl StripeSolver {
     }
 }
 
-fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String> {
+fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), StripeError> {
     if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
-        return Err(format!(
-            "stripe spacing must be positive, got {spacing_mm} mm"
-        ));
+        return Err(StripeError::SolverSpacing(spacing_mm));
     }
     let positive = [
         ("max_edge_spacings", options.max_edge_spacings),
@@ -322,20 +321,18 @@ fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String>
     ];
     for (name, value) in positive {
         if !(value.is_finite() && value > 0.0) {
-            return Err(format!(
-                "stripe option {name} must be positive, got {value}"
-            ));
+            return Err(StripeError::OptionNotPositive { name, value });
         }
     }
     if options.min_edge_spacings > options.max_edge_spacings {
-        return Err("stripe option min_edge_spacings exceeds max_edge_spacings".into());
+        return Err(StripeError::EdgeSpacingsCrossed);
     }
     if !(options.tolerance >= 0.0
         && options.simplify_tolerance_mm >= 0.0
         && options.fork_trim_spacings >= 0.0
         && options.min_curve_spacings >= 0.0)
     {
-        return Err("stripe tolerances must be non-negative".into());
+        return Err(StripeError::NegativeTolerance);
     }
     Ok(())
 }
@@ -344,7 +341,7 @@ fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), String>
 /// `warm_start` from the previous layer is used when it fits the refined plate (same plate,
 /// same refinement), otherwise ignored (`stats.warm_started` tells). For many layers of one
 /// plate prefer [`stripe_layers`] or a [`StripeSolver`], which refine and analyse once.
-pub fn stripe_curves(request: &StripeRequest<'_>) -> Result<StripeResult, String> {
+pub fn stripe_curves(request: &StripeRequest<'_>) -> Result<StripeResult, StripeError> {
     let mut solver = StripeSolver::new(
         request.vertices,
         request.faces,
@@ -367,7 +364,7 @@ pub fn stripe_layers(
     layer_fields: &[AngleField<'_>],
     spacing_mm: f64,
     options: StripeOptions,
-) -> Result<Vec<StripeResult>, String> {
+) -> Result<Vec<StripeResult>, StripeError> {
     let mut solver = StripeSolver::new(vertices, faces, spacing_mm, layer_fields, options)?;
     layer_fields
         .iter()

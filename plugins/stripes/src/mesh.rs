@@ -8,6 +8,8 @@ use shrink_morph_geometry::{
     plate_face_areas, triangle_area, EdgeTable, TopologyError,
 };
 
+use crate::StripeError;
+
 /// A triangulated flat plate with edge connectivity.
 #[derive(Debug, Clone)]
 pub(crate) struct PlateMesh {
@@ -29,30 +31,32 @@ fn edge_length(positions: &[[f64; 2]], [a, b]: [usize; 2]) -> f64 {
 }
 
 /// Checks indices, finiteness and degeneracy of a plate given by the caller.
-pub(crate) fn validate_plate(vertices: &[[f64; 2]], faces: &[[usize; 3]]) -> Result<(), String> {
+pub(crate) fn validate_plate(
+    vertices: &[[f64; 2]],
+    faces: &[[usize; 3]],
+) -> Result<(), StripeError> {
     if vertices.is_empty() || faces.is_empty() {
-        return Err("the plate has no vertices or no faces".into());
+        return Err(StripeError::EmptyPlate);
     }
     if let Some(v) = vertices
         .iter()
         .position(|p| !p[0].is_finite() || !p[1].is_finite())
     {
-        return Err(format!("plate vertex {} is not finite", v + 1));
+        return Err(StripeError::VertexNotFinite(v + 1));
     }
     for (f, face) in faces.iter().enumerate() {
         if face.iter().any(|&v| v >= vertices.len()) {
-            return Err(format!(
-                "plate face {} refers to a vertex beyond the {} given",
-                f + 1,
-                vertices.len()
-            ));
+            return Err(StripeError::VertexOutOfRange {
+                face: f + 1,
+                vertex_count: vertices.len(),
+            });
         }
         if face[0] == face[1] || face[1] == face[2] || face[0] == face[2] {
-            return Err(format!("plate face {} repeats a vertex", f + 1));
+            return Err(StripeError::RepeatedVertex(f + 1));
         }
         let area = triangle_area(vertices[face[0]], vertices[face[1]], vertices[face[2]]);
         if area.is_nan() || area <= 0.0 {
-            return Err(format!("plate face {} has zero area", f + 1));
+            return Err(StripeError::ZeroArea(f + 1));
         }
     }
     Ok(())
@@ -60,14 +64,12 @@ pub(crate) fn validate_plate(vertices: &[[f64; 2]], faces: &[[usize; 3]]) -> Res
 
 impl PlateMesh {
     /// Builds the edge table; fails when an edge is shared by more than two faces.
-    pub fn new(positions: Vec<[f64; 2]>, faces: Vec<[usize; 3]>) -> Result<Self, String> {
+    pub fn new(positions: Vec<[f64; 2]>, faces: Vec<[usize; 3]>) -> Result<Self, StripeError> {
         let table = EdgeTable::build(&faces).map_err(|e| match e {
-            TopologyError::NonManifoldEdge { a, b } => format!(
-                "plate edge between vertices {} and {} is shared by more than two faces",
-                a + 1,
-                b + 1
-            ),
-            other => other.to_string(),
+            TopologyError::NonManifoldEdge { a, b } => {
+                StripeError::NonManifoldEdge { a: a + 1, b: b + 1 }
+            }
+            other => StripeError::Topology(other),
         })?;
         Ok(PlateMesh {
             positions,
@@ -146,7 +148,7 @@ pub(crate) fn refine(
     mut mesh: PlateMesh,
     mut fields: Vec<Vec<f64>>,
     criteria: RefineCriteria,
-) -> Result<(PlateMesh, Vec<[usize; 2]>), String> {
+) -> Result<(PlateMesh, Vec<[usize; 2]>), StripeError> {
     let mut parents = Vec::new();
     // Each pass at least halves every marked edge; 40 passes is far beyond any real need
     // and only guards against a pathological loop.
@@ -186,7 +188,7 @@ pub(crate) fn refine(
         }
         mesh = PlateMesh::new(positions, faces)?;
     }
-    Err("plate refinement did not terminate".into())
+    Err(StripeError::RefinementDidNotTerminate)
 }
 
 /// Appends the triangles of `face` after splitting the edges that have a midpoint

@@ -5,7 +5,7 @@
 //! (refine where the field turns more than this across an edge, default 3).
 
 use crate::{stripe_curves, AngleField, StripeOptions, StripeRequest};
-use shrink_morph_plugin_api::{Options, TrajectoryRequest};
+use shrink_morph_plugin_api::{Options, PluginError, TrajectoryRequest};
 
 shrink_morph_plugin_api::trajectory_plugin! {
     name: "stripes",
@@ -18,7 +18,7 @@ shrink_morph_plugin_api::trajectory_plugin! {
 pub const OPTION_KEYS: &[&str] = &["max_edge_spacings", "max_turn_deg"];
 
 /// Generates one layer's curves.
-pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, String> {
+pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError> {
     let options = Options::parse(request.options, OPTION_KEYS)?;
     let mut stripe_options = StripeOptions::default();
     if let Some(v) = options.f64("max_edge_spacings")? {

@@ -24,6 +24,7 @@ use crate::field::{line_angle_difference, vertex_angles, AngleField};
 use crate::isolines::point_segment_distance;
 use crate::mesh::{validate_plate, PlateMesh};
 use crate::spatial::{segment_box, BucketGrid};
+use crate::StripeError;
 
 /// Alignment samples are this far apart along a segment.
 pub const ALIGNMENT_STEP_MM: f64 = 0.1;
@@ -104,7 +105,7 @@ struct PlateIndex<'a> {
 }
 
 impl<'a> PlateIndex<'a> {
-    fn new(vertices: &'a [[f64; 2]], faces: &'a [[usize; 3]]) -> Result<Self, String> {
+    fn new(vertices: &'a [[f64; 2]], faces: &'a [[usize; 3]]) -> Result<Self, StripeError> {
         let mesh = PlateMesh::new(vertices.to_vec(), faces.to_vec())?;
         let boxes: Vec<[f64; 4]> = faces
             .iter()
@@ -190,35 +191,15 @@ pub fn layer_quality(
     field: AngleField<'_>,
     curves: &[Vec<[f64; 2]>],
     spacing_mm: f64,
-) -> Result<Quality, String> {
+) -> Result<Quality, StripeError> {
     validate_plate(vertices, faces)?;
     if !(spacing_mm.is_finite() && spacing_mm > 0.0) {
-        return Err(format!("spacing must be positive, got {spacing_mm}"));
+        return Err(StripeError::QualitySpacing(spacing_mm));
     }
     let vertex_field = vertex_angles(vertices, faces, field)?;
     let plate = PlateIndex::new(vertices, faces)?;
     let field_at = |face: usize, bary: [f64; 3]| field.at(faces, &vertex_field, face, bary);
-
-    let mut segments = Vec::new();
-    let mut curve_lengths = Vec::with_capacity(curves.len());
-    for (curve, points) in curves.iter().enumerate() {
-        let mut arc = 0.0;
-        for w in points.windows(2) {
-            let length = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-            segments.push(CurveSegment {
-                a: w[0],
-                b: w[1],
-                curve,
-                arc_start_mm: arc,
-                arc_end_mm: arc + length,
-            });
-            arc += length;
-        }
-        curve_lengths.push(arc);
-    }
-    let total_length_mm: f64 = curve_lengths.iter().sum();
-    let boxes: Vec<[f64; 4]> = segments.iter().map(|s| segment_box(s.a, s.b)).collect();
-    let curve_grid = BucketGrid::new(&boxes, spacing_mm);
+    let layer = LayerCurves::new(curves, spacing_mm);
 
     let points_outside = curves
         .par_iter()
@@ -228,16 +209,91 @@ pub fn layer_quality(
                 .count()
         })
         .sum();
+    let (alignment_mean_deg, alignment_p95_deg) = alignment(&plate, &layer.segments, &field_at);
+    let spacing = spacing_classes(&plate, &layer, spacing_mm);
+    let spacing_samples = spacing.len();
+    let fraction = |class: SpacingClass| {
+        if spacing_samples == 0 {
+            0.0
+        } else {
+            spacing.iter().filter(|&&c| c == class).count() as f64 / spacing_samples as f64
+        }
+    };
+    let (coverage_samples, covered) = coverage(&plate, &layer);
 
-    // Alignment: (angle, weight) samples.
-    let mut alignment: Vec<(f64, f64)> = segments
+    Ok(Quality {
+        alignment_mean_deg,
+        alignment_p95_deg,
+        spacing_samples,
+        spacing_in_range_fraction: fraction(SpacingClass::InRange),
+        overlap_fraction: fraction(SpacingClass::Overlap),
+        coverage_samples,
+        coverage_fraction: if coverage_samples == 0 {
+            0.0
+        } else {
+            covered as f64 / coverage_samples as f64
+        },
+        points_outside,
+        curve_count: curves.len(),
+        total_length_mm: layer.curve_lengths.iter().sum(),
+    })
+}
+
+/// A layer's curves cut into segments, with their lengths and a grid for proximity queries.
+struct LayerCurves<'a> {
+    curves: &'a [Vec<[f64; 2]>],
+    segments: Vec<CurveSegment>,
+    /// Arc length of each curve, mm.
+    curve_lengths: Vec<f64>,
+    /// The segments' bounding boxes, bucketed by the spacing.
+    grid: BucketGrid,
+}
+
+impl<'a> LayerCurves<'a> {
+    fn new(curves: &'a [Vec<[f64; 2]>], spacing_mm: f64) -> Self {
+        let mut segments = Vec::new();
+        let mut curve_lengths = Vec::with_capacity(curves.len());
+        for (curve, points) in curves.iter().enumerate() {
+            let mut arc = 0.0;
+            for w in points.windows(2) {
+                let length = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+                segments.push(CurveSegment {
+                    a: w[0],
+                    b: w[1],
+                    curve,
+                    arc_start_mm: arc,
+                    arc_end_mm: arc + length,
+                });
+                arc += length;
+            }
+            curve_lengths.push(arc);
+        }
+        let boxes: Vec<[f64; 4]> = segments.iter().map(|s| segment_box(s.a, s.b)).collect();
+        let grid = BucketGrid::new(&boxes, spacing_mm);
+        LayerCurves {
+            curves,
+            segments,
+            curve_lengths,
+            grid,
+        }
+    }
+}
+
+/// Length-weighted mean and 95th percentile (degrees) of the angle between the segments
+/// and the field (`field_at(face, barycentric)`), sampled every [`ALIGNMENT_STEP_MM`].
+fn alignment(
+    plate: &PlateIndex<'_>,
+    segments: &[CurveSegment],
+    field_at: &(impl Fn(usize, [f64; 3]) -> f64 + Sync),
+) -> (f64, f64) {
+    // (angle, weight) samples.
+    let mut samples: Vec<(f64, f64)> = segments
         .par_iter()
         .flat_map_iter(|s| {
             let (dx, dy) = (s.b[0] - s.a[0], s.b[1] - s.a[1]);
             let length = dx.hypot(dy);
             let pieces = (length / ALIGNMENT_STEP_MM).ceil().max(1.0) as usize;
             let direction = dy.atan2(dx);
-            let plate = &plate;
             (0..pieces).filter_map(move |i| {
                 if length == 0.0 {
                     return None;
@@ -250,89 +306,121 @@ pub fn layer_quality(
             })
         })
         .collect();
-    let weight_total: f64 = alignment.iter().map(|a| a.1).sum();
-    let alignment_mean_deg = if weight_total > 0.0 {
-        alignment.iter().map(|(a, w)| a * w).sum::<f64>() / weight_total
+    let weight_total: f64 = samples.iter().map(|a| a.1).sum();
+    let mean_deg = if weight_total > 0.0 {
+        samples.iter().map(|(a, w)| a * w).sum::<f64>() / weight_total
     } else {
         0.0
     };
-    alignment.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    samples.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let mut accumulated = 0.0;
-    let mut alignment_p95_deg = alignment.last().map_or(0.0, |a| a.0);
-    for (angle, w) in &alignment {
+    let mut p95_deg = samples.last().map_or(0.0, |a| a.0);
+    for (angle, w) in &samples {
         accumulated += w;
         if accumulated >= 0.95 * weight_total {
-            alignment_p95_deg = *angle;
+            p95_deg = *angle;
             break;
         }
     }
+    (mean_deg, p95_deg)
+}
 
-    // Spacing: nearest neighbour class per sample (0 overlap, 1 short, 2 in range, 3 far).
-    let search = 1.3 * spacing_mm * 1.001;
-    let same_curve_gap = SAME_CURVE_ARC_FACTOR * spacing_mm;
-    let spacing_classes: Vec<u8> = curves
+/// How far a spacing sample's nearest neighbouring curve is, in spacings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SpacingClass {
+    /// Closer than 0.5.
+    Overlap,
+    /// From 0.5 to 0.75.
+    Short,
+    /// From 0.75 to 1.3.
+    InRange,
+    /// Beyond 1.3 (or none found).
+    Far,
+}
+
+/// The class of every spacing sample (see the module docs) of the layer's curves.
+fn spacing_classes(
+    plate: &PlateIndex<'_>,
+    layer: &LayerCurves<'_>,
+    spacing_mm: f64,
+) -> Vec<SpacingClass> {
+    layer
+        .curves
         .par_iter()
         .enumerate()
         .flat_map_iter(|(curve, points)| {
             let closed = points.len() > 2 && points.first() == points.last();
-            let curve_length = curve_lengths[curve];
-            let samples = along_curve(points, SPACING_STEP_MM);
-            let (plate, segments, curve_grid) = (&plate, &segments, &curve_grid);
-            samples.into_iter().filter_map(move |(p, arc)| {
-                if plate.outline_distance(p, SPACING_BOUNDARY_MM) < SPACING_BOUNDARY_MM {
-                    return None;
-                }
-                let mut nearest = f64::INFINITY;
-                curve_grid.for_each_near(p, search, |i| {
-                    let s = &segments[i];
-                    if s.curve == curve {
-                        let mut gap = if arc < s.arc_start_mm {
-                            s.arc_start_mm - arc
-                        } else if arc > s.arc_end_mm {
-                            arc - s.arc_end_mm
-                        } else {
-                            0.0
-                        };
-                        if closed {
-                            gap = gap.min(curve_length - gap);
-                        }
-                        if gap <= same_curve_gap {
-                            return;
-                        }
+            along_curve(points, SPACING_STEP_MM)
+                .into_iter()
+                .filter_map(move |(p, arc)| {
+                    if plate.outline_distance(p, SPACING_BOUNDARY_MM) < SPACING_BOUNDARY_MM {
+                        return None;
                     }
-                    nearest = nearest.min(point_segment_distance(p, s.a, s.b));
-                });
-                let ratio = nearest / spacing_mm;
-                Some(if ratio < 0.5 {
-                    0
-                } else if ratio < 0.75 {
-                    1
-                } else if ratio <= 1.3 {
-                    2
-                } else {
-                    3
+                    let ratio =
+                        nearest_neighbour(layer, spacing_mm, curve, closed, p, arc) / spacing_mm;
+                    Some(if ratio < 0.5 {
+                        SpacingClass::Overlap
+                    } else if ratio < 0.75 {
+                        SpacingClass::Short
+                    } else if ratio <= 1.3 {
+                        SpacingClass::InRange
+                    } else {
+                        SpacingClass::Far
+                    })
                 })
-            })
         })
-        .collect();
-    let spacing_samples = spacing_classes.len();
-    let fraction = |class: u8| {
-        if spacing_samples == 0 {
-            0.0
-        } else {
-            spacing_classes.iter().filter(|&&c| c == class).count() as f64 / spacing_samples as f64
-        }
-    };
+        .collect()
+}
 
-    // Coverage lattice.
+/// Distance from `p`, at arc length `arc` on `curve` (`closed` when it is a loop), to the
+/// nearest segment of another curve or of the same curve more than
+/// [`SAME_CURVE_ARC_FACTOR`] spacings away along it; infinite when none is within
+/// 1.3 spacings.
+fn nearest_neighbour(
+    layer: &LayerCurves<'_>,
+    spacing_mm: f64,
+    curve: usize,
+    closed: bool,
+    p: [f64; 2],
+    arc: f64,
+) -> f64 {
+    let search = 1.3 * spacing_mm * 1.001;
+    let same_curve_gap = SAME_CURVE_ARC_FACTOR * spacing_mm;
+    let curve_length = layer.curve_lengths[curve];
+    let mut nearest = f64::INFINITY;
+    layer.grid.for_each_near(p, search, |i| {
+        let s = &layer.segments[i];
+        if s.curve == curve {
+            let mut gap = if arc < s.arc_start_mm {
+                s.arc_start_mm - arc
+            } else if arc > s.arc_end_mm {
+                arc - s.arc_end_mm
+            } else {
+                0.0
+            };
+            if closed {
+                gap = gap.min(curve_length - gap);
+            }
+            if gap <= same_curve_gap {
+                return;
+            }
+        }
+        nearest = nearest.min(point_segment_distance(p, s.a, s.b));
+    });
+    nearest
+}
+
+/// Coverage lattice points inside the plate (see the module docs) and how many of them a
+/// curve passes within [`COVERAGE_RADIUS_MM`] of.
+fn coverage(plate: &PlateIndex<'_>, layer: &LayerCurves<'_>) -> (usize, usize) {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in vertices {
+    for p in plate.vertices {
         lo = [lo[0].min(p[0]), lo[1].min(p[1])];
         hi = [hi[0].max(p[0]), hi[1].max(p[1])];
     }
     let columns = ((hi[0] - lo[0]) / COVERAGE_STEP_MM).floor() as usize + 1;
     let rows = ((hi[1] - lo[1]) / COVERAGE_STEP_MM).floor() as usize + 1;
-    let (coverage_samples, covered) = (0..rows)
+    (0..rows)
         .into_par_iter()
         .map(|r| {
             let mut counted = (0usize, 0usize);
@@ -348,9 +436,9 @@ pub fn layer_quality(
                 }
                 counted.0 += 1;
                 let mut hit = false;
-                curve_grid.for_each_near(p, COVERAGE_RADIUS_MM, |i| {
+                layer.grid.for_each_near(p, COVERAGE_RADIUS_MM, |i| {
                     if !hit {
-                        let s = &segments[i];
+                        let s = &layer.segments[i];
                         hit = point_segment_distance(p, s.a, s.b) <= COVERAGE_RADIUS_MM;
                     }
                 });
@@ -358,24 +446,7 @@ pub fn layer_quality(
             }
             counted
         })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-
-    Ok(Quality {
-        alignment_mean_deg,
-        alignment_p95_deg,
-        spacing_samples,
-        spacing_in_range_fraction: fraction(2),
-        overlap_fraction: fraction(0),
-        coverage_samples,
-        coverage_fraction: if coverage_samples == 0 {
-            0.0
-        } else {
-            covered as f64 / coverage_samples as f64
-        },
-        points_outside,
-        curve_count: curves.len(),
-        total_length_mm,
-    })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// Points every `step_mm` of arc length along a polyline (from half a step in), with their

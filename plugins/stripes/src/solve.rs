@@ -17,6 +17,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::field::line_angle_difference;
 use crate::mesh::PlateMesh;
+use crate::StripeError;
 
 /// The 1-form per edge: the phase increment `omega_rad` from lo to hi in lo's frame, and
 /// whether hi's frame is reversed (`sign = −1`).
@@ -91,7 +92,7 @@ pub(crate) struct EigenSolution {
 
 impl StripeSystem {
     /// Sets up the sparsity pattern and symbolic factorization for `mesh`.
-    pub fn new(mesh: &PlateMesh) -> Result<Self, String> {
+    pub fn new(mesh: &PlateMesh) -> Result<Self, StripeError> {
         let n = mesh.positions.len();
         let mut upper_neighbors: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
         for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
@@ -119,7 +120,7 @@ impl StripeSystem {
         let pattern =
             SymbolicSparseColMat::new_checked(2 * n, 2 * n, col_ptr.clone(), None, row_idx.clone());
         let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower)
-            .map_err(|e| format!("symbolic Cholesky of the stripe system failed: {e:?}"))?;
+            .map_err(|e| StripeError::SymbolicFactorization(format!("{e:?}")))?;
         Ok(StripeSystem {
             vertex_count: n,
             col_ptr,
@@ -195,7 +196,7 @@ impl StripeSystem {
         weights: &[f64],
         initial: &[f64],
         limits: IterationLimits,
-    ) -> Result<EigenSolution, String> {
+    ) -> Result<EigenSolution, StripeError> {
         let n2 = 2 * self.vertex_count;
         let mut energy = self.energy_values(form, weights);
         self.add_diagonal(mesh, weights, &mut energy, 0.0);
@@ -226,12 +227,12 @@ impl StripeSystem {
         );
         let matrix = SparseColMatRef::new(pattern.as_ref(), &shifted);
         let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Lower)
-            .map_err(|e| format!("Cholesky of the stripe energy failed: {e:?}"))?;
+            .map_err(|e| StripeError::Factorization(format!("{e:?}")))?;
 
         let mut psi = initial.to_vec();
         let norm = self.mass_norm(&psi);
         if !(norm.is_finite() && norm > 0.0) {
-            return Err("the initial stripe solution is zero or not finite".into());
+            return Err(StripeError::ZeroInitialSolution);
         }
         psi.iter_mut().for_each(|v| *v /= norm);
         let mut product = vec![0.0; n2];
@@ -248,7 +249,7 @@ impl StripeSystem {
             llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut rhs, n2, 1));
             let norm = self.mass_norm(&rhs);
             if !(norm.is_finite() && norm > 0.0) {
-                return Err("inverse iteration of the stripe energy broke down".into());
+                return Err(StripeError::IterationBrokeDown);
             }
             rhs.iter_mut().for_each(|v| *v /= norm);
             psi = rhs;

@@ -229,7 +229,10 @@ fn bad_input_is_an_error() {
 
     let short = vec![0.0; 3];
     let bad = request(&plate.vertices, &plate.faces, AngleField::PerVertex(&short));
-    assert!(stripe_curves(&bad).unwrap_err().contains("vertex angles"));
+    assert!(stripe_curves(&bad)
+        .unwrap_err()
+        .to_string()
+        .contains("vertex angles"));
 
     let nan = vec![f64::NAN; plate.vertices.len()];
     let bad = request(&plate.vertices, &plate.faces, AngleField::PerVertex(&nan));

@@ -26,7 +26,7 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use shrink_morph_greedy::{dist, greedy_ordering, request_endpoints, travel_mm, EndpointGrid};
-use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest};
+use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest, PluginError};
 
 shrink_morph_plugin_api::ordering_plugin! {
     name: "2opt",
@@ -63,7 +63,7 @@ impl Default for Settings {
 }
 
 /// The plugin entry point: parses the options and runs [`improve`] on the greedy order.
-pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
+pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, PluginError> {
     let options = Options::parse(request.options, OPTION_KEYS)?;
     let mut settings = Settings {
         seed: request.seed,
@@ -77,7 +77,9 @@ pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
     }
     if let Some(k) = options.u64("neighbors")? {
         if !(1..=64).contains(&k) {
-            return Err(format!("option neighbors={k}: expected 1 to 64"));
+            return Err(PluginError::InvalidRequest(format!(
+                "option neighbors={k}: expected 1 to 64"
+            )));
         }
         settings.neighbors = k as usize;
     }

@@ -4,7 +4,7 @@
 //! the end), `short` (one curve missing), `error` (a plain error message) or `none` (identity
 //! order, correct).
 
-use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest};
+use shrink_morph_plugin_api::{Options, Ordering, OrderingRequest, PluginError};
 
 shrink_morph_plugin_api::ordering_plugin! {
     name: "faulty-order",
@@ -16,7 +16,7 @@ shrink_morph_plugin_api::ordering_plugin! {
 shrink_morph_plugin_api::export_plugin!(descriptor);
 
 /// Returns the fault the options ask for.
-pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
+pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, PluginError> {
     let options = Options::parse(request.options, &["fault"])?;
     let n = request.curve_count();
     let mut ordering = Ordering {
@@ -30,9 +30,13 @@ pub fn order(request: &OrderingRequest<'_>) -> Result<Ordering, String> {
         "short" if n >= 1 => {
             ordering.order.pop();
         }
-        "error" => return Err("asked to fail".to_string()),
+        "error" => return Err(PluginError::Failed("asked to fail".to_string())),
         "none" => {}
-        other => return Err(format!("unknown fault `{other}`")),
+        other => {
+            return Err(PluginError::InvalidRequest(format!(
+                "unknown fault `{other}`"
+            )))
+        }
     }
     Ok(ordering)
 }
