@@ -106,7 +106,7 @@ fn measure(dir: &Path) -> shrink_morph::Result<()> {
     let designed = designed_face_angles(&plate, layers);
     let traced = traced_angles(&plate, layers);
     let printed = printed_angles(&plate.vertices, &plate.faces, &paths)
-        .map_err(|m| shrink_morph::Error::computation("as-printed", m))?
+        .map_err(|e| shrink_morph::Error::computation("as-printed", e.to_string()))?
         .angles;
     println!("{}: {} faces", dir.display(), plate.faces.len());
     println!("layer  traced−designed mean/p95°  printed−traced mean/p95°");
@@ -129,7 +129,7 @@ fn measure(dir: &Path) -> shrink_morph::Result<()> {
         ("layer dev", &layer_part),
     ] {
         let mut model = ShellModel::of_plate(&plate, &material)
-            .map_err(|m| shrink_morph::Error::computation("simulate", m))?;
+            .map_err(|e| shrink_morph::Error::computation("simulate", e.to_string()))?;
         model.set_layer_angles(angles)?;
         let mut solver = EquilibriumSolver::new(&model)?;
         let zero = vec![0.0; model.vertex_count()];

@@ -64,7 +64,7 @@ fn designed(
     options: &AsPrintedOptions,
 ) -> shrink_morph::Result<(Distance, Vec<Vector3<f64>>)> {
     let mut model = ShellModel::of_plate(plate, material)
-        .map_err(|m| shrink_morph::Error::computation("simulate", m))?;
+        .map_err(|e| shrink_morph::Error::computation("simulate", e.to_string()))?;
     model.set_layer_angles(&designed_face_angles(plate, model.layer_count()))?;
     let mut solver = EquilibriumSolver::new(&model)?;
     let zero: Vec<f64> = vec![0.0; model.vertex_count()];

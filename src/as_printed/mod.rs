@@ -19,6 +19,7 @@ use crate::formats::{PathsFile, PlateFile};
 use crate::mesh::TriMesh;
 use crate::profiles::Material;
 use crate::simulate::{Equilibrium, EquilibriumSolver, NewtonOptions, ShellModel};
+use crate::toolpaths::printed::PrintedError;
 use crate::{Error, Result};
 use std::time::Instant;
 
@@ -78,25 +79,49 @@ pub struct Measured {
     pub filled_per_layer: Vec<usize>,
 }
 
+/// Why [`measure`] fails; the messages are about the paths file (callers name it).
+#[derive(Debug, thiserror::Error)]
+pub enum MeasureError {
+    /// The paths have another number of layers than the plate's material prints.
+    #[error("has {paths} layers, the plate's material {material}")]
+    LayerCount {
+        /// Layers in the paths.
+        paths: usize,
+        /// Layers of the material.
+        material: usize,
+    },
+    /// The printed directions cannot be measured (a layer misses the plate, …).
+    #[error(transparent)]
+    Printed(#[from] PrintedError),
+    /// The shell model refuses the measured directions.
+    #[error(transparent)]
+    Model(#[from] Error),
+}
+
+impl From<MeasureError> for String {
+    /// The message, for callers that wrap it into an [`Error`] with the file or stage.
+    fn from(e: MeasureError) -> String {
+        e.to_string()
+    }
+}
+
 /// Measures the printed directions of `paths` (one layer per layer of `model`) over `plate`
-/// and gives them to `model`, the plate's shell model. Errors, as messages about the paths: a
-/// layer count other than the model's, a layer that misses the plate.
+/// and gives them to `model`, the plate's shell model. Errors, about the paths: a layer count
+/// other than the model's, a layer that misses the plate.
 pub fn measure(
     mut model: ShellModel,
     plate: &PlateFile,
     paths: &PathsFile,
-) -> std::result::Result<Measured, String> {
+) -> std::result::Result<Measured, MeasureError> {
     let layers = model.layer_count();
     if paths.layers.len() != layers {
-        return Err(format!(
-            "has {} layers, the plate's material {layers}",
-            paths.layers.len()
-        ));
+        return Err(MeasureError::LayerCount {
+            paths: paths.layers.len(),
+            material: layers,
+        });
     }
     let measured = crate::toolpaths::printed::printed_angles(&plate.vertices, &plate.faces, paths)?;
-    model
-        .set_layer_angles(&measured.angles)
-        .map_err(|e| e.to_string())?;
+    model.set_layer_angles(&measured.angles)?;
     Ok(Measured {
         model,
         angles: measured.angles,
@@ -195,5 +220,6 @@ fn draws(
 
 /// The shell model of `plate` with `material` (the designed stack until layer angles are set).
 fn plate_model(plate: &PlateFile, material: &Material) -> Result<ShellModel> {
-    ShellModel::of_plate(plate, material).map_err(|m| Error::computation("as-printed", m))
+    ShellModel::of_plate(plate, material)
+        .map_err(|e| Error::computation("as-printed", e.to_string()))
 }

@@ -70,7 +70,9 @@ impl PlateFile {
     /// Reads and validates a plate file.
     pub fn read(path: &Path) -> Result<Self> {
         let plate: PlateFile = super::read_json(path)?;
-        plate.validate().map_err(|msg| Error::input(path, msg))?;
+        plate
+            .validate()
+            .map_err(|e| Error::input(path, e.to_string()))?;
         Ok(plate)
     }
 
@@ -81,66 +83,58 @@ impl PlateFile {
 
     /// Checks tag, version, sizes, indices, finiteness and that every face is a proper
     /// counter-clockwise triangle.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), PlateError> {
         if self.format != PLATE_FORMAT {
-            return Err(format!(
-                "`format` is \"{}\", expected \"{PLATE_FORMAT}\"",
-                self.format
-            ));
+            return Err(PlateError::Format(self.format.clone()));
         }
         if self.version != PLATE_VERSION {
-            return Err(format!(
-                "unsupported plate version {} (this program reads version {PLATE_VERSION})",
-                self.version
-            ));
+            return Err(PlateError::Version(self.version));
         }
         if self.vertices.is_empty() || self.faces.is_empty() {
-            return Err("the plate has no vertices or no faces".into());
+            return Err(PlateError::Empty);
         }
         if self.theta1.len() != self.faces.len() {
-            return Err(format!(
-                "`theta1` has {} values but there are {} faces (one per face expected)",
-                self.theta1.len(),
-                self.faces.len()
-            ));
+            return Err(PlateError::Theta1Count {
+                values: self.theta1.len(),
+                faces: self.faces.len(),
+            });
         }
         if self.theta2.len() != self.vertices.len() {
-            return Err(format!(
-                "`theta2` has {} values but there are {} vertices (one per vertex expected)",
-                self.theta2.len(),
-                self.vertices.len()
-            ));
+            return Err(PlateError::Theta2Count {
+                values: self.theta2.len(),
+                vertices: self.vertices.len(),
+            });
         }
         if let Some(i) = self
             .vertices
             .iter()
             .position(|p| !p.iter().all(|c| c.is_finite()))
         {
-            return Err(format!("vertex {i} has a non-finite coordinate"));
+            return Err(PlateError::NonFiniteVertex(i));
         }
         if let Some(i) = self.theta1.iter().position(|t| !t.is_finite()) {
-            return Err(format!("theta1 of face {i} is not finite"));
+            return Err(PlateError::NonFiniteTheta1(i));
         }
         if let Some(i) = self.theta2.iter().position(|t| !t.is_finite()) {
-            return Err(format!("theta2 of vertex {i} is not finite"));
+            return Err(PlateError::NonFiniteTheta2(i));
         }
         let n = self.vertices.len();
         let extent = self.extent_mm().max(f64::MIN_POSITIVE);
         for (fi, f) in self.faces.iter().enumerate() {
             if let Some(&bad) = f.iter().find(|&&v| v >= n) {
-                return Err(format!(
-                    "face {fi} refers to vertex {bad}, but there are only {n} vertices (0-based)"
-                ));
+                return Err(PlateError::VertexOutOfRange {
+                    face: fi,
+                    vertex: bad,
+                    vertex_count: n,
+                });
             }
             let [a, b, c] = f.map(|v| self.vertices[v]);
             let doubled_area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
             if doubled_area.abs() <= 1e-12 * extent * extent {
-                return Err(format!("face {fi} is degenerate (zero area)"));
+                return Err(PlateError::Degenerate(fi));
             }
             if doubled_area < 0.0 {
-                return Err(format!(
-                    "face {fi} is clockwise; plate faces must be counter-clockwise"
-                ));
+                return Err(PlateError::Clockwise(fi));
             }
         }
         Ok(())
@@ -160,6 +154,65 @@ impl PlateFile {
 }
 
 /// A unit square of two faces with the given θ1 (per face) and θ2 (per vertex), for tests.
+/// What [`PlateFile::validate`] finds wrong with a plate; vertex and face numbers are 0-based.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PlateError {
+    /// The `format` tag is `.0`, not [`PLATE_FORMAT`].
+    #[error("`format` is \"{0}\", expected \"{PLATE_FORMAT}\"")]
+    Format(String),
+    /// The file is of version `.0`, not [`PLATE_VERSION`].
+    #[error("unsupported plate version {0} (this program reads version {PLATE_VERSION})")]
+    Version(u32),
+    /// The plate has no vertices or no faces.
+    #[error("the plate has no vertices or no faces")]
+    Empty,
+    /// `theta1` does not have one value per face.
+    #[error("`theta1` has {values} values but there are {faces} faces (one per face expected)")]
+    Theta1Count {
+        /// Values in `theta1`.
+        values: usize,
+        /// Faces of the plate.
+        faces: usize,
+    },
+    /// `theta2` does not have one value per vertex.
+    #[error(
+        "`theta2` has {values} values but there are {vertices} vertices (one per vertex expected)"
+    )]
+    Theta2Count {
+        /// Values in `theta2`.
+        values: usize,
+        /// Vertices of the plate.
+        vertices: usize,
+    },
+    /// Vertex `.0` has a NaN or infinite coordinate.
+    #[error("vertex {0} has a non-finite coordinate")]
+    NonFiniteVertex(usize),
+    /// θ1 of face `.0` is NaN or infinite.
+    #[error("theta1 of face {0} is not finite")]
+    NonFiniteTheta1(usize),
+    /// θ2 of vertex `.0` is NaN or infinite.
+    #[error("theta2 of vertex {0} is not finite")]
+    NonFiniteTheta2(usize),
+    /// A face refers to a vertex the plate does not have.
+    #[error(
+        "face {face} refers to vertex {vertex}, but there are only {vertex_count} vertices (0-based)"
+    )]
+    VertexOutOfRange {
+        /// The face.
+        face: usize,
+        /// The vertex it names.
+        vertex: usize,
+        /// Vertices of the plate.
+        vertex_count: usize,
+    },
+    /// Face `.0` has (numerically) zero area.
+    #[error("face {0} is degenerate (zero area)")]
+    Degenerate(usize),
+    /// Face `.0` is clockwise.
+    #[error("face {0} is clockwise; plate faces must be counter-clockwise")]
+    Clockwise(usize),
+}
+
 #[cfg(test)]
 pub(crate) fn unit_square(theta1: [f64; 2], theta2: [f64; 4]) -> PlateFile {
     PlateFile::new(
@@ -192,22 +245,22 @@ mod tests {
     fn validation_names_each_problem() {
         let mut p = square();
         p.theta1.pop();
-        assert!(p.validate().unwrap_err().contains("theta1"));
+        assert!(p.validate().unwrap_err().to_string().contains("theta1"));
         let mut p = square();
         p.faces[1] = [0, 2, 9];
-        assert!(p.validate().unwrap_err().contains("vertex 9"));
+        assert!(p.validate().unwrap_err().to_string().contains("vertex 9"));
         let mut p = square();
         p.vertices[2][0] = f64::NAN;
-        assert!(p.validate().unwrap_err().contains("non-finite"));
+        assert!(p.validate().unwrap_err().to_string().contains("non-finite"));
         let mut p = square();
         p.faces[0] = [0, 2, 1];
-        assert!(p.validate().unwrap_err().contains("clockwise"));
+        assert!(p.validate().unwrap_err().to_string().contains("clockwise"));
         let mut p = square();
         p.vertices[2] = [0.5, 0.5];
         p.faces[0] = [0, 2, 2];
-        assert!(p.validate().unwrap_err().contains("degenerate"));
+        assert!(p.validate().unwrap_err().to_string().contains("degenerate"));
         let mut p = square();
         p.version = 7;
-        assert!(p.validate().unwrap_err().contains("version"));
+        assert!(p.validate().unwrap_err().to_string().contains("version"));
     }
 }

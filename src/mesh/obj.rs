@@ -29,6 +29,7 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
+use super::formats::MeshFormatError;
 use super::TriMesh;
 use crate::{Error, Result};
 
@@ -51,11 +52,11 @@ pub fn read_obj_with_info(path: &Path) -> Result<(TriMesh, ObjInfo)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     // Invalid UTF-8 (usually in comments) becomes U+FFFD; in a number it fails to parse.
     let text = String::from_utf8_lossy(&bytes);
-    parse_obj(&text).map_err(|message| Error::input(path, message))
+    parse_obj(&text).map_err(|e| Error::input(path, e.to_string()))
 }
 
 /// Parses OBJ text; errors are one-line messages without the file name.
-pub fn parse_obj(text: &str) -> std::result::Result<(TriMesh, ObjInfo), String> {
+pub fn parse_obj(text: &str) -> std::result::Result<(TriMesh, ObjInfo), MeshFormatError> {
     let (tagged, file_vertices) = geometry_lines_for_tobj(text)?;
     // `..Default::default()` keeps this compiling if another crate enables the tobj features
     // (`merging`, `reordering`) that add fields.
@@ -121,27 +122,27 @@ fn tokens(line: &str) -> (Option<&str>, Vec<&str>) {
 /// Keeps only the geometry for tobj: every `v` line as `v x y z <index> 0 0` (see the
 /// module docs) and every `f` line with position indices only. Returns the text and the
 /// number of vertices. Checks the vertex lines' shape on the way so errors name the line.
-fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), String> {
+fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), MeshFormatError> {
     let mut out = String::with_capacity(text.len() + text.len() / 4);
     let mut count = 0usize;
     for (line_no, line) in text.lines().enumerate() {
         let (keyword, values) = tokens(line);
         if keyword == Some("f") {
             if values.len() < 3 {
-                return Err(format!(
+                return Err(MeshFormatError::BadFace(format!(
                     "line {}: a face needs at least 3 vertices, found {}",
                     line_no + 1,
                     values.len()
-                ));
+                )));
             }
             out.push('f');
             for corner in values {
                 let position = corner.split('/').next().unwrap_or("");
                 if position.is_empty() {
-                    return Err(format!(
+                    return Err(MeshFormatError::BadFace(format!(
                         "line {}: face corner `{corner}` has no vertex index",
                         line_no + 1
-                    ));
+                    )));
                 }
                 out.push(' ');
                 out.push_str(position);
@@ -158,26 +159,29 @@ fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), S
             4 => {
                 // A homogeneous weight w ≠ 1 would rescale x, y, z; such files are not meshes
                 // in mm any more, and the weight slot is needed for the index tag.
-                let w: f64 = values[3]
-                    .parse()
-                    .map_err(|_| format!("line {line_no}: cannot read vertex weight `{}`", values[3]))?;
+                let w: f64 = values[3].parse().map_err(|_| {
+                    MeshFormatError::BadNumber(format!(
+                        "line {line_no}: cannot read vertex weight `{}`",
+                        values[3]
+                    ))
+                })?;
                 if w != 1.0 {
-                    return Err(format!(
+                    return Err(MeshFormatError::Unsupported(format!(
                         "line {line_no}: homogeneous vertex weight w = {w} is not supported (only w = 1)"
-                    ));
+                    )));
                 }
             }
             n => {
-                return Err(format!(
+                return Err(MeshFormatError::Malformed(format!(
                     "line {line_no}: a vertex needs 3 coordinates `v x y z` (optionally a colour r g b), found {n} values"
-                ))
+                )))
             }
         }
         for value in &values[..3] {
             if value.parse::<f64>().is_err() {
-                return Err(format!(
+                return Err(MeshFormatError::BadNumber(format!(
                     "line {line_no}: cannot read vertex coordinate `{value}`"
-                ));
+                )));
             }
         }
         let _ = writeln!(
@@ -190,27 +194,29 @@ fn geometry_lines_for_tobj(text: &str) -> std::result::Result<(String, usize), S
     Ok((out, count))
 }
 
-/// Turns a `tobj` error into a one-line message, locating the offending line when it can.
-fn describe_load_error(text: &str, vertex_count: usize, error: tobj::LoadError) -> String {
+/// Turns a `tobj` error into one of ours, locating the offending line when it can.
+fn describe_load_error(text: &str, vertex_count: usize, error: tobj::LoadError) -> MeshFormatError {
     if matches!(
         error,
         tobj::LoadError::FaceVertexOutOfBounds | tobj::LoadError::FaceParseError
     ) {
-        if let Some(message) = find_bad_face_index(text, vertex_count) {
-            return message;
+        if let Some(found) = find_bad_face_index(text, vertex_count) {
+            return found;
         }
     }
     match error {
-        tobj::LoadError::FaceVertexOutOfBounds => format!(
+        tobj::LoadError::FaceVertexOutOfBounds => MeshFormatError::BadFace(format!(
             "a face refers to a vertex that does not exist (the file defines {vertex_count} vertices)"
-        ),
-        tobj::LoadError::FaceParseError => "a face line could not be read".to_string(),
-        other => format!("cannot read OBJ: {other}"),
+        )),
+        tobj::LoadError::FaceParseError => {
+            MeshFormatError::Malformed("a face line could not be read".to_string())
+        }
+        other => MeshFormatError::Malformed(format!("cannot read OBJ: {other}")),
     }
 }
 
-/// First face corner whose vertex index is unreadable or out of range, as a message.
-fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
+/// The error of the first face corner whose vertex index is unreadable or out of range.
+fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<MeshFormatError> {
     let mut defined_so_far = 0usize;
     for (line_no, line) in text.lines().enumerate() {
         let line_no = line_no + 1;
@@ -221,14 +227,14 @@ fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
                 for value in values {
                     let index_text = value.split('/').next().unwrap_or("");
                     let Ok(index) = index_text.parse::<i64>() else {
-                        return Some(format!(
+                        return Some(MeshFormatError::BadNumber(format!(
                             "line {line_no}: cannot read face vertex index `{value}`"
-                        ));
+                        )));
                     };
                     if index == 0 {
-                        return Some(format!(
+                        return Some(MeshFormatError::BadFace(format!(
                             "line {line_no}: face vertex index 0 is invalid (OBJ indices start at 1)"
-                        ));
+                        )));
                     }
                     // Negative indices count back from the last vertex defined so far.
                     let resolved = if index < 0 {
@@ -237,9 +243,9 @@ fn find_bad_face_index(text: &str, vertex_count: usize) -> Option<String> {
                         index
                     };
                     if resolved < 1 || resolved > vertex_count as i64 {
-                        return Some(format!(
+                        return Some(MeshFormatError::BadFace(format!(
                             "line {line_no}: face refers to vertex {index}, but the file defines only {vertex_count} vertices"
-                        ));
+                        )));
                     }
                 }
             }
@@ -338,28 +344,38 @@ mod tests {
 
     #[test]
     fn bad_indices_name_the_line() {
-        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n")
+            .unwrap_err()
+            .to_string();
         assert_eq!(
             message,
             "line 4: face refers to vertex 7, but the file defines only 3 vertices"
         );
-        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+            .unwrap_err()
+            .to_string();
         assert!(
             message.starts_with("line 4: face vertex index 0 is invalid"),
             "{message}"
         );
-        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n")
+            .unwrap_err()
+            .to_string();
         assert!(
             message.contains("line 4") && message.contains("`x`"),
             "{message}"
         );
-        let message = parse_obj("v 0 0 0\nv 1 zero 0\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 zero 0\n").unwrap_err().to_string();
         assert_eq!(message, "line 2: cannot read vertex coordinate `zero`");
-        let message = parse_obj("v 0 0 0\nv 1 0 0\nf 1 2\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nf 1 2\n")
+            .unwrap_err()
+            .to_string();
         assert_eq!(message, "line 3: a face needs at least 3 vertices, found 2");
-        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 /3\n").unwrap_err();
+        let message = parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 /3\n")
+            .unwrap_err()
+            .to_string();
         assert_eq!(message, "line 4: face corner `/3` has no vertex index");
-        let message = parse_obj("v 0 0\n").unwrap_err();
+        let message = parse_obj("v 0 0\n").unwrap_err().to_string();
         assert!(
             message.starts_with("line 1: a vertex needs 3 coordinates"),
             "{message}"

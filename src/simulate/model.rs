@@ -8,8 +8,9 @@ use super::element::{
 };
 use super::laminate::Laminate;
 use super::pattern::MixedPattern;
+use crate::formats::plate::PlateError;
 use crate::formats::PlateFile;
-use crate::mesh::Topology;
+use crate::mesh::{Topology, TopologyError};
 use crate::numerics::{Storage, SymmetricPattern};
 use crate::profiles::Material;
 use crate::{Error, Result};
@@ -30,6 +31,67 @@ const FACES_PER_TASK: usize = 256;
 fn faces_per_accumulating_task(face_count: usize) -> usize {
     let tasks = 2 * rayon::current_num_threads().max(1);
     face_count.div_ceil(tasks).max(FACES_PER_TASK)
+}
+
+/// Why a plate and a material give no shell model; face and vertex numbers are 0-based.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The `plate.json` itself is invalid.
+    #[error(transparent)]
+    Plate(#[from] PlateError),
+    /// The plate's faces are not an oriented manifold.
+    #[error("{0}")]
+    Topology(TopologyError),
+    /// The plate has no faces.
+    #[error("the plate has no faces")]
+    NoFaces,
+    /// θ1 does not have one value per face.
+    #[error("{values} θ1 values for {faces} faces (one per face expected)")]
+    Theta1Count {
+        /// θ1 values given.
+        values: usize,
+        /// Faces of the plate.
+        faces: usize,
+    },
+    /// The topology given was built for other faces.
+    #[error("the topology does not belong to these faces")]
+    ForeignTopology,
+    /// Vertex `.0` has a NaN or infinite coordinate.
+    #[error("vertex {0} has a non-finite coordinate")]
+    NonFiniteVertex(usize),
+    /// A face refers to a vertex the plate does not have.
+    #[error("face {face} refers to vertex {vertex}, but there are only {vertex_count} vertices")]
+    VertexOutOfRange {
+        /// The face.
+        face: usize,
+        /// The vertex it names.
+        vertex: usize,
+        /// Vertices of the plate.
+        vertex_count: usize,
+    },
+    /// A material quantity (`name`: lambda1, lambda2, thickness, e1, e2) is not positive.
+    #[error("material {name} must be positive, got {value}")]
+    MaterialNotPositive {
+        /// Which quantity.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The material's Δλ is not finite or its Poisson ratio not within (-1, 1).
+    #[error("material delta_lambda must be finite and |nu| < 1")]
+    MaterialDeltaOrNu,
+    /// The material prints no layer.
+    #[error("material layers must be at least 1")]
+    MaterialLayers,
+    /// θ1 of face `.0` is NaN or infinite.
+    #[error("θ1 of face {0} is not finite")]
+    NonFiniteTheta1(usize),
+    /// Face `.0` has no positive area in the plate.
+    #[error("face {0} is degenerate or clockwise (plate faces must be counter-clockwise)")]
+    DegenerateOrClockwise(usize),
+    /// Face `.0` has no usable rest form.
+    #[error("face {0} is degenerate")]
+    Degenerate(usize),
 }
 
 /// The plate model: everything about the energy that does not depend on the 3D positions or
@@ -74,24 +136,28 @@ impl ShellModel {
         material: &Material,
     ) -> Result<Self> {
         Self::build(plate_positions, faces, topology, theta1_rad, material)
-            .map_err(|m| Error::computation("simulate", m))
+            .map_err(|e| Error::computation("simulate", e.to_string()))
     }
 
     /// Builds the model of a `plate.json` read from `path`; problems are input errors on
     /// that file (exit code 2).
     pub fn from_plate(plate: &PlateFile, material: &Material, path: &Path) -> Result<Self> {
-        Self::of_plate(plate, material).map_err(|m| Error::input(path, m))
+        Self::of_plate(plate, material).map_err(|e| Error::input(path, e.to_string()))
     }
 
     /// The model of a plate, or what is wrong with it.
-    pub fn of_plate(plate: &PlateFile, material: &Material) -> std::result::Result<Self, String> {
+    pub fn of_plate(
+        plate: &PlateFile,
+        material: &Material,
+    ) -> std::result::Result<Self, ModelError> {
         plate.validate()?;
         let positions: Vec<Vector2<f64>> = plate
             .vertices
             .iter()
             .map(|p| Vector2::new(p[0], p[1]))
             .collect();
-        let topology = Topology::build(positions.len(), &plate.faces).map_err(|e| e.to_string())?;
+        let topology =
+            Topology::build(positions.len(), &plate.faces).map_err(ModelError::Topology)?;
         Self::build(&positions, &plate.faces, &topology, &plate.theta1, material)
     }
 
@@ -101,34 +167,35 @@ impl ShellModel {
         topology: &Topology,
         theta1_rad: &[f64],
         material: &Material,
-    ) -> std::result::Result<Self, String> {
+    ) -> std::result::Result<Self, ModelError> {
         let n = plate_positions.len();
         if faces.is_empty() {
-            return Err("the plate has no faces".into());
+            return Err(ModelError::NoFaces);
         }
         if theta1_rad.len() != faces.len() {
-            return Err(format!(
-                "{} θ1 values for {} faces (one per face expected)",
-                theta1_rad.len(),
-                faces.len()
-            ));
+            return Err(ModelError::Theta1Count {
+                values: theta1_rad.len(),
+                faces: faces.len(),
+            });
         }
         if topology.face_neighbors.len() != faces.len() {
-            return Err("the topology does not belong to these faces".into());
+            return Err(ModelError::ForeignTopology);
         }
         if let Some(i) = plate_positions
             .iter()
             .position(|p| !(p.x.is_finite() && p.y.is_finite()))
         {
-            return Err(format!("vertex {i} has a non-finite coordinate"));
+            return Err(ModelError::NonFiniteVertex(i));
         }
         let (element_material, laminate) = material_models(material)?;
 
         for (fi, face) in faces.iter().enumerate() {
             if let Some(&v) = face.iter().find(|&&v| v >= n) {
-                return Err(format!(
-                    "face {fi} refers to vertex {v}, but there are only {n} vertices"
-                ));
+                return Err(ModelError::VertexOutOfRange {
+                    face: fi,
+                    vertex: v,
+                    vertex_count: n,
+                });
             }
         }
         let opposite: Vec<[Option<usize>; 3]> = (0..faces.len())
@@ -649,7 +716,7 @@ fn central_face(positions: &[Vector2<f64>], faces: &[[usize; 3]]) -> usize {
 /// Δλ, |ν| < 1 and at least one layer.
 fn material_models(
     material: &Material,
-) -> std::result::Result<(ElementMaterial, Laminate), String> {
+) -> std::result::Result<(ElementMaterial, Laminate), ModelError> {
     let shrink = &material.shrinkage;
     let stiff = &material.stiffness;
     let thickness_mm = material.simulation_thickness_mm();
@@ -661,10 +728,10 @@ fn material_models(
         ("e2", stiff.e2),
     ];
     if let Some((name, v)) = checks.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
-        return Err(format!("material {name} must be positive, got {v}"));
+        return Err(ModelError::MaterialNotPositive { name, value: *v });
     }
     if !(shrink.delta_lambda.is_finite() && stiff.nu.is_finite() && stiff.nu.abs() < 1.0) {
-        return Err("material delta_lambda must be finite and |nu| < 1".into());
+        return Err(ModelError::MaterialDeltaOrNu);
     }
 
     let g = (stiff.e1 * stiff.e2).sqrt();
@@ -695,7 +762,7 @@ fn material_models(
         norm,
     };
     if material.print.layers == 0 {
-        return Err("material layers must be at least 1".into());
+        return Err(ModelError::MaterialLayers);
     }
     Ok((element_material, laminate))
 }
@@ -708,24 +775,22 @@ fn rest_forms(
     opposite: &[[Option<usize>; 3]],
     theta1_rad: &[f64],
     element_material: &ElementMaterial,
-) -> std::result::Result<Vec<FaceRest>, String> {
+) -> std::result::Result<Vec<FaceRest>, ModelError> {
     let mut rest = Vec::with_capacity(faces.len());
     for (fi, face) in faces.iter().enumerate() {
         if !theta1_rad[fi].is_finite() {
-            return Err(format!("θ1 of face {fi} is not finite"));
+            return Err(ModelError::NonFiniteTheta1(fi));
         }
         let p = face.map(|v| [plate_positions[v].x, plate_positions[v].y]);
         let doubled_area =
             (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
         if doubled_area.is_nan() || doubled_area <= 0.0 {
-            return Err(format!(
-                "face {fi} is degenerate or clockwise (plate faces must be counter-clockwise)"
-            ));
+            return Err(ModelError::DegenerateOrClockwise(fi));
         }
         let opposite_plate = opposite[fi]
             .map(|o: Option<usize>| o.map(|v| [plate_positions[v].x, plate_positions[v].y]));
         let r = FaceRest::new(p, theta1_rad[fi], opposite_plate, element_material)
-            .ok_or_else(|| format!("face {fi} is degenerate"))?;
+            .ok_or(ModelError::Degenerate(fi))?;
         rest.push(r);
     }
     Ok(rest)

@@ -53,14 +53,22 @@ pub struct LayerTemplates {
     pub on_first_layer: bool,
 }
 
+/// A layer-change template uses a placeholder this program cannot fill.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TemplateError {
+    /// The template whose first line is `.0` cannot be filled. Displays as that line alone,
+    /// which is what the caller's warning quotes.
+    #[error("{0}")]
+    Unfillable(String),
+}
+
 /// Inserts each layer's filled templates after our `;LAYER:n` marker line (from layer 1 when
-/// `templates.on_first_layer` is false). `Err` holds the first line of a template that
-/// cannot be filled.
+/// `templates.on_first_layer` is false). Fails on the first template that cannot be filled.
 pub fn insert_layer_templates(
     body: &str,
     templates: &LayerTemplates,
     layer_z_mm: &[f64],
-) -> Result<String, String> {
+) -> Result<String, TemplateError> {
     let (on_first_layer, templates) = (templates.on_first_layer, &templates.texts);
     let total = layer_z_mm.len();
     let max_z = layer_z_mm.iter().copied().fold(0.0, f64::max);
@@ -75,7 +83,9 @@ pub fn insert_layer_templates(
         )
         .is_none()
         {
-            return Err(t.lines().next().unwrap_or("").to_string());
+            return Err(TemplateError::Unfillable(
+                t.lines().next().unwrap_or("").to_string(),
+            ));
         }
     }
     if templates.is_empty() {

@@ -8,6 +8,43 @@ use super::field::wrap_line_angle;
 use crate::formats::{PathLayer, PathsFile};
 use rayon::prelude::*;
 
+/// Why [`printed_angles`] cannot measure: a bad plate mesh or a layer it cannot measure.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PrintedError {
+    /// The plate has no faces.
+    #[error("printed angles: the plate has no faces")]
+    NoFaces,
+    /// A face uses a vertex the plate does not have.
+    #[error(
+        "printed angles: face {face} uses vertex {vertex}, out of range ({vertex_count} vertices)"
+    )]
+    VertexOutOfRange {
+        /// The face (0-based).
+        face: usize,
+        /// The vertex it names.
+        vertex: usize,
+        /// Vertices of the plate.
+        vertex_count: usize,
+    },
+    /// Plate vertex `.0` (0-based) has a NaN or infinite coordinate.
+    #[error("printed angles: vertex {0} is not finite")]
+    NonFiniteVertex(usize),
+    /// A path of layer `.0` (1-based) has a NaN or infinite coordinate.
+    #[error("printed angles: layer {0} has a non-finite point")]
+    NonFinitePoint(u32),
+    /// No segment of layer `layer` crosses the plate with a measurable direction.
+    #[error(
+        "printed angles: layer {layer} (z {z_mm} mm) has no printed segment inside the plate \
+         (or none with a measurable direction)"
+    )]
+    NothingInside {
+        /// The layer (1-based).
+        layer: u32,
+        /// Its height.
+        z_mm: f64,
+    },
+}
+
 /// Printed direction of every face and layer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrintedAngles {
@@ -23,13 +60,13 @@ pub struct PrintedAngles {
 
 /// Measures `paths` over the plate mesh (`vertices` in mm, counter-clockwise `faces`;
 /// clockwise ones are measured the same).
-/// Errors (a plain String, naming the problem): a layer with no segment at all inside the
-/// plate, no faces, an index out of range (and a non-finite coordinate).
+/// Errors: a layer with no segment at all inside the plate, no faces, an index out of range
+/// (and a non-finite coordinate).
 pub fn printed_angles(
     vertices: &[[f64; 2]],
     faces: &[[usize; 3]],
     paths: &PathsFile,
-) -> Result<PrintedAngles, String> {
+) -> Result<PrintedAngles, PrintedError> {
     let plate = Plate::new(vertices, faces)?;
     let grid = Grid::build(&plate);
     let centroids: Vec<[f64; 2]> = faces
@@ -44,7 +81,7 @@ pub fn printed_angles(
         .layers
         .par_iter()
         .map(|layer| measure_layer(&plate, &grid, &centroids, layer))
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, PrintedError>>()?;
     let mut angles = vec![Vec::with_capacity(layers.len()); faces.len()];
     let mut filled = Vec::with_capacity(layers.len());
     for (layer_angles, layer_filled) in layers {
@@ -88,23 +125,22 @@ struct Plate<'a> {
 impl<'a> Plate<'a> {
     /// Checks the mesh and finds each edge's neighbour. Errors: no faces, an index out of
     /// range, a non-finite vertex.
-    fn new(vertices: &'a [[f64; 2]], faces: &'a [[usize; 3]]) -> Result<Self, String> {
+    fn new(vertices: &'a [[f64; 2]], faces: &'a [[usize; 3]]) -> Result<Self, PrintedError> {
         if faces.is_empty() {
-            return Err("printed angles: the plate has no faces".into());
+            return Err(PrintedError::NoFaces);
         }
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         let mut keys = Vec::with_capacity(3 * faces.len());
         let mut edge_sum = 0.0;
         for (f, face) in faces.iter().enumerate() {
             for (c, &i) in face.iter().enumerate() {
-                let p = vertices.get(i).ok_or_else(|| {
-                    format!(
-                        "printed angles: face {f} uses vertex {i}, out of range ({} vertices)",
-                        vertices.len()
-                    )
+                let p = vertices.get(i).ok_or(PrintedError::VertexOutOfRange {
+                    face: f,
+                    vertex: i,
+                    vertex_count: vertices.len(),
                 })?;
                 if !p[0].is_finite() || !p[1].is_finite() {
-                    return Err(format!("printed angles: vertex {i} is not finite"));
+                    return Err(PrintedError::NonFiniteVertex(i));
                 }
                 lo = [lo[0].min(p[0]), lo[1].min(p[1])];
                 hi = [hi[0].max(p[0]), hi[1].max(p[1])];
@@ -391,17 +427,14 @@ fn measure_layer(
     grid: &Grid,
     centroids: &[[f64; 2]],
     layer: &PathLayer,
-) -> Result<(Vec<f64>, usize), String> {
+) -> Result<(Vec<f64>, usize), PrintedError> {
     let faces = plate.faces.len();
     // Σ ℓ·cos 2α, Σ ℓ·sin 2α and Σ ℓ per face.
     let mut sums = vec![[0.0f64; 3]; faces];
     let mut scratch = Scratch::new(grid, faces);
     for path in &layer.paths {
         if path.iter().flatten().any(|x| !x.is_finite()) {
-            return Err(format!(
-                "printed angles: layer {} has a non-finite point",
-                layer.index
-            ));
+            return Err(PrintedError::NonFinitePoint(layer.index));
         }
         for pair in path.windows(2) {
             let (p0, p1) = (pair[0], pair[1]);
@@ -432,11 +465,10 @@ fn measure_layer(
         .map(|f| (centroids[f], f))
         .collect();
     if points.is_empty() {
-        return Err(format!(
-            "printed angles: layer {} (z {} mm) has no printed segment inside the plate \
-             (or none with a measurable direction)",
-            layer.index, layer.z
-        ));
+        return Err(PrintedError::NothingInside {
+            layer: layer.index,
+            z_mm: layer.z,
+        });
     }
     let filled = faces - points.len();
     // Fully covered layers (the usual case) need no tree.
@@ -868,16 +900,22 @@ mod tests {
             vec![vec![[1.0, 1.0]]],
             Vec::new(),
         ] {
-            let e = printed_angles(&v, &f, &layers(vec![inside.clone(), bad])).unwrap_err();
+            let e = printed_angles(&v, &f, &layers(vec![inside.clone(), bad]))
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.contains("layer 2") && e.contains("no printed segment"),
                 "{e}"
             );
         }
         assert!(printed_angles(&v, &f, &layers(vec![inside.clone()])).is_ok());
-        let e = printed_angles(&v, &[], &layers(vec![inside.clone()])).unwrap_err();
+        let e = printed_angles(&v, &[], &layers(vec![inside.clone()]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no faces"), "{e}");
-        let e = printed_angles(&v, &[[0, 1, 99]], &layers(vec![inside])).unwrap_err();
+        let e = printed_angles(&v, &[[0, 1, 99]], &layers(vec![inside]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("99") && e.contains("out of range"), "{e}");
     }
 

@@ -11,6 +11,7 @@
 //!
 //! Errors are one line naming the format and the problem; [`read_mesh`] adds the file.
 
+mod error;
 mod off;
 mod ply;
 mod stl;
@@ -20,14 +21,13 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
+pub use error::MeshFormatError;
+
 use super::{obj, TriMesh};
 use crate::{Error, Result};
 
 /// Vertex positions in the file's numbering and triangles indexing them: what a reader gives.
 type Indexed = (Vec<Vector3<f64>>, Vec<[usize; 3]>);
-
-/// What [`read_mesh`] says when no reader recognises the content.
-const UNKNOWN_FORMAT: &str = "not a mesh file this program reads (OBJ, STL, PLY, OFF, 3MF)";
 
 /// The file formats [`read_mesh`] reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,12 +80,17 @@ pub fn read_mesh(path: &Path) -> Result<(TriMesh, MeshInfo)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     // A byte-order mark, which some Windows programs put before text, is no content.
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
-    let format = detect(bytes, path).ok_or_else(|| Error::input(path, UNKNOWN_FORMAT))?;
-    parse(format, bytes).map_err(|message| Error::input(path, message))
+    detect(bytes, path)
+        .ok_or(MeshFormatError::UnknownFormat)
+        .and_then(|format| parse(format, bytes))
+        .map_err(|e| Error::input(path, e.to_string()))
 }
 
-/// Parses `bytes` as `format`; errors are one-line messages without the file name.
-fn parse(format: MeshFormat, bytes: &[u8]) -> std::result::Result<(TriMesh, MeshInfo), String> {
+/// Parses `bytes` as `format`; errors name neither the file nor, for OBJ, the format.
+fn parse(
+    format: MeshFormat,
+    bytes: &[u8],
+) -> std::result::Result<(TriMesh, MeshInfo), MeshFormatError> {
     let (positions, triangles) = match format {
         MeshFormat::Obj => {
             // Invalid UTF-8 (usually in comments) becomes U+FFFD; in a number it fails to parse.
@@ -159,21 +164,21 @@ fn push_polygon(
     face: usize,
     corners: &[i64],
     vertex_count: usize,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<(), MeshFormatError> {
     if corners.len() < 3 {
-        return Err(format!(
+        return Err(MeshFormatError::BadFace(format!(
             "face {face} has {} corners; a face needs at least 3",
             corners.len()
-        ));
+        )));
     }
     let mut indices = Vec::with_capacity(corners.len());
     for &corner in corners {
         match usize::try_from(corner) {
             Ok(v) if v < vertex_count => indices.push(v),
             _ => {
-                return Err(format!(
+                return Err(MeshFormatError::BadFace(format!(
                     "face {face} refers to vertex {corner}, but the file has {vertex_count} vertices (numbered from 0)"
-                ))
+                )))
             }
         }
     }
@@ -201,10 +206,10 @@ fn drop_unreferenced(
 }
 
 /// Reads a decimal number token; the message names `what` and the token.
-fn number(token: &str, what: &str) -> std::result::Result<f64, String> {
+fn number(token: &str, what: &str) -> std::result::Result<f64, MeshFormatError> {
     token
         .parse()
-        .map_err(|_| format!("cannot read {what} `{token}`"))
+        .map_err(|_| MeshFormatError::BadNumber(format!("cannot read {what} `{token}`")))
 }
 
 #[cfg(test)]
@@ -251,12 +256,15 @@ mod tests {
         assert_eq!(triangles, vec![[4, 1, 2], [4, 2, 3]]);
         let message = push_polygon(&mut triangles, 7, &[0, 1, 5], 5).unwrap_err();
         assert_eq!(
-            message,
+            message.to_string(),
             "face 7 refers to vertex 5, but the file has 5 vertices (numbered from 0)"
         );
         assert!(push_polygon(&mut triangles, 1, &[0, -1, 2], 5).is_err());
         let message = push_polygon(&mut triangles, 2, &[0, 1], 5).unwrap_err();
-        assert_eq!(message, "face 2 has 2 corners; a face needs at least 3");
+        assert_eq!(
+            message.to_string(),
+            "face 2 has 2 corners; a face needs at least 3"
+        );
     }
 
     #[test]

@@ -9,7 +9,7 @@
 
 use nalgebra::Vector3;
 
-use super::{number, push_polygon, Indexed};
+use super::{number, push_polygon, Indexed, MeshFormatError};
 
 /// Whether the first word of `text` (after comments) is an OFF header keyword.
 pub(super) fn is_off(text: &str) -> bool {
@@ -41,35 +41,48 @@ fn content_lines(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
 }
 
 /// Reads the vertex positions and the triangles of an OFF file; errors name the line.
-pub(super) fn parse(text: &str) -> Result<Indexed, String> {
+pub(super) fn parse(text: &str) -> Result<Indexed, MeshFormatError> {
     let mut lines = content_lines(text);
-    let (_, header) = lines.next().ok_or("OFF: no header")?;
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| MeshFormatError::Malformed("OFF: no header".into()))?;
     let keyword = header[0];
     if keyword.contains('4') || keyword.ends_with("nOFF") {
-        return Err(format!(
+        return Err(MeshFormatError::Unsupported(format!(
             "OFF: `{keyword}` is 4- or n-dimensional; only 3D OFF is read"
-        ));
+        )));
     }
     let mut counts = header[1..].to_vec();
     if counts.first() == Some(&"BINARY") {
-        return Err("OFF: binary OFF is not read (only text)".into());
+        return Err(MeshFormatError::Unsupported(
+            "OFF: binary OFF is not read (only text)".into(),
+        ));
     }
     let mut counts_line = 1;
     if counts.is_empty() {
-        let (line_no, words) = lines.next().ok_or("OFF: the file ends before the counts")?;
+        let (line_no, words) = lines.next().ok_or_else(|| {
+            MeshFormatError::Truncated("OFF: the file ends before the counts".into())
+        })?;
         counts = words;
         counts_line = line_no;
     }
-    let count = |k: usize| -> Result<usize, String> {
-        let word = counts.get(k).ok_or(format!(
-            "OFF line {counts_line}: expected the counts `vertices faces edges`"
-        ))?;
-        word.parse()
-            .map_err(|_| format!("OFF line {counts_line}: cannot read the count `{word}`"))
+    let count = |k: usize| -> Result<usize, MeshFormatError> {
+        let word = counts.get(k).ok_or_else(|| {
+            MeshFormatError::Malformed(format!(
+                "OFF line {counts_line}: expected the counts `vertices faces edges`"
+            ))
+        })?;
+        word.parse().map_err(|_| {
+            MeshFormatError::BadNumber(format!(
+                "OFF line {counts_line}: cannot read the count `{word}`"
+            ))
+        })
     };
     let (vertex_count, face_count) = (count(0)?, count(1)?);
     let ends = |read: usize, of: usize, what: &str| {
-        format!("OFF: the file ends after {read} of its {of} {what}")
+        MeshFormatError::Truncated(format!(
+            "OFF: the file ends after {read} of its {of} {what}"
+        ))
     };
     // Counts come from the file: reserve no more than it can hold.
     let mut positions = Vec::with_capacity(vertex_count.min(text.len()));
@@ -78,44 +91,45 @@ pub(super) fn parse(text: &str) -> Result<Indexed, String> {
             .next()
             .ok_or_else(|| ends(v, vertex_count, "vertices"))?;
         if words.len() < 3 {
-            return Err(format!(
+            return Err(MeshFormatError::Malformed(format!(
                 "OFF line {line_no}: a vertex needs 3 coordinates, found {}",
                 words.len()
-            ));
+            )));
         }
         let mut p = Vector3::zeros();
         for k in 0..3 {
             p[k] = number(words[k], "vertex coordinate")
-                .map_err(|m| format!("OFF line {line_no}: {m}"))?;
+                .map_err(|e| e.context(format_args!("OFF line {line_no}")))?;
         }
         positions.push(p);
     }
     let mut triangles = Vec::with_capacity(face_count.min(text.len()));
     for f in 0..face_count {
         let (line_no, words) = lines.next().ok_or_else(|| ends(f, face_count, "faces"))?;
-        let corners = face_corners(&words).map_err(|m| format!("OFF line {line_no}: {m}"))?;
-        push_polygon(&mut triangles, f, &corners, vertex_count)
-            .map_err(|m| format!("OFF line {line_no}: {m}"))?;
+        let at_line = |e: MeshFormatError| e.context(format_args!("OFF line {line_no}"));
+        let corners = face_corners(&words).map_err(at_line)?;
+        push_polygon(&mut triangles, f, &corners, vertex_count).map_err(at_line)?;
     }
     Ok((positions, triangles))
 }
 
 /// The corner indices of a face line `n i1 … in [colour]`.
-fn face_corners(words: &[&str]) -> Result<Vec<i64>, String> {
-    let n: usize = words[0]
-        .parse()
-        .map_err(|_| format!("cannot read the corner count `{}`", words[0]))?;
+fn face_corners(words: &[&str]) -> Result<Vec<i64>, MeshFormatError> {
+    let n: usize = words[0].parse().map_err(|_| {
+        MeshFormatError::BadNumber(format!("cannot read the corner count `{}`", words[0]))
+    })?;
     if words.len() <= n {
-        return Err(format!(
+        return Err(MeshFormatError::Malformed(format!(
             "the face declares {n} corners but lists {}",
             words.len() - 1
-        ));
+        )));
     }
     words[1..=n]
         .iter()
         .map(|w| {
-            w.parse()
-                .map_err(|_| format!("cannot read the vertex index `{w}`"))
+            w.parse().map_err(|_| {
+                MeshFormatError::BadNumber(format!("cannot read the vertex index `{w}`"))
+            })
         })
         .collect()
 }
@@ -140,7 +154,7 @@ mod tests {
 
     #[test]
     fn damage_names_the_line() {
-        let cut = |text: &str| parse(text).unwrap_err();
+        let cut = |text: &str| parse(text).unwrap_err().to_string();
         let cut_at = |at: &str| cut(&QUAD[..QUAD.find(at).unwrap()]);
         assert_eq!(
             cut_at("0 1 0 255"),
@@ -159,17 +173,18 @@ mod tests {
             ("1 1 0 255", "1 x 0 255", "OFF line 7: cannot read vertex coordinate `x`"),
             ("4 1 4", "4 one 4", "OFF line 3: cannot read the count `one`"),
         ] {
-            assert_eq!(parse(&QUAD.replace(from, to)).unwrap_err(), message);
+            assert_eq!(parse(&QUAD.replace(from, to)).unwrap_err().to_string(), message);
         }
         let huge = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n";
         assert!(parse(huge)
             .unwrap_err()
+            .to_string()
             .contains("declares 18446744073709551615 corners"));
         assert_eq!(
             cut("OFF\n99999999999 1 0\n"),
             "OFF: the file ends after 0 of its 99999999999 vertices"
         );
-        assert!(parse("OFF BINARY\n").unwrap_err().contains("binary OFF"));
-        assert!(parse("4OFF\n1 0 0\n").unwrap_err().contains("only 3D OFF"));
+        assert!(cut("OFF BINARY\n").contains("binary OFF"));
+        assert!(cut("4OFF\n1 0 0\n").contains("only 3D OFF"));
     }
 }

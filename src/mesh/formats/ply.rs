@@ -9,7 +9,7 @@
 
 use nalgebra::Vector3;
 
-use super::{push_polygon, Indexed};
+use super::{push_polygon, Indexed, MeshFormatError};
 
 /// A scalar type of a PLY property.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,8 +90,8 @@ pub(super) fn is_ply(bytes: &[u8]) -> bool {
 }
 
 /// Reads the vertex positions and the triangles of a PLY file.
-pub(super) fn parse(bytes: &[u8]) -> Result<Indexed, String> {
-    let header = parse_header(bytes).map_err(|m| format!("PLY header: {m}"))?;
+pub(super) fn parse(bytes: &[u8]) -> Result<Indexed, MeshFormatError> {
+    let header = parse_header(bytes).map_err(|e| e.context("PLY header"))?;
     let body = &bytes[header.body_start..];
     let result = match header.encoding {
         Encoding::Ascii => {
@@ -109,22 +109,24 @@ pub(super) fn parse(bytes: &[u8]) -> Result<Indexed, String> {
             },
         ),
     };
-    result.map_err(|m| format!("PLY: {m}"))
+    result.map_err(|e| e.context("PLY"))
 }
 
 /// Parses the header lines up to `end_header`; errors name the line.
-fn parse_header(bytes: &[u8]) -> Result<Header, String> {
+fn parse_header(bytes: &[u8]) -> Result<Header, MeshFormatError> {
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
     let mut start = 0;
     for line_no in 1.. {
         let Some(length) = bytes[start..].iter().position(|&b| b == b'\n') else {
-            return Err("the file ends before `end_header`".into());
+            return Err(MeshFormatError::Truncated(
+                "the file ends before `end_header`".into(),
+            ));
         };
         let line = String::from_utf8_lossy(&bytes[start..start + length]);
         start += length + 1;
         let words: Vec<&str> = line.split_whitespace().collect();
-        let at = |m: String| format!("line {line_no}: {m}");
+        let at = |e: MeshFormatError| e.context(format_args!("line {line_no}"));
         match words.as_slice() {
             ["ply"] if line_no == 1 => {}
             ["format", format, _version] => encoding = Some(encoding_of(format).map_err(at)?),
@@ -132,47 +134,58 @@ fn parse_header(bytes: &[u8]) -> Result<Header, String> {
             ["element", name, count] => elements.push(Element {
                 name: name.to_string(),
                 count: count.parse().map_err(|_| {
-                    at(format!(
+                    at(MeshFormatError::BadNumber(format!(
                         "cannot read the count `{count}` of element `{name}`"
-                    ))
+                    )))
                 })?,
                 properties: Vec::new(),
             }),
             ["property", ..] => {
                 let property = property_of(&words[1..]).map_err(at)?;
-                let element = elements
-                    .last_mut()
-                    .ok_or_else(|| at("a property before any element".into()))?;
+                let element = elements.last_mut().ok_or_else(|| {
+                    at(MeshFormatError::Malformed(
+                        "a property before any element".into(),
+                    ))
+                })?;
                 element.properties.push(property);
             }
             ["end_header"] => {
-                let encoding = encoding.ok_or("no `format` line")?;
+                let encoding = encoding
+                    .ok_or_else(|| MeshFormatError::Malformed("no `format` line".into()))?;
                 return Ok(Header {
                     encoding,
                     elements,
                     body_start: start,
                 });
             }
-            _ => return Err(at(format!("cannot read `{}`", line.trim()))),
+            _ => {
+                return Err(at(MeshFormatError::Malformed(format!(
+                    "cannot read `{}`",
+                    line.trim()
+                ))))
+            }
         }
     }
     unreachable!("the header loop returns")
 }
 
 /// The encoding of a `format` line's name.
-fn encoding_of(name: &str) -> Result<Encoding, String> {
+fn encoding_of(name: &str) -> Result<Encoding, MeshFormatError> {
     match name {
         "ascii" => Ok(Encoding::Ascii),
         "binary_little_endian" => Ok(Encoding::Binary { big_endian: false }),
         "binary_big_endian" => Ok(Encoding::Binary { big_endian: true }),
-        other => Err(format!("unknown format `{other}`")),
+        other => Err(MeshFormatError::Unsupported(format!(
+            "unknown format `{other}`"
+        ))),
     }
 }
 
 /// A property from the words after `property`: `TYPE NAME` or `list COUNT ITEM NAME`.
-fn property_of(words: &[&str]) -> Result<Property, String> {
+fn property_of(words: &[&str]) -> Result<Property, MeshFormatError> {
     let scalar = |name: &str| {
-        Scalar::from_name(name).ok_or_else(|| format!("unknown property type `{name}`"))
+        Scalar::from_name(name)
+            .ok_or_else(|| MeshFormatError::Unsupported(format!("unknown property type `{name}`")))
     };
     match words {
         ["list", count, item, name] => Ok(Property {
@@ -185,7 +198,10 @@ fn property_of(words: &[&str]) -> Result<Property, String> {
             count: None,
             item: scalar(item)?,
         }),
-        _ => Err(format!("cannot read `property {}`", words.join(" "))),
+        _ => Err(MeshFormatError::Malformed(format!(
+            "cannot read `property {}`",
+            words.join(" ")
+        ))),
     }
 }
 
@@ -248,20 +264,22 @@ impl Values for BinaryValues<'_> {
 }
 
 /// Reads every element of the body in header order, keeping vertex positions and faces.
-fn read_body(elements: &[Element], values: &mut dyn Values) -> Result<Indexed, String> {
+fn read_body(elements: &[Element], values: &mut dyn Values) -> Result<Indexed, MeshFormatError> {
     let vertex = elements
         .iter()
         .find(|e| e.name == "vertex")
-        .ok_or("no `vertex` element")?;
+        .ok_or_else(|| MeshFormatError::Malformed("no `vertex` element".into()))?;
     let mut position = [0; 3];
     for (k, axis) in ["x", "y", "z"].iter().enumerate() {
         position[k] = vertex
             .properties
             .iter()
             .position(|p| p.name == *axis && p.count.is_none())
-            .ok_or(format!(
-                "the `vertex` element has no scalar property `{axis}`"
-            ))?;
+            .ok_or_else(|| {
+                MeshFormatError::Malformed(format!(
+                    "the `vertex` element has no scalar property `{axis}`"
+                ))
+            })?;
     }
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
@@ -282,13 +300,14 @@ fn read_body(elements: &[Element], values: &mut dyn Values) -> Result<Indexed, S
         for i in 0..count {
             read_instance(element, values, kept_list, &mut scalars, &mut list).map_err(
                 |fault| match fault {
-                    Fault::End => format!(
+                    Fault::End => MeshFormatError::Truncated(format!(
                         "the file ends after {i} of its {} `{}` elements",
                         element.count, element.name
-                    ),
-                    Fault::Unreadable(word) => {
-                        format!("{} {i}: cannot read the number `{word}`", element.name)
-                    }
+                    )),
+                    Fault::Unreadable(word) => MeshFormatError::BadNumber(format!(
+                        "{} {i}: cannot read the number `{word}`",
+                        element.name
+                    )),
                 },
             )?;
             match element.name.as_str() {
@@ -296,9 +315,11 @@ fn read_body(elements: &[Element], values: &mut dyn Values) -> Result<Indexed, S
                 "face" => {
                     corners.clear();
                     for &c in &list {
-                        corners.push(integer(c).ok_or(format!(
-                            "face {i}: the vertex index {c} is not a whole number"
-                        ))?);
+                        corners.push(integer(c).ok_or_else(|| {
+                            MeshFormatError::BadNumber(format!(
+                                "face {i}: the vertex index {c} is not a whole number"
+                            ))
+                        })?);
                     }
                     push_polygon(&mut triangles, i, &corners, vertex.count)?;
                 }
@@ -310,11 +331,15 @@ fn read_body(elements: &[Element], values: &mut dyn Values) -> Result<Indexed, S
 }
 
 /// The index of the face list property of the `face` element.
-fn face_list(face: &Element) -> Result<usize, String> {
+fn face_list(face: &Element) -> Result<usize, MeshFormatError> {
     face.properties
         .iter()
         .position(|p| p.count.is_some() && (p.name == "vertex_indices" || p.name == "vertex_index"))
-        .ok_or_else(|| "the `face` element has no list `vertex_indices` (or `vertex_index`)".into())
+        .ok_or_else(|| {
+            MeshFormatError::Malformed(
+                "the `face` element has no list `vertex_indices` (or `vertex_index`)".into(),
+            )
+        })
 }
 
 /// Reads one instance of `element`: its scalar values into `scalars` (one a property, 0 for
@@ -424,7 +449,7 @@ mod tests {
         let mut cut = binary_quad(true);
         cut.truncate(cut.len() - 13);
         assert_eq!(
-            parse(&cut).unwrap_err(),
+            parse(&cut).unwrap_err().to_string(),
             "PLY: the file ends after 0 of its 1 `face` elements"
         );
         let ascii = file(
@@ -432,29 +457,33 @@ mod tests {
             b"0 0 0 200\n1 0 0 200\n1 1 0 200\n0 1 2 200\n3 0 1 9 7\n",
         );
         assert_eq!(
-            parse(&ascii).unwrap_err(),
+            parse(&ascii).unwrap_err().to_string(),
             "PLY: face 0 refers to vertex 9, but the file has 4 vertices (numbered from 0)"
         );
         let ascii = file("ascii", b"0 0 0 200\n1 zero 0 200\n");
         assert_eq!(
-            parse(&ascii).unwrap_err(),
+            parse(&ascii).unwrap_err().to_string(),
             "PLY: vertex 1: cannot read the number `zero`"
         );
         let bad = HEADER.replace("property int z", "property integer z");
         assert_eq!(
-            parse(bad.replace("FORMAT", "ascii").as_bytes()).unwrap_err(),
+            parse(bad.replace("FORMAT", "ascii").as_bytes())
+                .unwrap_err()
+                .to_string(),
             "PLY header: line 7: unknown property type `integer`"
         );
         let no_z = HEADER.replace("property int z\n", "");
         assert_eq!(
-            parse(no_z.replace("FORMAT", "ascii").as_bytes()).unwrap_err(),
+            parse(no_z.replace("FORMAT", "ascii").as_bytes())
+                .unwrap_err()
+                .to_string(),
             "PLY: the `vertex` element has no scalar property `z`"
         );
         // Counts from the header reserve nothing and loop over nothing they cannot read.
         let huge = b"ply\nformat ascii 1.0\nelement vertex 99999999999999\nproperty float x\n\
             property float y\nproperty float z\nelement nothing 99999999999999\nend_header\n0 0 0\n";
         assert_eq!(
-            parse(huge).unwrap_err(),
+            parse(huge).unwrap_err().to_string(),
             "PLY: the file ends after 1 of its 99999999999999 `vertex` elements"
         );
         let empty = String::from_utf8_lossy(huge).replace("vertex 99999999999999", "vertex 1");
@@ -463,7 +492,9 @@ mod tests {
             (vec![Vector3::zeros()], vec![])
         );
         assert_eq!(
-            parse(b"ply\nformat ascii 1.0\nelement vertex 3\n").unwrap_err(),
+            parse(b"ply\nformat ascii 1.0\nelement vertex 3\n")
+                .unwrap_err()
+                .to_string(),
             "PLY header: the file ends before `end_header`"
         );
     }

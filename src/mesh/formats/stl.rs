@@ -13,7 +13,7 @@ use std::collections::HashMap;
 
 use nalgebra::Vector3;
 
-use super::{number, Indexed};
+use super::{number, Indexed, MeshFormatError};
 
 /// Corners closer than this fraction of the bounding-box diagonal are one vertex. Just
 /// above the rounding of f32 coordinates (binary STL) for a model near the origin, so
@@ -49,12 +49,12 @@ fn declared_triangles(bytes: &[u8]) -> Option<u32> {
 }
 
 /// Reads the triangles of a binary STL; fails when the size does not match the count.
-pub(super) fn parse_binary(bytes: &[u8]) -> Result<Vec<Corners>, String> {
+pub(super) fn parse_binary(bytes: &[u8]) -> Result<Vec<Corners>, MeshFormatError> {
     let Some(declared) = declared_triangles(bytes) else {
-        return Err(format!(
+        return Err(MeshFormatError::Truncated(format!(
             "binary STL: the file has {} bytes, fewer than the {BINARY_HEADER} of its header and triangle count",
             bytes.len()
-        ));
+        )));
     };
     let body = &bytes[BINARY_HEADER..];
     let held = body.len() / BINARY_TRIANGLE;
@@ -65,9 +65,9 @@ pub(super) fn parse_binary(bytes: &[u8]) -> Result<Vec<Corners>, String> {
         } else {
             String::new()
         };
-        return Err(format!(
+        return Err(MeshFormatError::Truncated(format!(
             "binary STL: {declared} triangles declared, file holds {held}{partial}"
-        ));
+        )));
     }
     let f32_at = |record: &[u8], k: usize| {
         let b = &record[4 * k..4 * k + 4];
@@ -105,7 +105,7 @@ enum Place {
 }
 
 /// Reads the triangles of an ASCII STL; errors name the line.
-pub(super) fn parse_ascii(text: &str) -> Result<Vec<Corners>, String> {
+pub(super) fn parse_ascii(text: &str) -> Result<Vec<Corners>, MeshFormatError> {
     let mut triangles = Vec::new();
     let mut corners: Vec<Vector3<f64>> = Vec::new();
     let mut place = Place::Outside;
@@ -129,10 +129,10 @@ pub(super) fn parse_ascii(text: &str) -> Result<Vec<Corners>, String> {
             }
             (Place::Loop, "endloop") if corners.len() >= 3 => Place::LoopDone,
             (Place::Loop, "endloop") => {
-                return Err(format!(
+                return Err(MeshFormatError::BadFace(format!(
                     "ASCII STL line {line_no}: a facet needs at least 3 vertices, found {}",
                     corners.len()
-                ))
+                )))
             }
             (Place::LoopDone, "endfacet") => {
                 for pair in corners[1..].windows(2) {
@@ -142,18 +142,18 @@ pub(super) fn parse_ascii(text: &str) -> Result<Vec<Corners>, String> {
                 Place::Solid
             }
             (_, found) => {
-                return Err(format!(
+                return Err(MeshFormatError::Malformed(format!(
                     "ASCII STL line {line_no}: `{found}` where {} was expected",
                     expected(place)
-                ))
+                )))
             }
         };
         place = next;
     }
     if !matches!(place, Place::Outside | Place::Solid) {
-        return Err(format!(
+        return Err(MeshFormatError::Truncated(format!(
             "ASCII STL: the file ends inside a facet (line {last_line})"
-        ));
+        )));
     }
     Ok(triangles)
 }
@@ -173,18 +173,18 @@ fn expected(place: Place) -> &'static str {
 fn vertex<'a>(
     words: impl Iterator<Item = &'a str>,
     line_no: usize,
-) -> Result<Vector3<f64>, String> {
+) -> Result<Vector3<f64>, MeshFormatError> {
     let words: Vec<&str> = words.collect();
     if words.len() != 3 {
-        return Err(format!(
+        return Err(MeshFormatError::Malformed(format!(
             "ASCII STL line {line_no}: a vertex needs 3 coordinates, found {}",
             words.len()
-        ));
+        )));
     }
     let mut p = Vector3::zeros();
     for (k, word) in words.iter().enumerate() {
         p[k] = number(word, "vertex coordinate")
-            .map_err(|m| format!("ASCII STL line {line_no}: {m}"))?;
+            .map_err(|e| e.context(format_args!("ASCII STL line {line_no}")))?;
     }
     Ok(p)
 }
@@ -318,7 +318,7 @@ mod tests {
     fn ascii_damage_names_the_line() {
         let cut = &SQUARE[..SQUARE.find("ENDLOOP").unwrap()];
         assert_eq!(
-            parse_ascii(cut).unwrap_err(),
+            parse_ascii(cut).unwrap_err().to_string(),
             "ASCII STL: the file ends inside a facet (line 13)"
         );
         for (from, to, message) in [
@@ -333,11 +333,17 @@ mod tests {
                 "ASCII STL line 10: `vertex` where `outer loop` was expected",
             ),
         ] {
-            assert_eq!(parse_ascii(&SQUARE.replace(from, to)).unwrap_err(), message);
+            assert_eq!(
+                parse_ascii(&SQUARE.replace(from, to))
+                    .unwrap_err()
+                    .to_string(),
+                message
+            );
         }
         let two = SQUARE.replacen("  vertex 1 1 0\n", "", 1);
         assert!(parse_ascii(&two)
             .unwrap_err()
+            .to_string()
             .contains("at least 3 vertices, found 2"));
         // No final `endsolid`: forgiven.
         let open = &SQUARE[..SQUARE.find("endsolid").unwrap()];
@@ -355,7 +361,7 @@ mod tests {
         bytes.extend_from_slice(&[0u8; 2]);
         assert_eq!(bytes.len(), 134);
         assert_eq!(
-            parse_binary(&bytes).unwrap_err(),
+            parse_binary(&bytes).unwrap_err().to_string(),
             "binary STL: 2 triangles declared, file holds 1"
         );
         bytes[80] = 1;
@@ -364,11 +370,12 @@ mod tests {
         assert!(is_binary(&bytes));
         bytes.truncate(120);
         assert_eq!(
-            parse_binary(&bytes).unwrap_err(),
+            parse_binary(&bytes).unwrap_err().to_string(),
             "binary STL: 1 triangles declared, file holds 0 and 36 bytes of another"
         );
         assert!(parse_binary(&bytes[..50])
             .unwrap_err()
+            .to_string()
             .contains("fewer than the 84"));
     }
 }

@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use roxmltree::{Document, Node};
 use zip::ZipArchive;
 
-use super::{number, push_polygon, Indexed};
+use super::{number, push_polygon, Indexed, MeshFormatError};
 
 /// The model part when the relationships do not name one.
 const DEFAULT_MODEL: &str = "3D/3dmodel.model";
@@ -27,20 +27,23 @@ const MAX_DEPTH: usize = 16;
 type Archive<'a> = ZipArchive<Cursor<&'a [u8]>>;
 
 /// Reads the vertex positions (mm) and triangles of the first object of a 3MF file.
-pub(super) fn parse(bytes: &[u8]) -> Result<Indexed, String> {
-    let mut archive = ZipArchive::new(Cursor::new(bytes))
-        .map_err(|e| format!("3MF: the zip archive is truncated or damaged ({e})"))?;
+pub(super) fn parse(bytes: &[u8]) -> Result<Indexed, MeshFormatError> {
+    let mut archive = ZipArchive::new(Cursor::new(bytes)).map_err(|e| {
+        MeshFormatError::Archive(format!(
+            "3MF: the zip archive is truncated or damaged ({e})"
+        ))
+    })?;
     let start = model_part(&mut archive)?;
-    mesh_in_part(&mut archive, &start, None, 0).map_err(|m| format!("3MF: {m}"))
+    mesh_in_part(&mut archive, &start, None, 0).map_err(|e| e.context("3MF"))
 }
 
 /// The name of the model part, from the package relationships.
-fn model_part(archive: &mut Archive) -> Result<String, String> {
+fn model_part(archive: &mut Archive) -> Result<String, MeshFormatError> {
     if archive.index_for_name("_rels/.rels").is_none() {
         return Ok(DEFAULT_MODEL.into());
     }
-    let text = read_part(archive, "_rels/.rels").map_err(|m| format!("3MF: {m}"))?;
-    let doc = xml(&text, "_rels/.rels").map_err(|m| format!("3MF: {m}"))?;
+    let text = read_part(archive, "_rels/.rels").map_err(|e| e.context("3MF"))?;
+    let doc = xml(&text, "_rels/.rels").map_err(|e| e.context("3MF"))?;
     let target = doc
         .descendants()
         .find(|n| n.has_tag_name("Relationship") && n.attribute("Type") == Some(MODEL_RELATIONSHIP))
@@ -51,19 +54,21 @@ fn model_part(archive: &mut Archive) -> Result<String, String> {
 }
 
 /// The text of the archive's part `name`.
-fn read_part(archive: &mut Archive, name: &str) -> Result<String, String> {
+fn read_part(archive: &mut Archive, name: &str) -> Result<String, MeshFormatError> {
     let mut file = archive
         .by_name(name)
-        .map_err(|_| format!("the archive has no model part `{name}`"))?;
+        .map_err(|_| MeshFormatError::Archive(format!("the archive has no model part `{name}`")))?;
     let mut text = String::new();
-    file.read_to_string(&mut text)
-        .map_err(|e| format!("cannot read `{name}` from the archive ({e})"))?;
+    file.read_to_string(&mut text).map_err(|e| {
+        MeshFormatError::Archive(format!("cannot read `{name}` from the archive ({e})"))
+    })?;
     Ok(text)
 }
 
 /// `text` as an XML document; the message names the part.
-fn xml<'a>(text: &'a str, part: &str) -> Result<Document<'a>, String> {
-    Document::parse(text).map_err(|e| format!("`{part}` is not well-formed XML ({e})"))
+fn xml<'a>(text: &'a str, part: &str) -> Result<Document<'a>, MeshFormatError> {
+    Document::parse(text)
+        .map_err(|e| MeshFormatError::Archive(format!("`{part}` is not well-formed XML ({e})")))
 }
 
 /// The mesh of object `id` (or the first object of the build) of the model part `part`.
@@ -72,15 +77,15 @@ fn mesh_in_part(
     part: &str,
     id: Option<String>,
     depth: usize,
-) -> Result<Indexed, String> {
+) -> Result<Indexed, MeshFormatError> {
     let text = read_part(archive, part)?;
     let doc = xml(&text, part)?;
     let model = doc.root_element();
     if model.tag_name().name() != "model" {
-        return Err(format!(
+        return Err(MeshFormatError::Malformed(format!(
             "`{part}` is not a 3MF model (its root is `{}`)",
             model.tag_name().name()
-        ));
+        )));
     }
     let scale = unit_scale(model)?;
     let mut id = id.or_else(|| {
@@ -96,14 +101,14 @@ fn mesh_in_part(
         let component = child(object, "components")
             .and_then(|c| child(c, "component"))
             .ok_or_else(|| {
-                format!(
+                MeshFormatError::Malformed(format!(
                     "object {} has neither a mesh nor components",
                     object.attribute("id").unwrap_or("?")
-                )
+                ))
             })?;
         let target = component
             .attribute("objectid")
-            .ok_or("a component has no `objectid`")?
+            .ok_or_else(|| MeshFormatError::Malformed("a component has no `objectid`".into()))?
             .to_string();
         // The production extension's `p:path` names the part that holds the object.
         let path = component.attributes().find(|a| a.name() == "path");
@@ -114,13 +119,16 @@ fn mesh_in_part(
             _ => id = Some(target),
         }
     }
-    Err(format!(
+    Err(MeshFormatError::Unsupported(format!(
         "objects nest more than {MAX_DEPTH} components deep"
-    ))
+    )))
 }
 
 /// The object with `id`, or without one the first object that has a mesh.
-fn find_object<'a, 'i>(model: Node<'a, 'i>, id: Option<&str>) -> Result<Node<'a, 'i>, String> {
+fn find_object<'a, 'i>(
+    model: Node<'a, 'i>,
+    id: Option<&str>,
+) -> Result<Node<'a, 'i>, MeshFormatError> {
     let mut objects = child(model, "resources")
         .into_iter()
         .flat_map(|r| r.children())
@@ -128,10 +136,12 @@ fn find_object<'a, 'i>(model: Node<'a, 'i>, id: Option<&str>) -> Result<Node<'a,
     match id {
         Some(id) => objects
             .find(|n| n.attribute("id") == Some(id))
-            .ok_or_else(|| format!("no object with id {id}")),
+            .ok_or_else(|| MeshFormatError::Malformed(format!("no object with id {id}"))),
         None => objects
             .find(|n| child(*n, "mesh").is_some())
-            .ok_or_else(|| "the model has no object with a mesh".to_string()),
+            .ok_or_else(|| {
+                MeshFormatError::Malformed("the model has no object with a mesh".to_string())
+            }),
     }
 }
 
@@ -141,7 +151,7 @@ fn child<'a, 'i>(node: Node<'a, 'i>, name: &str) -> Option<Node<'a, 'i>> {
 }
 
 /// Millimetres per unit of the `unit` attribute of `<model>`.
-fn unit_scale(model: Node) -> Result<f64, String> {
+fn unit_scale(model: Node) -> Result<f64, MeshFormatError> {
     Ok(match model.attribute("unit").unwrap_or("millimeter") {
         "micron" => 1e-3,
         "millimeter" => 1.0,
@@ -150,15 +160,15 @@ fn unit_scale(model: Node) -> Result<f64, String> {
         "foot" => 304.8,
         "meter" => 1000.0,
         other => {
-            return Err(format!(
+            return Err(MeshFormatError::Unsupported(format!(
                 "unknown unit `{other}` (micron, millimeter, centimeter, inch, foot or meter)"
-            ))
+            )))
         }
     })
 }
 
 /// The vertices (scaled to mm) and triangles of a `<mesh>` element.
-fn read_mesh(mesh: Node, scale: f64) -> Result<Indexed, String> {
+fn read_mesh(mesh: Node, scale: f64) -> Result<Indexed, MeshFormatError> {
     let elements = |list: &str, item: &'static str| {
         child(mesh, list)
             .into_iter()
@@ -171,7 +181,7 @@ fn read_mesh(mesh: Node, scale: f64) -> Result<Indexed, String> {
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
             let value = attribute(vertex, axis, || format!("vertex {i}"))?;
             let coordinate = number(value, &format!("coordinate {axis}"));
-            p[k] = scale * coordinate.map_err(|m| format!("vertex {i}: {m}"))?;
+            p[k] = scale * coordinate.map_err(|e| e.context(format_args!("vertex {i}")))?;
         }
         positions.push(p);
     }
@@ -180,9 +190,11 @@ fn read_mesh(mesh: Node, scale: f64) -> Result<Indexed, String> {
         let mut corners = [0i64; 3];
         for (k, name) in ["v1", "v2", "v3"].iter().enumerate() {
             let value = attribute(triangle, name, || format!("triangle {i}"))?;
-            corners[k] = value
-                .parse()
-                .map_err(|_| format!("triangle {i}: cannot read vertex index {name} `{value}`"))?;
+            corners[k] = value.parse().map_err(|_| {
+                MeshFormatError::BadNumber(format!(
+                    "triangle {i}: cannot read vertex index {name} `{value}`"
+                ))
+            })?;
         }
         push_polygon(&mut triangles, i, &corners, positions.len())?;
     }
@@ -194,9 +206,9 @@ fn attribute<'a>(
     node: Node<'a, '_>,
     name: &str,
     what: impl Fn() -> String,
-) -> Result<&'a str, String> {
+) -> Result<&'a str, MeshFormatError> {
     node.attribute(name)
-        .ok_or_else(|| format!("{} has no attribute `{name}`", what()))
+        .ok_or_else(|| MeshFormatError::Malformed(format!("{} has no attribute `{name}`", what())))
 }
 
 #[cfg(test)]
@@ -259,12 +271,16 @@ mod tests {
     #[test]
     fn damage_is_named() {
         let good = archive(&[(DEFAULT_MODEL, &MODEL.replace("UNIT", "millimeter"))]);
-        let message = parse(&good[..good.len() / 2]).unwrap_err();
+        let message = parse(&good[..good.len() / 2]).unwrap_err().to_string();
         assert!(
             message.starts_with("3MF: the zip archive is truncated or damaged"),
             "{message}"
         );
-        let case = |model: String| parse(&archive(&[(DEFAULT_MODEL, &model)])).unwrap_err();
+        let case = |model: String| {
+            parse(&archive(&[(DEFAULT_MODEL, &model)]))
+                .unwrap_err()
+                .to_string()
+        };
         let model = MODEL.replace("UNIT", "millimeter");
         assert_eq!(
             case(MODEL.replace("UNIT", "furlong")),
@@ -285,7 +301,7 @@ mod tests {
         assert!(case(model.replace("</model>", "")).contains("is not well-formed XML"));
         let other = archive(&[("3D/other.model", &model)]);
         assert_eq!(
-            parse(&other).unwrap_err(),
+            parse(&other).unwrap_err().to_string(),
             "3MF: the archive has no model part `3D/3dmodel.model`"
         );
     }
