@@ -22,13 +22,12 @@ fn run(
     wd: f64,
     min_faces: usize,
     handoff: Option<f64>,
-) -> Result<Flattening, String> {
-    let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj")))
-        .map_err(|e| e.to_string())?;
-    let mesh = scale_to_width(&mesh, width_mm).map_err(|e| e.to_string())?;
-    let (mesh, _) =
-        shrink_morph::mesh::subdivide_to_min_faces(&mesh, min_faces).map_err(|e| e.to_string())?;
-    let topology = Topology::build(mesh.positions.len(), &mesh.faces).map_err(|e| e.to_string())?;
+) -> shrink_morph::Result<Flattening> {
+    let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj")))?;
+    let mesh = scale_to_width(&mesh, width_mm)?;
+    let (mesh, _) = shrink_morph::mesh::subdivide_to_min_faces(&mesh, min_faces)?;
+    let topology = Topology::build(mesh.positions.len(), &mesh.faces)
+        .map_err(|e| shrink_morph::Error::computation("topology", e.to_string()))?;
     let mut options = FlattenOptions {
         width_mm,
         smoothing_wd: wd,
@@ -50,7 +49,7 @@ fn run(
     let mut best: Option<(f64, Flattening)> = None;
     for _ in 0..repeats {
         let started = Instant::now();
-        let result = flatten(&mesh, &topology, 0.58, 1.08, &options).map_err(|e| e.to_string())?;
+        let result = flatten(&mesh, &topology, 0.58, 1.08, &options)?;
         let wall = started.elapsed().as_secs_f64();
         if best.as_ref().is_none_or(|(w, _)| wall < *w) {
             best = Some((wall, result));

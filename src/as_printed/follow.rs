@@ -183,7 +183,7 @@ fn trace_and_settle(
     let (plate, material) = (inputs.plate, inputs.material);
     let traced = trace(plate, material, inputs.trajectory, corrections, |_| {})?;
     let measured = super::measure(plate_model(plate, material)?, plate, &traced.paths)
-        .map_err(|m| Error::computation("as-printed", m))?;
+        .map_err(|m| Error::computation("as-printed", m.to_string()))?;
     let solver = match solver {
         Some(s) => s,
         None => solver.insert(EquilibriumSolver::new(&measured.model)?),

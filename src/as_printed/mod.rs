@@ -98,13 +98,6 @@ pub enum MeasureError {
     Model(#[from] Error),
 }
 
-impl From<MeasureError> for String {
-    /// The message, for callers that wrap it into an [`Error`] with the file or stage.
-    fn from(e: MeasureError) -> String {
-        e.to_string()
-    }
-}
-
 /// Measures the printed directions of `paths` (one layer per layer of `model`) over `plate`
 /// and gives them to `model`, the plate's shell model. Errors, about the paths: a layer count
 /// other than the model's, a layer that misses the plate.
@@ -141,7 +134,8 @@ pub fn predict(
 ) -> Result<AsPrinted> {
     let started = Instant::now();
     let model = plate_model(plate, material)?;
-    let measured = measure(model, plate, paths).map_err(|m| Error::computation("as-printed", m))?;
+    let measured = measure(model, plate, paths)
+        .map_err(|m| Error::computation("as-printed", m.to_string()))?;
     solve(target, plate, material, &measured, options, started)
 }
 

@@ -26,8 +26,8 @@ pub fn run(args: &SimulateArgs, quiet: bool) -> Result<Equilibrium> {
     let mut newton = NewtonOptions::default();
     if let Some(paths_path) = &args.paths {
         let paths = PathsFile::read(paths_path)?;
-        let measured =
-            as_printed::measure(model, &plate, &paths).map_err(|m| Error::input(paths_path, m))?;
+        let measured = as_printed::measure(model, &plate, &paths)
+            .map_err(|m| Error::input(paths_path, m.to_string()))?;
         if let Some(target_path) = &args.target {
             return simulate_printed(args, target_path, &plate, &material, &measured, quiet);
         }

@@ -6,8 +6,8 @@
 //!
 //! The shifted stage is ours, not METHOD.md's. Near an equilibrium of a nearly isometric mode
 //! (the hat's brim), the exact Hessian has an eigenvalue a little below zero. The blended and
-//! projected Hessians stiffen that mode a lot, so those steps crawl (measured on the hat:
-//! 60 iterations at a decrement ratio of 0.95) towards what may be a saddle of the energy.
+//! projected Hessians stiffen that mode a lot, so those steps crawl (dozens of iterations at a
+//! decrement ratio near 1 on the hat) towards what may be a saddle of the energy.
 //! A shift of 1e-9 to 1e-4 of the largest diagonal entry keeps the exact curvature everywhere
 //! else: such a solve converges in a few steps, or leaves the saddle.
 //!
