@@ -692,12 +692,7 @@ fn write_program(
         text.push_str(&line);
         text.push('\n');
     }
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&heating);
-    text.push_str(&start);
-    text.push_str(&body.text);
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&end);
+    crate::gcode::push_program(&mut text, &heating, &start, &body.text, &end);
     Ok(Program {
         text,
         filament_mm: body.filament_mm,

@@ -149,17 +149,23 @@ pub fn write_gcode(
     };
 
     let mut text = header(printer, material, options, &plan, &placement, &stats);
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&heating);
-    text.push_str(&start);
-    text.push_str(&body.text);
-    text.push_str(";TYPE:Custom\n");
-    text.push_str(&end);
+    push_program(&mut text, &heating, &start, &body.text, &end);
     Ok(GcodeOutput {
         text,
         stats,
         placement,
     })
+}
+
+/// Appends the sections after the header, in the order every program of ours has them: the
+/// heating and start G-code (one custom block), the body, the end G-code (another).
+pub(crate) fn push_program(text: &mut String, heating: &str, start: &str, body: &str, end: &str) {
+    text.push_str(";TYPE:Custom\n");
+    text.push_str(heating);
+    text.push_str(start);
+    text.push_str(body);
+    text.push_str(";TYPE:Custom\n");
+    text.push_str(end);
 }
 
 /// [`write_gcode`], then writes the file atomically, as text or as binary G-code
