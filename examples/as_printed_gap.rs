@@ -2,12 +2,12 @@
 //! `paths.json`, `target.obj`, as `shrink-morph design` writes them) solves the plate three
 //! times from the target, with each face's layers along
 //! - `designed`: the field the optimizer designed, θ1 (per face) + t_k·θ2 (the face's mean);
-//! - `traced`: the field the trajectory plugin is given, θ1 averaged to the vertices by
-//!   doubled angles plus t_k·θ2 there, brought back to the face by doubled angles;
+//! - `traced`: the field the trajectory plugin is given on the plate split 1:4
+//!   (`toolpaths::TraceMesh`), each face's mean over its four parts;
 //! - `printed`: the directions of the printed curves (`toolpaths::printed`);
 //!
 //! and prints each distance to the target with, per layer, the area-weighted mean and 95th
-//! percentile of the angle between the variants (traced − designed, printed − traced).
+//! percentile of the angle between the variants (traced − designed, printed − designed).
 //!
 //! Run: `cargo run --release --example as_printed_gap -- DIR [DIR ...]`.
 
@@ -17,40 +17,34 @@ use shrink_morph::formats::report::distances;
 use shrink_morph::formats::{PathsFile, PlateFile};
 use shrink_morph::mesh::read_obj;
 use shrink_morph::profiles::{load_material, Material};
-use shrink_morph::simulate::laminate::layer_fraction;
 use shrink_morph::simulate::{EquilibriumSolver, NewtonOptions, ShellModel};
 use shrink_morph::toolpaths::field::{designed_face_angles, wrap_line_angle};
 use shrink_morph::toolpaths::printed::printed_angles;
+use shrink_morph::toolpaths::TraceMesh;
 
-/// Doubled-angle mean of each face's corners.
-fn face_angles_from_vertices(faces: &[[usize; 3]], theta: &[f64]) -> Vec<f64> {
-    faces
-        .iter()
-        .map(|f| {
-            let (s, c) = f.iter().fold((0.0, 0.0), |(s, c), &v| {
-                (s + (2.0 * theta[v]).sin(), c + (2.0 * theta[v]).cos())
-            });
-            wrap_line_angle(0.5 * s.atan2(c))
-        })
-        .collect()
-}
-
-fn traced_angles(plate: &PlateFile, layers: usize) -> Vec<Vec<f64>> {
-    let t1v = plate.vertex_theta1();
+/// Each plate face's mean of the field the trajectory plugin is given on the split plate
+/// ([`TraceMesh`]): its four parts' corners weighted by area (doubled angles).
+fn traced_angles(plate: &PlateFile, layers: usize) -> shrink_morph::Result<Vec<Vec<f64>>> {
+    let mesh = TraceMesh::new(plate)?;
+    let designed = designed_face_angles(plate, layers);
     let per_layer: Vec<Vec<f64>> = (0..layers)
         .map(|k| {
-            let t = layer_fraction(k, layers);
-            let field: Vec<f64> = t1v
-                .iter()
-                .zip(&plate.theta2)
-                .map(|(a, b)| a + t * b)
-                .collect();
-            face_angles_from_vertices(&plate.faces, &field)
+            let faces: Vec<f64> = designed.iter().map(|a| a[k]).collect();
+            let field = mesh.field(&faces);
+            mesh.faces
+                .chunks(4)
+                .map(|parts| {
+                    let (s, c) = parts.iter().flatten().fold((0.0, 0.0), |(s, c), &v| {
+                        (s + (2.0 * field[v]).sin(), c + (2.0 * field[v]).cos())
+                    });
+                    wrap_line_angle(0.5 * s.atan2(c))
+                })
+                .collect()
         })
         .collect();
-    (0..plate.faces.len())
+    Ok((0..plate.faces.len())
         .map(|f| per_layer.iter().map(|l| l[f]).collect())
-        .collect()
+        .collect())
 }
 
 /// Area-weighted mean and 95th percentile (degrees) of |a − b| per layer.
@@ -104,15 +98,15 @@ fn measure(dir: &Path) -> shrink_morph::Result<()> {
     let layers = material.print.layers as usize;
     let areas = plate.face_areas();
     let designed = designed_face_angles(&plate, layers);
-    let traced = traced_angles(&plate, layers);
+    let traced = traced_angles(&plate, layers)?;
     let printed = printed_angles(&plate.vertices, &plate.faces, &paths)
         .map_err(|e| shrink_morph::Error::computation("as-printed", e.to_string()))?
         .angles;
     println!("{}: {} faces", dir.display(), plate.faces.len());
-    println!("layer  traced−designed mean/p95°  printed−traced mean/p95°");
+    println!("layer  traced−designed mean/p95°  printed−designed mean/p95°");
     for k in 0..layers {
         let (m1, p1) = angle_stats(&traced, &designed, &areas, k);
-        let (m2, p2) = angle_stats(&printed, &traced, &areas, k);
+        let (m2, p2) = angle_stats(&printed, &designed, &areas, k);
         println!("{:>5}  {m1:>10.2} {p1:>8.2}  {m2:>12.2} {p2:>8.2}", k + 1);
     }
     let options = NewtonOptions {

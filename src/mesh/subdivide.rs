@@ -92,18 +92,27 @@ pub fn loop_subdivide(mesh: &TriMesh, topology: &Topology) -> (TriMesh, SparseCo
     }
     let subdivision = sparse_from_triplets(new_count, old_count, &triplets);
 
-    let faces = mesh
-        .faces
-        .iter()
-        .zip(&topology.face_edges)
-        .flat_map(|(&[v0, v1, v2], fe)| {
-            // m_k is the midpoint of the edge opposite corner k.
-            let [m0, m1, m2] = fe.map(|e| old_count + e);
-            [[v0, m2, m1], [v1, m0, m2], [v2, m1, m0], [m0, m1, m2]]
-        })
-        .collect();
+    let faces = split_faces(&mesh.faces, &topology.face_edges, old_count);
     let positions = sparse_times_points(&subdivision, &mesh.positions);
     (TriMesh::new(positions, faces), subdivision)
+}
+
+/// Every face of `faces` split into four (its corners' three, then the middle one, each
+/// counter-clockwise when the face is), with the midpoint of edge `e` numbered
+/// `vertex_count + e`; `face_edges[f][k]` is the edge opposite corner k ([`Topology`]).
+pub(crate) fn split_faces(
+    faces: &[[usize; 3]],
+    face_edges: &[[usize; 3]],
+    vertex_count: usize,
+) -> Vec<[usize; 3]> {
+    faces
+        .iter()
+        .zip(face_edges)
+        .flat_map(|(&[v0, v1, v2], fe)| {
+            let [m0, m1, m2] = fe.map(|e| vertex_count + e);
+            [[v0, m2, m1], [v1, m0, m2], [v2, m1, m0], [m0, m1, m2]]
+        })
+        .collect()
 }
 
 /// The `n × n` identity as a sparse matrix (zero subdivision steps).

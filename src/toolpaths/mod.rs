@@ -4,6 +4,9 @@
 
 pub mod field;
 pub mod printed;
+mod trace_mesh;
+
+pub use trace_mesh::TraceMesh;
 
 use crate::formats::{PathLayer, PathsFile, PlateFile};
 use crate::mesh::Topology;
@@ -57,8 +60,10 @@ pub struct Traced {
     pub trajectory_s: f64,
 }
 
-/// Runs the trajectory plugin on every layer of `plate`, with `corrections[k][v]` (radians,
-/// one per layer and vertex) added to layer k's field at vertex v when given.
+/// Runs the trajectory plugin on every layer of `plate`, on the plate split 1:4
+/// ([`TraceMesh`]) with the field whose mean over each face is the face's designed direction
+/// θ1 + t_k·θ2, plus the mean of its corners' `corrections[k][v]` (radians, one per layer
+/// and plate vertex) when given.
 pub fn trace(
     plate: &PlateFile,
     material: &Material,
@@ -68,21 +73,28 @@ pub fn trace(
 ) -> Result<Traced> {
     let layers = material.print.layers;
     let height = material.print.layer_height_mm;
-    let theta1_vertex = plate.vertex_theta1();
+    let mesh = TraceMesh::new(plate)?;
+    let designed = field::designed_face_angles(plate, layers as usize);
     let mut trajectory_s = 0.0;
     let mut out = Vec::with_capacity(layers as usize);
     for k in 1..=layers {
-        let mut field = field::layer_field(&theta1_vertex, &plate.theta2, k, layers);
-        if let Some(c) = corrections {
-            for (a, d) in field.iter_mut().zip(&c[k as usize - 1]) {
-                *a = field::wrap_line_angle(*a + d);
-            }
-        }
+        let layer = k as usize - 1;
+        let faces: Vec<f64> = designed
+            .iter()
+            .enumerate()
+            .map(|(f, angles)| {
+                let correction = corrections.map_or(0.0, |c| {
+                    plate.faces[f].iter().map(|&v| c[layer][v]).sum::<f64>() / 3.0
+                });
+                angles[layer] + correction
+            })
+            .collect();
+        let field = mesh.field(&faces);
         let z = f64::from(k) * height;
         let t = Instant::now();
         let curves = trajectory.generate(&TrajectoryRequest {
-            plate_vertices: &plate.vertices,
-            faces: &plate.faces,
+            plate_vertices: &mesh.vertices,
+            faces: &mesh.faces,
             field_angle_rad: &field,
             spacing_mm: material.print.path_spacing_mm,
             layer_index: k,
