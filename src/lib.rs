@@ -26,6 +26,7 @@ pub mod numerics;
 pub mod plugin_host;
 mod pool;
 pub mod profiles;
+pub mod report;
 pub mod simulate;
 pub mod slicer;
 pub mod toolpaths;

@@ -48,6 +48,8 @@ pub enum Command {
     Calibrate(CalibrateCommand),
     /// List every trajectory and ordering plugin found, built in or on disk.
     Plugins(PluginsArgs),
+    /// Rebuild report.html of a design directory from its files, without recomputing.
+    Report(ReportArgs),
 }
 
 /// Printer and material selection.
@@ -444,4 +446,13 @@ pub struct PluginsArgs {
     /// Extra directory to search for plugin libraries (repeatable; searched first).
     #[arg(long = "plugin-dir", value_name = "DIR")]
     pub plugin_dirs: Vec<PathBuf>,
+}
+
+/// `shrink-morph report`.
+#[derive(Debug, Clone, Args)]
+pub struct ReportArgs {
+    /// A design's output directory (plate.json, paths.json, report.json, target.obj,
+    /// simulated*.obj); report.html is written into it.
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
 }

@@ -10,7 +10,7 @@ use indicatif::ProgressBar;
 use shrink_morph::design::{
     self, GaussNewtonStep, Observer, OptimizationTimings, Phase, Stage, Warning, WorstVertexPass,
 };
-use shrink_morph::formats::report::Distance;
+use shrink_morph::formats::report::{ConvergenceStep, Distance};
 use shrink_morph::formats::Report;
 use shrink_morph::profiles::{load_printer, GcodeFormat};
 use shrink_morph::{Error, Result};
@@ -19,11 +19,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The command line's view of a design run: a spinner per phase with the current step, and
-/// under `SHRINK_MORPH_VERBOSE` a line per Gauss-Newton step, optimization and pass.
+/// under `SHRINK_MORPH_VERBOSE` a line per Gauss-Newton step, optimization and pass. It
+/// also keeps every step for `report.json`'s convergence history.
 pub struct CliObserver {
     progress: Progress,
     verbose: bool,
     spinner: RefCell<Option<ProgressBar>>,
+    steps: RefCell<Vec<ConvergenceStep>>,
 }
 
 impl CliObserver {
@@ -33,7 +35,13 @@ impl CliObserver {
             progress,
             verbose: std::env::var_os("SHRINK_MORPH_VERBOSE").is_some(),
             spinner: RefCell::new(None),
+            steps: RefCell::new(Vec::new()),
         }
+    }
+
+    /// The Gauss-Newton steps seen so far, in order; the record starts empty again.
+    pub fn take_convergence(&self) -> Vec<ConvergenceStep> {
+        self.steps.take()
     }
 
     fn message(&self, message: String) {
@@ -60,6 +68,13 @@ impl Observer for CliObserver {
             Stage::WorstVertexPass => "worst-vertex pass: ",
         };
         let (i, f, dec) = (s.step.step, s.step.objective, s.step.decrement);
+        self.steps.borrow_mut().push(ConvergenceStep {
+            worst_vertex_pass: s.stage == Stage::WorstVertexPass,
+            step: i,
+            objective: f,
+            decrement: dec,
+            elapsed_s: s.elapsed_s,
+        });
         if self.verbose {
             eprintln!(
                 "{prefix}gauss-newton step {i}: objective {f:.6e}, decrement {dec:.3e}, step size {}, {:.2} s",
@@ -273,6 +288,8 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     let observer = CliObserver::new(Progress::new(quiet));
     let started = Instant::now();
     let mut design = design::compute(&args.target, &config, &material, &observer)?;
+    design.report.convergence = observer.take_convergence();
+    design.report.invocation = Some(super::report::invocation(&args.options));
     // `--layers auto` may have chosen another layer count: the plate carries its material.
     let material = design.plate.material.clone().unwrap_or(material);
     let model = args
@@ -315,6 +332,7 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
     design::write_print_files(&job, &profiles, &files, &mut design.report)?;
     design.report.timings_s.total = started.elapsed().as_secs_f64();
     design::write_outputs(&dir, &design)?;
+    super::report::write_design_report(&dir, &design, &paths)?;
     if !quiet {
         print_summary(&design.report, &dir);
     }

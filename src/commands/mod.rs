@@ -8,6 +8,7 @@ pub mod design;
 pub mod plugins;
 pub mod post_process;
 pub mod progress;
+pub mod report;
 pub mod simulate;
 pub mod toolpaths;
 
@@ -34,5 +35,6 @@ pub fn run(cli: &Cli) -> Result<()> {
         Command::Calibrate(CalibrateCommand::Print(a)) => calibrate::print(a, cli.quiet),
         Command::Calibrate(CalibrateCommand::Fit(a)) => calibrate::fit(a, cli.quiet),
         Command::Plugins(a) => plugins::run(&a.plugin_dirs),
+        Command::Report(a) => report::run(a, cli.quiet),
     })
 }

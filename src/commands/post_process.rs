@@ -57,13 +57,15 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     let mut design = match cached {
         Some(d) => d,
         None => {
-            let d = design::compute(&target, &config, material, &observer)?;
+            let mut d = design::compute(&target, &config, material, &observer)?;
+            d.report.convergence = observer.take_convergence();
             if let Some(c) = &cache {
                 c.store(&key, &d);
             }
             d
         }
     };
+    design.report.invocation = Some(super::report::invocation(&args.options));
     let paths = design::print_paths(&mut design, material, &config, &observer)?;
     let model = target
         .file_stem()
@@ -87,6 +89,7 @@ pub fn run(args: &PostProcessArgs, quiet: bool) -> Result<()> {
     if let Some(dir) = &args.out_dir {
         design::write_outputs(dir, &design)?;
         shrink_morph::formats::write_json(&dir.join("paths.json"), &paths)?;
+        super::report::write_design_report(dir, &design, &paths)?;
     }
     shrink_morph::formats::rewrite_in_place(gcode_path, &new_file)?;
     for w in &rewritten.warnings {

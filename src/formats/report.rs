@@ -70,6 +70,45 @@ pub struct Report {
     /// `--no-robustness`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robustness: Option<RobustnessReport>,
+    /// Every accepted Gauss-Newton step, in the order taken (filled by the command line from
+    /// the design's observer; empty when the caller did not record them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub convergence: Vec<ConvergenceStep>,
+    /// What reproduces the run (filled by the command line).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub invocation: Option<Invocation>,
+}
+
+/// One accepted Gauss-Newton step of the θ2 optimization.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ConvergenceStep {
+    /// `true` for a step of a worst-vertex pass, `false` for the optimization itself.
+    pub worst_vertex_pass: bool,
+    /// Steps of this optimization (or pass) so far, this one included (from 1).
+    pub step: usize,
+    /// Objective after the step.
+    pub objective: f64,
+    /// Gauss-Newton decrement of the step.
+    pub decrement: f64,
+    /// Seconds since this optimization (or pass) started.
+    pub elapsed_s: f64,
+}
+
+/// The program and command line that produced a design.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Invocation {
+    /// Program version.
+    pub version: String,
+    /// The command line, program first.
+    pub command_line: Vec<String>,
+    /// Printer profile (a shipped name or a file).
+    pub printer: String,
+    /// Material profile (a shipped name or a file).
+    pub material: String,
+    /// Trajectory plugin.
+    pub trajectory: String,
+    /// Ordering plugin.
+    pub ordering: String,
 }
 
 /// How the as-printed plate was computed.

@@ -141,8 +141,15 @@ pub fn write_layer_pictures(
     let layers_dir = dir.join("layers");
     std::fs::create_dir_all(&layers_dir).map_err(|e| Error::io(&layers_dir, &e))?;
     for layer in &paths.layers {
+        let title = format!(
+            "layer {} of {}, top at z = {:.2} mm, {} paths",
+            layer.index,
+            paths.layers.len(),
+            layer.z,
+            layer.paths.len()
+        );
         // Drawn by the stripes crate, which the host links as a built-in plugin anyway.
-        let svg = shrink_morph_stripes::layer_svg(&outlines, &layer.paths);
+        let svg = shrink_morph_stripes::layer_svg(&outlines, &layer.paths, &title);
         let path = layers_dir.join(format!("layer-{:02}.svg", layer.index));
         crate::formats::write_atomic(&path, |w| w.write_all(svg.as_bytes()))?;
     }

@@ -336,7 +336,11 @@ fn report_layer(case: &Case, k: usize, result: &StripeResult, field: &[f64], run
     );
     if let Some(dir) = run.svg_dir {
         std::fs::create_dir_all(dir).expect("svg dir");
-        let svg = layer_svg(&[], &result.curves);
+        let svg = layer_svg(
+            &[],
+            &result.curves,
+            &format!("{} layer {}", case.name, k + 1),
+        );
         let path = format!("{dir}/{}-layer-{:02}.svg", case.name, k + 1);
         std::fs::write(path, svg).expect("write svg");
     }
