@@ -168,7 +168,7 @@ fn draw_key(svg: &mut String, frame: &Frame, width: f64, y: f64) {
     );
     let _ = writeln!(
         svg,
-        r##"<text x="{gx:.3}" y="{:.3}" font-size="{:.3}">print order: first</text><rect x="{:.3}" y="{:.3}" width="{:.3}" height="{:.3}" fill="url(#order)"/><text x="{:.3}" y="{:.3}" font-size="{:.3}">last; travel</text><line x1="{:.3}" y1="{:.3}" x2="{:.3}" y2="{:.3}" stroke="#999" stroke-width="{:.4}"/>"##,
+        r##"<text x="{gx:.3}" y="{:.3}" font-size="{:.3}">print order: first</text><rect x="{:.3}" y="{:.3}" width="{:.3}" height="{:.3}" fill="url(#order)"/><text x="{:.3}" y="{:.3}" font-size="{:.3}">last</text><line x1="{:.3}" y1="{:.3}" x2="{:.3}" y2="{:.3}" stroke="#999" stroke-width="{:.4}"/><text x="{:.3}" y="{:.3}" font-size="{:.3}">travel move</text>"##,
         y,
         12.0 * px,
         gx + 105.0 * px,
@@ -178,11 +178,14 @@ fn draw_key(svg: &mut String, frame: &Frame, width: f64, y: f64) {
         gx + 232.0 * px,
         y,
         12.0 * px,
-        gx + 312.0 * px,
+        gx + 275.0 * px,
         y - 4.0 * px,
-        gx + 352.0 * px,
+        gx + 315.0 * px,
         y - 4.0 * px,
-        1.5 * px
+        1.5 * px,
+        gx + 322.0 * px,
+        y,
+        12.0 * px
     );
 }
 
