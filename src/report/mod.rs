@@ -123,6 +123,56 @@ fn escape_html(text: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::formats::PathLayer;
+
+    #[test]
+    fn the_page_inlines_everything_and_refers_to_nothing_outside() {
+        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let faces = vec![[0, 1, 2], [0, 2, 3]];
+        let plate = PlateFile::new(
+            square.to_vec(),
+            faces.clone(),
+            vec![0.0; 2],
+            vec![0.1; 4],
+            None,
+        );
+        let positions: Vec<Vector3<f64>> = square
+            .iter()
+            .map(|p| Vector3::new(p[0], p[1], 0.0))
+            .collect();
+        let target = TriMesh::new(positions.clone(), faces);
+        let paths = PathsFile {
+            layers: vec![PathLayer {
+                index: 1,
+                z: 0.08,
+                paths: vec![vec![[1.0, 1.0], [9.0, 1.0]], vec![[9.0, 2.0], [1.0, 2.0]]],
+            }],
+        };
+        let report = Report::default();
+        let view = DesignView {
+            name: "a </script> & b",
+            target: &target,
+            simulated: &positions,
+            simulated_initial: &positions,
+            simulated_as_printed: None,
+            plate: &plate,
+            paths: &paths,
+            report: &report,
+        };
+        let page = render(&view).unwrap();
+        assert!(page.starts_with("<!DOCTYPE html>") && page.contains("default-src 'none'"));
+        assert!(!page.contains("{{") && page.contains("a &lt;/script&gt; &amp; b"));
+        // Nothing to fetch: no external script, style, font or image.
+        for reference in ["src=", "http://", "https://", "@import", "url("] {
+            assert!(!page.contains(reference), "{reference}");
+        }
+        // The data is one JSON object, its name escaped out of the <script> element.
+        let start = page.find("application/json\">").unwrap() + "application/json\">".len();
+        let json = &page[start..start + page[start..].find("</script>").unwrap()];
+        let data: serde_json::Value = serde_json::from_str(json).unwrap();
+        assert_eq!(data["name"], "a </script> & b");
+        assert_eq!(data["layers"][0]["counts"], "AgAAAAIAAAA=");
+    }
 
     #[test]
     fn fill_replaces_known_markers_once_and_keeps_others() {
