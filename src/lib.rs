@@ -10,7 +10,7 @@
 //! → [`toolpaths`] (curves per layer, through [`plugin_host`]) → [`gcode`] (printer output);
 //! [`as_printed`] predicts the shape the printed curves take (from the paths, by [`simulate`]),
 //! with [`profiles`] supplying printer and material settings, [`formats`] the files of
-//! CONTRACT.md, [`slicer`] the post-processing integration (binary G-code files through [`bgcode`]) and [`calibrate`] the material fit.
+//! CONTRACT.md, [`report`] the page that shows a design (`report.html`), [`slicer`] the post-processing integration (binary G-code files through [`bgcode`]) and [`calibrate`] the material fit.
 
 pub mod as_printed;
 pub mod bgcode;

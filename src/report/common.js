@@ -2,8 +2,6 @@
 // Helpers every view shares: the embedded data, colour maps, canvases, legends, scale bars
 // and the pan/zoom of the flat views.
 
-const Report = {};
-
 // base64 → typed array. The arrays are little-endian, as is every platform browsers run on.
 function decodeBase64(text, Type) {
   const raw = atob(text);

@@ -73,7 +73,7 @@ function drawConvergence(canvas, steps) {
   if (!values.length) return runs;
   const lo = Math.floor(Math.log10(Math.min(...values)));
   const hi = Math.max(lo + 1, Math.ceil(Math.log10(Math.max(...values))));
-  const box = { x: 60, y: 12, w: w - 80, h: h - 50 };
+  const box = { x: 60, y: 28, w: w - 80, h: h - 72 };
   const px = (i) => box.x + (box.w * i) / Math.max(1, steps.length - 1);
   const py = (v) => box.y + (box.h * (hi - Math.log10(v))) / (hi - lo);
   ctx.font = "12px system-ui, sans-serif";
@@ -86,7 +86,12 @@ function drawConvergence(canvas, steps) {
     ctx.stroke();
     ctx.fillText(`1e${e}`, 8, py(10 ** e) + 4);
   }
-  ctx.fillText("Gauss-Newton step (all runs in order) →", box.x, h - 12);
+  ctx.fillText("objective (log scale)", 8, 14);
+  const every = Math.max(1, Math.ceil(steps.length / 10));
+  ctx.textAlign = "center";
+  for (let i = 0; i < steps.length; i += every) ctx.fillText(String(i + 1), px(i), box.y + box.h + 16);
+  ctx.textAlign = "left";
+  ctx.fillText("Gauss-Newton step (all runs in order) →", box.x, h - 4);
   let i = 0;
   runs.forEach((run, r) => {
     run.color = css(orderColor(runs.length > 1 ? r / (runs.length - 1) : 0));
