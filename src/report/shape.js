@@ -8,6 +8,8 @@ const SHAPES = [
   ["simulated_initial", "θ2 = 0"],
 ];
 const GREY = [205, 205, 200];
+// Unit vector towards the light in screen axes (x right, y down, depth away).
+const LIGHT = [-0.45, -0.55, -0.7].map((c, _, v) => c / Math.hypot(...v));
 const START_CAMERA = { yaw: -0.6, pitch: 0.45, zoom: 1, panX: 0, panY: 0 };
 
 class ShapeView {
@@ -76,18 +78,20 @@ class ShapeView {
       const a = 3 * f[3 * k], b = 3 * f[3 * k + 1], c = 3 * f[3 * k + 2];
       const ux = q[b] - q[a], uy = q[b + 1] - q[a + 1], uz = q[b + 2] - q[a + 2];
       const vx = q[c] - q[a], vy = q[c + 1] - q[a + 1], vz = q[c + 2] - q[a + 2];
-      const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
-      const len = Math.hypot(nx / scale, ny / scale, nz) || 1;
-      // Light from the viewer, a little from the upper left.
-      const light = Math.abs((0.8 * nz + (0.35 * nx - 0.45 * ny) / scale) / len);
-      const style = css(faceColor(k), 0.45 + 0.55 * Math.min(1, light));
+      // The normal in mm² (screen x and y are in pixels, depth in mm).
+      const nx = (uy * vz - uz * vy) / scale, ny = (uz * vx - ux * vz) / scale;
+      const nz = (ux * vy - uy * vx) / (scale * scale);
+      const len = Math.hypot(nx, ny, nz) || 1;
+      // Light from the upper left, in front: either side of a face is lit.
+      const light = Math.abs((LIGHT[0] * nx + LIGHT[1] * ny + LIGHT[2] * nz) / len);
+      const style = css(faceColor(k), 0.35 + 0.65 * Math.min(1, light));
       fillTriangle(ctx, [q[a], q[a + 1]], [q[b], q[b + 1]], [q[c], q[c + 1]], style);
     }
   }
   draw(canvas) {
     const { ctx, w, h } = prepareCanvas(canvas);
     const cam = this.camera;
-    const scale = (cam.zoom * 1.05 * Math.min(w / 2, h)) / this.diagonal;
+    const scale = (cam.zoom * 0.9 * Math.min(w / 2, h)) / this.diagonal;
     const cy = h / 2 + cam.panY;
     this.drawMesh(ctx, this.target, w / 4 + cam.panX, cy, scale, () => GREY);
     const d = this.distances(this.shown);
