@@ -3,8 +3,9 @@
 //! drawn, the distance colours spread over the legend, curves inside the plate outline).
 //! The page reports its own state on `<html>`: `data-ready` (the view drawn), `data-errors`
 //! (script errors, `console.error` calls and requests its Content-Security-Policy refused)
-//! and `data-box` (where the view's canvas is), which `--dump-dom` shows. Also `shrink-morph report DIR`: the same bytes again, and a refusal
-//! that writes nothing.
+//! and `data-box` (where the view's canvas is), which `--dump-dom` shows. Also
+//! `shrink-morph report DIR` (the same bytes again, and a refusal that writes nothing) and the
+//! page `post-process --out-dir` writes.
 
 mod common;
 use common::{shrink_morph, temp_dir};
@@ -313,4 +314,34 @@ fn the_report_command_refuses_a_directory_without_paths_json() {
     );
     assert!(!dir.join("report.html").exists());
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 5);
+}
+
+#[test]
+fn post_process_with_an_out_dir_writes_the_report_too() {
+    let dir = temp_dir("report-post-process");
+    let gcode = dir.join("plate.gcode");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    std::fs::copy(
+        fixtures.join("prusaslicer_plate_marlin.pybgcode.gcode"),
+        &gcode,
+    )
+    .unwrap();
+    let target = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/meshes/cap.obj");
+    let out = dir.join("out");
+    let (code, _, err) = shrink_morph(&[
+        "post-process",
+        "--target",
+        target.to_str().unwrap(),
+        "--no-cache",
+        "--no-robustness",
+        "--out-dir",
+        out.to_str().unwrap(),
+        "--quiet",
+        gcode.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let written = std::fs::read(out.join("report.html")).unwrap();
+    let (code, _, err) = shrink_morph(&["report", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::read(out.join("report.html")).unwrap() == written);
 }

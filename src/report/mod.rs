@@ -3,8 +3,8 @@
 //! paths, the numbers of `report.json` and the command line that reproduces them.
 //!
 //! The page needs no network: its script and style (the files beside this one) and the
-//! design's data (base64 little-endian float32/uint32 arrays, see [`data`]) are inlined, and
-//! a strict Content-Security-Policy refuses any request. The page is a pure function of its
+//! design's data (base64 little-endian float32/uint32 arrays, laid out in `data.rs`) are
+//! inlined, and a strict Content-Security-Policy refuses any request. The page is a pure function of its
 //! [`DesignView`], so rebuilding it from a design directory ([`DesignFiles`]) gives the same
 //! bytes. When drawn it sets `window.reportReady` and the `data-ready` attribute of `<html>`
 //! to the view shown; errors it meets (script errors, `console.error`, refused requests) are
