@@ -287,3 +287,51 @@ fn an_as_printed_solve_stops_at_its_bounds_and_says_so() {
     let defaults = AsPrintedOptions::default().newton;
     assert!(defaults.time_limit_s.is_finite() && defaults.max_iterations <= 1000);
 }
+
+/// The printed curves give each plate face its own designed direction, not its corners'
+/// mean (the trajectory plugin traces the plate split 1:4, `toolpaths::TraceMesh`): on a
+/// plate whose θ1 varies by a few degrees from face to face, the faces' printed directions
+/// follow their own θ1 far closer than the field averaged to the vertices could.
+#[test]
+fn the_printed_faces_follow_their_own_theta1_not_their_corners_mean() {
+    use shrink_morph::plugin_host::PluginRegistry;
+    use shrink_morph::toolpaths::{self, field::wrap_line_angle, printed::printed_angles};
+    let mesh = shapes::rectangle(40.0, 40.0, 12).unwrap();
+    let vertices: Vec<[f64; 2]> = mesh.positions.iter().map(|p| [p.x, p.y]).collect();
+    // Face-to-face detail of ±6° on a uniform 17° direction, from a fixed hash of the face.
+    let theta1: Vec<f64> = (0..mesh.faces.len())
+        .map(|f| 0.3 + 0.1 * (((f * 2_654_435_761) % 1000) as f64 / 500.0 - 1.0))
+        .collect();
+    let n = vertices.len();
+    let plate = PlateFile::new(vertices, mesh.faces.clone(), theta1, vec![0.0; n], None);
+    let material = load_material("polymax-pla-grey").unwrap().with_layers(1);
+    let stripes = PluginRegistry::discover(&[], &[])
+        .unwrap()
+        .trajectory("stripes")
+        .unwrap();
+    let traced = toolpaths::trace(&plate, &material, &stripes, None, |_| {}).unwrap();
+    let printed = printed_angles(&plate.vertices, &plate.faces, &traced.paths).unwrap();
+    let at_vertices = plate.vertex_theta1();
+    let (mut corners_off, mut printed_off) = (0.0, 0.0);
+    for (f, face) in plate.faces.iter().enumerate() {
+        let corners = face.iter().map(|&v| at_vertices[v]).sum::<f64>() / 3.0;
+        corners_off += wrap_line_angle(corners - plate.theta1[f]).abs();
+        printed_off += wrap_line_angle(printed.angles[f][0] - plate.theta1[f]).abs();
+    }
+    let faces = plate.faces.len() as f64;
+    let (corners_off, printed_off) = (
+        (corners_off / faces).to_degrees(),
+        (printed_off / faces).to_degrees(),
+    );
+    eprintln!(
+        "faces' mean turn from θ1: corners' mean {corners_off:.2}°, printed {printed_off:.2}°"
+    );
+    assert!(
+        corners_off > 2.0,
+        "the test's detail is too small: {corners_off}°"
+    );
+    assert!(
+        printed_off < 0.5 * corners_off,
+        "printed {printed_off}° against {corners_off}°"
+    );
+}
