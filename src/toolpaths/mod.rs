@@ -13,6 +13,7 @@ use crate::mesh::Topology;
 use crate::plugin_host::{apply_ordering, OrderingPlugin, TrajectoryPlugin, TrajectoryRequest};
 use crate::profiles::Material;
 use crate::{Error, Result};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Ordered paths of every layer and the time spent.
@@ -20,7 +21,7 @@ use std::time::Instant;
 pub struct Toolpaths {
     /// Layers in print order, in plate coordinates.
     pub paths: PathsFile,
-    /// Seconds in the trajectory plugin, summed over layers.
+    /// Wall seconds of tracing every layer (the fields and the trajectory plugin).
     pub trajectory_s: f64,
     /// Seconds in the ordering plugin, summed over layers.
     pub ordering_s: f64,
@@ -56,14 +57,16 @@ pub fn generate(
 pub struct Traced {
     /// Layers bottom first, in plate coordinates.
     pub paths: PathsFile,
-    /// Seconds in the trajectory plugin, summed over layers.
+    /// Wall seconds of tracing every layer (the fields and the trajectory plugin).
     pub trajectory_s: f64,
 }
 
 /// Runs the trajectory plugin on every layer of `plate`, on the plate split 1:4
 /// ([`TraceMesh`]) with the field whose mean over each face is the face's designed direction
 /// θ1 + t_k·θ2, plus the mean of its corners' `corrections[k][v]` (radians, one per layer
-/// and plate vertex) when given.
+/// and plate vertex) when given. Layers are traced as many at a time as the thread pool has
+/// threads (the ABI requires plugins to be thread-safe and deterministic), and `on_layer`
+/// hears of each, in order, once its group is done.
 pub fn trace(
     plate: &PlateFile,
     material: &Material,
@@ -72,14 +75,10 @@ pub fn trace(
     mut on_layer: impl FnMut(u32),
 ) -> Result<Traced> {
     let layers = material.print.layers;
-    let height = material.print.layer_height_mm;
     let mesh = TraceMesh::new(plate)?;
     let designed = field::designed_face_angles(plate, layers as usize);
-    let mut trajectory_s = 0.0;
-    let mut out = Vec::with_capacity(layers as usize);
-    for k in 1..=layers {
-        let layer = k as usize - 1;
-        let faces: Vec<f64> = designed
+    let face_angles = |layer: usize| -> Vec<f64> {
+        designed
             .iter()
             .enumerate()
             .map(|(f, angles)| {
@@ -88,34 +87,54 @@ pub fn trace(
                 });
                 angles[layer] + correction
             })
+            .collect()
+    };
+    let started = Instant::now();
+    let all: Vec<u32> = (1..=layers).collect();
+    let mut out = Vec::with_capacity(layers as usize);
+    for group in all.chunks(rayon::current_num_threads().max(1)) {
+        let traced: Vec<Result<PathLayer>> = group
+            .par_iter()
+            .map(|&k| {
+                let field = mesh.field(&face_angles(k as usize - 1));
+                trace_layer(&mesh, &field, material, trajectory, k)
+            })
             .collect();
-        let field = mesh.field(&faces);
-        let z = f64::from(k) * height;
-        let t = Instant::now();
-        let curves = trajectory.generate(&TrajectoryRequest {
-            plate_vertices: &mesh.vertices,
-            faces: &mesh.faces,
-            field_angle_rad: &field,
-            spacing_mm: material.print.path_spacing_mm,
-            layer_index: k,
-            layer_count: layers,
-            layer_height_mm: height,
-            layer_z_mm: z,
-            options: "",
-            seed: u64::from(k),
-        })?;
-        trajectory_s += t.elapsed().as_secs_f64();
-        out.push(PathLayer {
-            index: k,
-            z,
-            paths: curves,
-        });
-        on_layer(k);
+        for layer in traced {
+            let layer = layer?;
+            on_layer(layer.index);
+            out.push(layer);
+        }
     }
     Ok(Traced {
         paths: PathsFile { layers: out },
-        trajectory_s,
+        trajectory_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Layer `k` (1-based) of `mesh` along `field` (one angle per vertex of `mesh`).
+fn trace_layer(
+    mesh: &TraceMesh,
+    field: &[f64],
+    material: &Material,
+    trajectory: &TrajectoryPlugin,
+    k: u32,
+) -> Result<PathLayer> {
+    let height = material.print.layer_height_mm;
+    let z = f64::from(k) * height;
+    let paths = trajectory.generate(&TrajectoryRequest {
+        plate_vertices: &mesh.vertices,
+        faces: &mesh.faces,
+        field_angle_rad: field,
+        spacing_mm: material.print.path_spacing_mm,
+        layer_index: k,
+        layer_count: material.print.layers,
+        layer_height_mm: height,
+        layer_z_mm: z,
+        options: "",
+        seed: u64::from(k),
+    })?;
+    Ok(PathLayer { index: k, z, paths })
 }
 
 /// Orders every traced layer with the ordering plugin: the first layer starts from the
