@@ -10,6 +10,7 @@
 //! statistics lines, which is what [`BinaryGcode::with_ascii`] relies on.
 
 use super::{BinaryGcode, FormatError, Metadata, Thumbnail, ThumbnailFormat};
+use crate::formats::base64::base64;
 
 /// Base64 characters per thumbnail line, as Prusa's decoder wraps them.
 const THUMBNAIL_LINE: usize = 78;
@@ -127,28 +128,6 @@ fn thumbnail_lines(t: &Thumbnail) -> String {
     s
 }
 
-/// Standard base64 with padding (RFC 4648).
-fn base64(data: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::with_capacity(data.len().div_ceil(3) * 4);
-    for chunk in data.chunks(3) {
-        let b = [
-            chunk[0],
-            *chunk.get(1).unwrap_or(&0),
-            *chunk.get(2).unwrap_or(&0),
-        ];
-        let n = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
-        for k in 0..4 {
-            if k <= chunk.len() {
-                s.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -185,15 +164,6 @@ mod tests {
                 block_text_bytes: 12,
             },
         }
-    }
-
-    #[test]
-    fn base64_known_vectors() {
-        assert_eq!(base64(b""), "");
-        assert_eq!(base64(b"f"), "Zg==");
-        assert_eq!(base64(b"fo"), "Zm8=");
-        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
-        assert_eq!(base64(b"qoif"), "cW9pZg==");
     }
 
     #[test]

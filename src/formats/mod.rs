@@ -2,6 +2,7 @@
 //! ([`paths`]) and `report.json` ([`report`]), plus atomic file writing shared by every
 //! stage that writes output (no half-written file is ever left behind).
 
+pub(crate) mod base64;
 pub(crate) mod paths;
 pub(crate) mod plate;
 pub(crate) mod ply;

@@ -3,6 +3,7 @@
 //! about a third of the size of JSON numbers and decoded by the browser without parsing.
 
 use super::DesignView;
+use crate::formats::base64::base64;
 use crate::formats::Report;
 use crate::Result;
 use nalgebra::Vector3;
@@ -102,45 +103,12 @@ fn base64_u32(values: impl Iterator<Item = u32>) -> String {
     base64(&bytes)
 }
 
-/// Standard base64 (RFC 4648, with padding), what the browser's `atob` decodes.
-fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [
-            chunk[0],
-            *chunk.get(1).unwrap_or(&0),
-            *chunk.get(2).unwrap_or(&0),
-        ];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(ALPHABET[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn base64_matches_rfc_4648_vectors() {
-        for (input, expected) in [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ] {
-            assert_eq!(base64(input.as_bytes()), expected);
-        }
+    fn floats_are_little_endian_f32() {
         // 1.0f32 is 00 00 80 3f little-endian.
         assert_eq!(base64_f32([1.0].into_iter()), "AACAPw==");
     }
