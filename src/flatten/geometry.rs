@@ -12,6 +12,7 @@
 //! Both the local step and the Newton derivatives work in these coordinates.
 
 use nalgebra::{Vector2, Vector3};
+use rayon::prelude::*;
 
 /// Per-face data of the target surface, fixed during flattening.
 #[derive(Debug, Clone)]
@@ -144,6 +145,54 @@ pub fn signed_area_2d(plate: &[Vector2<f64>], face: &[usize; 3]) -> f64 {
     0.5 * (u.x * w.y - u.y * w.x)
 }
 
+/// The fraction of a step the flattening keeps when a full step would turn a face over:
+/// the face then keeps a fifth of the area it had at the start of the step, or more.
+pub const INJECTIVE_STEP_SAFETY: f64 = 0.8;
+
+/// Largest `t` in (0, 1] such that every face of `faces` that is counter-clockwise in `from`
+/// stays counter-clockwise (positive area) all along `from + s·(to − from)`, s ≤ `t`: 1 when
+/// no face degenerates on the way, otherwise [`INJECTIVE_STEP_SAFETY`] times the first `s`
+/// at which one would. A face's doubled area along the step is a quadratic in `s`, so the
+/// bound is exact. Faces already degenerate or clockwise in `from` do not limit the step.
+pub fn injective_step(from: &[Vector2<f64>], to: &[Vector2<f64>], faces: &[[usize; 3]]) -> f64 {
+    faces
+        .par_iter()
+        .with_min_len(1024)
+        .map(|face| {
+            let [a, b, c] = face.map(|v| from[v]);
+            let [da, db, dc] = face.map(|v| to[v] - from[v]);
+            let cross = |p: Vector2<f64>, q: Vector2<f64>| p.x * q.y - p.y * q.x;
+            let (u, w, du, dw) = (b - a, c - a, db - da, dc - da);
+            let c0 = cross(u, w);
+            // Also NaN: a face that is not counter-clockwise now does not limit the step.
+            if c0.is_nan() || c0 <= 0.0 {
+                return 1.0;
+            }
+            first_zero_in_unit_interval(cross(du, dw), cross(u, dw) + cross(du, w), c0)
+                .map_or(1.0, |s| INJECTIVE_STEP_SAFETY * s)
+        })
+        .reduce(|| 1.0, f64::min)
+}
+
+/// The smallest root in (0, 1] of q(s) = a·s² + b·s + c (c > 0), if q reaches zero there.
+fn first_zero_in_unit_interval(a: f64, b: f64, c: f64) -> Option<f64> {
+    let roots = if a == 0.0 {
+        [-c / b, f64::NAN]
+    } else {
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return None;
+        }
+        // The cancellation-free pair of roots (accurate for tiny a too).
+        let q = -0.5 * (b + b.signum() * disc.sqrt());
+        [q / a, c / q]
+    };
+    roots
+        .into_iter()
+        .filter(|s| *s > 0.0 && *s <= 1.0)
+        .min_by(f64::total_cmp)
+}
+
 /// Dual cotangent weight of every edge for the face-based smoothness term (paper eq. 12):
 /// the cotangent weight of the dual edge joining the incenters of the two faces, in the
 /// triangles it forms with each endpoint: ½ (cot((a + b)/2) + cot((c + d)/2)), a, b the
@@ -256,6 +305,41 @@ mod tests {
         assert!((normalize_line_angle(PI / 2.0) - PI / 2.0).abs() < 1e-15);
         assert!((normalize_line_angle(0.3 + PI) - 0.3).abs() < 1e-12);
         assert!((normalize_line_angle(0.3 - 3.0 * PI) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn injective_step_stops_short_of_the_first_turned_over_face() {
+        let from = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(0.0, 1.0),
+        ];
+        let faces = [[0, 1, 2]];
+        // The apex moves straight down through the base: the area is zero at s = ½.
+        let mut to = from;
+        to[2] = Vector2::new(0.0, -1.0);
+        let t = injective_step(&from, &to, &faces);
+        assert!((t - INJECTIVE_STEP_SAFETY * 0.5).abs() < 1e-15, "{t}");
+        // A rotation keeps the area (a quadratic that never reaches zero): the whole step.
+        let turned = from.map(|p| Vector2::new(-p.y, p.x));
+        assert_eq!(injective_step(&from, &turned, &faces), 1.0);
+        // Two corners crossing: zero where the quadratic first vanishes, not the linear guess.
+        let mut swap = from;
+        swap[1] = Vector2::new(0.0, 1.0);
+        swap[2] = Vector2::new(1.0, 0.0);
+        let t = injective_step(&from, &swap, &faces);
+        let area = |s: f64| {
+            let p: Vec<_> = from
+                .iter()
+                .zip(&swap)
+                .map(|(a, b)| a + (b - a) * s)
+                .collect();
+            signed_area_2d(&p, &faces[0])
+        };
+        assert!(
+            area(t / INJECTIVE_STEP_SAFETY - 1e-9) > 0.0
+                && area(t / INJECTIVE_STEP_SAFETY + 1e-9) < 0.0
+        );
     }
 
     #[test]

@@ -8,7 +8,7 @@ use faer::Mat;
 use nalgebra::Vector2;
 use rayon::prelude::*;
 
-use super::geometry::{invariants_to_jacobian, SurfaceFrames};
+use super::geometry::{injective_step, invariants_to_jacobian, SurfaceFrames};
 use crate::numerics::{
     parallelism_for, CholeskyVariant, FactorError, FactorParams, FreeDofs, Storage,
     SymmetricFactor, SymmetricPattern,
@@ -53,6 +53,16 @@ pub struct LocalGlobalReport {
     pub last_change: f64,
     /// True when `last_change` fell below the tolerance.
     pub converged: bool,
+}
+
+/// One iterate of [`LocalGlobalSolver::solve`] being advanced by a global step.
+struct Iterate<'p> {
+    /// The plate, moved in place.
+    plate: &'p mut [Vector2<f64>],
+    /// The global step's solution for the free vertices (free unknowns × 2).
+    rhs: &'p Mat<f64>,
+    /// Whether no face may turn over.
+    injective: bool,
 }
 
 impl<'a> LocalGlobalSolver<'a> {
@@ -137,6 +147,11 @@ impl<'a> LocalGlobalSolver<'a> {
         let mut plain_image: Vec<Vector2<f64>> = Vec::new();
         let mut accepted_energy = f64::INFINITY;
         let mut accelerated = false;
+        // From a plate without turned-over faces every step keeps it so (Tutte's start is one).
+        let injective = frames
+            .faces
+            .iter()
+            .all(|f| super::geometry::signed_area_2d(plate, f) > 0.0);
         loop {
             let local = self.local_step(plate, half_sum, half_diff);
             if memory > 0 {
@@ -174,27 +189,72 @@ impl<'a> LocalGlobalSolver<'a> {
             previous = Some(current);
             self.global_step(plate, &local, &mut rhs);
             report.iterations += 1;
-            if memory == 0 {
-                for (v, p) in plate.iter_mut().enumerate() {
-                    if let Some(r) = self.free.get(v) {
-                        *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
-                    }
-                }
-                continue;
-            }
-            plain_image.clear();
-            plain_image.extend(
-                plate
-                    .iter()
-                    .enumerate()
-                    .map(|(v, p)| match self.free.get(v) {
-                        Some(r) => Vector2::new(rhs[(r, 0)], rhs[(r, 1)]),
-                        None => *p,
-                    }),
+            accelerated = self.advance(
+                Iterate {
+                    plate: &mut *plate,
+                    rhs: &rhs,
+                    injective,
+                },
+                &mut anderson,
+                &mut plain_image,
             );
-            accelerated = anderson.extrapolate(plate, &plain_image);
         }
         report
+    }
+
+    /// Moves `it.plate` to the global step's solution in `it.rhs`, Anderson-extrapolated when
+    /// the memory allows (`plain_image` receives the plain solution); returns whether the new
+    /// iterate is an extrapolation. With `it.injective`, a step that would turn a face over
+    /// falls back from the extrapolation to the plain solution, and then stops short of the
+    /// first face that would degenerate ([`injective_step`]): the energy still decreases,
+    /// since the global step's quadratic decreases all along the way to its minimum.
+    fn advance(
+        &self,
+        it: Iterate<'_>,
+        anderson: &mut Anderson,
+        plain_image: &mut Vec<Vector2<f64>>,
+    ) -> bool {
+        let Iterate {
+            plate,
+            rhs,
+            injective,
+        } = it;
+        let start = if injective {
+            plate.to_vec()
+        } else {
+            Vec::new()
+        };
+        plain_image.clear();
+        plain_image.extend(
+            plate
+                .iter()
+                .enumerate()
+                .map(|(v, p)| match self.free.get(v) {
+                    Some(r) => Vector2::new(rhs[(r, 0)], rhs[(r, 1)]),
+                    None => *p,
+                }),
+        );
+        let mut accelerated = self.anderson_memory > 0 && anderson.extrapolate(plate, plain_image);
+        if !accelerated {
+            plate.copy_from_slice(plain_image);
+        }
+        if !injective {
+            return accelerated;
+        }
+        let faces = &self.frames.faces;
+        let mut t = injective_step(&start, plate, faces);
+        if t < 1.0 && accelerated {
+            plate.copy_from_slice(plain_image);
+            anderson.reset();
+            accelerated = false;
+            t = injective_step(&start, plate, faces);
+        }
+        if t < 1.0 {
+            for (p, s) in plate.iter_mut().zip(&start) {
+                *p = s + (*p - s) * t;
+            }
+        }
+        accelerated
     }
 
     /// Local step: per face, the nearest matrix with the singular values (`half_sum` ±

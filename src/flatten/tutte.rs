@@ -1,11 +1,12 @@
 //! Tutte initialisation of the flattening (METHOD.md §2, first bullet): the longest boundary
 //! loop is laid on a circle by arc length, every other hole is closed by a fan around an
-//! added centre vertex (for this step only), and interior vertices come from a
-//! cotangent-harmonic solve with the circle as Dirichlet data.
+//! added centre vertex (for this step only), and interior vertices come from a harmonic
+//! solve with the circle as Dirichlet data: cotangent weights when they give an embedding
+//! without turned-over faces, positive (graph) weights otherwise, which always do.
 
 use nalgebra::{Vector2, Vector3};
 
-use super::geometry::SurfaceFrames;
+use super::geometry::{signed_area_2d, SurfaceFrames};
 use crate::numerics::{
     parallelism_for, CholeskyVariant, FactorError, FactorParams, FreeDofs, Storage,
     SymmetricFactor, SymmetricPattern,
@@ -56,9 +57,6 @@ pub fn tutte_embedding(
             all_faces.push([hole[(i + 1) % hole.len()], hole[i], centre]);
         }
     }
-    let frames =
-        SurfaceFrames::new(&all_positions, &all_faces).map_err(TutteError::DegenerateFace)?;
-
     let n = all_positions.len();
     let mut plate = vec![Vector2::zeros(); n];
     let mut pinned = vec![false; n];
@@ -74,26 +72,62 @@ pub fn tutte_embedding(
         pinned[v] = true;
         arc += edge_length(i);
     }
-
     let free = FreeDofs::new(n, |v| !pinned[v]);
+
+    // Cotangent weights follow the surface's shape best but can be negative (obtuse
+    // triangles) and then fold the embedding; positive weights never do (Tutte's theorem:
+    // a convex boundary and positive weights give an embedding without turned-over faces).
+    let injective = |plate: &[Vector2<f64>]| faces.iter().all(|f| signed_area_2d(plate, f) > 0.0);
+    match SurfaceFrames::new(&all_positions, &all_faces) {
+        Ok(frames) => {
+            let mut cotangent = plate.clone();
+            harmonic(&mut cotangent, &free, &all_faces, |f| {
+                frames.laplacian_block(f)
+            })?;
+            if injective(&cotangent) {
+                cotangent.truncate(positions.len());
+                return Ok(cotangent);
+            }
+        }
+        Err(f) if f < faces.len() => return Err(TutteError::DegenerateFace(f)),
+        // A degenerate hole-filling face: only the positive weights can do without it.
+        Err(_) => {}
+    }
+    harmonic(&mut plate, &free, &all_faces, |_| UNIFORM_BLOCK)?;
+    plate.truncate(positions.len());
+    Ok(plate)
+}
+
+/// The graph Laplacian's share of one triangle: weight ½ on each of its edges (an interior
+/// edge gets 1 from its two faces).
+const UNIFORM_BLOCK: [f64; 9] = [1.0, -0.5, -0.5, -0.5, 1.0, -0.5, -0.5, -0.5, 1.0];
+
+/// Solves the Laplacian system assembled from the per-face 3×3 `block`s (row-major, over
+/// the face's corners) for the free vertices of `plate`, the others being Dirichlet data.
+fn harmonic(
+    plate: &mut [Vector2<f64>],
+    free: &FreeDofs,
+    faces: &[[usize; 3]],
+    block: impl Fn(usize) -> [f64; 9],
+) -> Result<(), TutteError> {
     let free_count = free.count();
     if free_count == 0 {
-        return Ok(plate[..positions.len()].to_vec());
+        return Ok(());
     }
-    let elements: Vec<_> = all_faces.iter().map(|f| free.of_element(f)).collect();
+    let elements: Vec<_> = faces.iter().map(|f| free.of_element(f)).collect();
     let pattern = SymmetricPattern::new(free_count, &elements, Storage::Lower);
     let mut values = pattern.zero_values();
     // Right-hand side: −L_free,pinned · x_pinned, per coordinate.
     let mut rhs = faer::Mat::<f64>::zeros(free_count, 2);
-    for (f, face) in all_faces.iter().enumerate() {
-        let block = frames.laplacian_block(f);
+    for (f, face) in faces.iter().enumerate() {
+        let block = block(f);
         pattern.add_element(&mut values, f, &block);
         for i in 0..3 {
             let Some(r) = free.get(face[i]) else {
                 continue;
             };
             for j in 0..3 {
-                if pinned[face[j]] {
+                if free.get(face[j]).is_none() {
                     let p = plate[face[j]];
                     rhs[(r, 0)] -= block[3 * i + j] * p.x;
                     rhs[(r, 1)] -= block[3 * i + j] * p.y;
@@ -110,19 +144,17 @@ pub fn tutte_embedding(
     let mut factor = SymmetricFactor::new(&pattern, &params).map_err(TutteError::Solver)?;
     factor.llt(&values, par).map_err(TutteError::Solver)?;
     factor.solve_in_place(rhs.as_mut(), par);
-    for (v, p) in plate.iter_mut().enumerate().take(n) {
+    for (v, p) in plate.iter_mut().enumerate() {
         if let Some(r) = free.get(v) {
             *p = Vector2::new(rhs[(r, 0)], rhs[(r, 1)]);
         }
     }
-    plate.truncate(positions.len());
-    Ok(plate)
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flatten::geometry::signed_area_2d;
 
     /// A flat square grid with `n`×`n` cells over [0, 1]², counter-clockwise faces.
     fn grid(n: usize) -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {

@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod paper_meshes;
+pub mod rough;
 
 use std::path::PathBuf;
 use std::process::Command;
