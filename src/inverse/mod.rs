@@ -1195,6 +1195,52 @@ impl<'a, M: EquilibriumModel> GaussNewton<'a, M> {
     }
 }
 
+/// Where the plate at the end of a chain lands when solved from the target.
+struct Landing {
+    positions: Vec<f64>,
+    objective: f64,
+    /// Whether that is where the chain's warm-started equilibrium is (within
+    /// [`TARGET_RESTART_TOLERANCE`]).
+    same: bool,
+}
+
+impl<M: EquilibriumModel> GaussNewton<'_, M> {
+    /// Solves the current plate from the target. When it lands elsewhere, or does not
+    /// converge from there (a flat target's plate can curl either way: `None`), the last
+    /// plate along `chain` that does land where the chain was replaces `verified` if it
+    /// beats it.
+    fn check_from_target(
+        &mut self,
+        chain: &[(Vec<f64>, f64)],
+        verified: &mut Option<Plate>,
+    ) -> Result<Option<Landing>> {
+        let objective = self.objective;
+        let landing = self
+            .model
+            .equilibrium(&self.theta, &objective.target)
+            .ok()
+            .map(|x| {
+                let f = objective.value(&x, &self.theta);
+                Landing {
+                    same: f <= self.f * (1.0 + TARGET_RESTART_TOLERANCE),
+                    positions: x,
+                    objective: f,
+                }
+            });
+        if !landing.as_ref().is_some_and(|l| l.same) {
+            if let Some(found) = last_verified_on_chain(self.model, objective, chain)? {
+                if verified
+                    .as_ref()
+                    .is_none_or(|v| found.objective < v.objective)
+                {
+                    *verified = Some(found);
+                }
+            }
+        }
+        Ok(landing)
+    }
+}
+
 /// Optimizes θ from `theta_start`, with the equilibrium first sought from `x_start`.
 /// `on_step` is called after every accepted step. Errors: the forward model's (the first
 /// equilibrium, or a Gauss-Newton step's derivatives and factorizations).
@@ -1215,6 +1261,7 @@ pub fn optimize<M: EquilibriumModel>(
     // Best plate so far whose equilibrium solved from the target is known.
     let mut verified: Option<Plate> = None;
     let mut converged;
+    let mut unverified = false;
     loop {
         // The chain since the last (re)start, (θ, E), for the search back along it when the
         // solve from the target lands elsewhere.
@@ -1223,21 +1270,17 @@ pub fn optimize<M: EquilibriumModel>(
         if options.target_restarts == 0 {
             break;
         }
-        // What the written plate does when simulated from the target.
-        let check = gn.model.equilibrium(&gn.theta, &objective.target)?;
-        let check_f = objective.value(&check, &gn.theta);
-        let same = check_f <= gn.f * (1.0 + TARGET_RESTART_TOLERANCE);
-        if !same {
-            if let Some(found) = last_verified_on_chain(gn.model, objective, &chain)? {
-                if verified
-                    .as_ref()
-                    .is_none_or(|v| found.objective < v.objective)
-                {
-                    verified = Some(found);
-                }
-            }
-        }
-        gn.x = check;
+        let check = gn.check_from_target(&chain, &mut verified)?;
+        let Some(Landing {
+            positions,
+            objective: check_f,
+            same,
+        }) = check
+        else {
+            unverified = true;
+            break;
+        };
+        gn.x = positions;
         gn.f = check_f;
         if same
             || target_restarts == options.target_restarts
@@ -1248,6 +1291,10 @@ pub fn optimize<M: EquilibriumModel>(
         target_restarts += 1;
     }
     let mut plate = gn.plate();
+    if unverified {
+        // Unknown from the target: any verified plate, or the start, does better.
+        plate.objective = f64::INFINITY;
+    }
     if let Some(v) = verified {
         if v.objective < plate.objective {
             plate = v;
