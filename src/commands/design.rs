@@ -235,36 +235,28 @@ pub fn print_summary(report: &Report, dir: &Path) {
         );
     }
     eprintln!("  total           {:>10.2}", t.total);
-    if let Some(note) = thicker_plate_note(report) {
-        eprintln!("  note: {note}");
-    }
+    print_feasibility(report);
 }
 
-/// The summary's suggestion of `--layers auto`, when the layers were not already chosen by
-/// it and the plate ends far from the target: on average beyond the accuracy goal, or at
-/// some vertex beyond the farthest-vertex goal, which the worst-vertex passes did not reach
-/// (docs/method.md, "Figures behind settings in the code", has the caps that motivate it).
-fn thicker_plate_note(report: &Report) -> Option<String> {
-    if !report.layer_candidates.is_empty() {
-        return None;
-    }
-    let d = &report.distance_optimized;
-    let why = if d.avg_pct > report.accuracy_goal_pct {
-        format!(
-            "the plate ends above the accuracy goal ({:.2} % average)",
-            report.accuracy_goal_pct
-        )
-    } else if d.max_pct > report.max_distance_goal_pct {
-        format!(
-            "the plate ends {:.2} % from the target at its farthest vertex (goal {:.2} %)",
-            d.max_pct, report.max_distance_goal_pct
-        )
-    } else {
-        return None;
+/// The summary's account of what keeps the plate from its goals, and what to try
+/// (`report.feasibility`, see docs/design.md): nothing when the goals are met.
+fn print_feasibility(report: &Report) {
+    let Some(f) = report.feasibility.as_ref().filter(|f| !f.meets_goals) else {
+        return;
     };
-    Some(format!(
-        "{why}; a shallow target often lands closer on a thicker plate: try --layers auto"
-    ))
+    eprintln!(
+        "  goals not met: {:.0} % of the vertices are farther than the accuracy goal ({:.2} %)",
+        f.far_vertices_pct, report.accuracy_goal_pct
+    );
+    for limit in &f.limits {
+        eprintln!("  why: {}", limit.explanation);
+    }
+    if f.limits.is_empty() {
+        eprintln!(
+            "  why: no region of the target is out of this material's reach; the θ2 optimization stopped there"
+        );
+    }
+    eprintln!("  try: {}", f.advice.join("; "));
 }
 
 /// Runs `design`.
@@ -337,47 +329,4 @@ pub fn run(args: &DesignArgs, quiet: bool) -> Result<()> {
         print_summary(&design.report, &dir);
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_thicker_plate_is_suggested_when_the_average_or_the_worst_vertex_is_far() {
-        let mut report = Report {
-            accuracy_goal_pct: 0.3,
-            max_distance_goal_pct: 3.0,
-            ..Report::default()
-        };
-        report.distance_optimized.avg_pct = 0.2;
-        report.distance_optimized.max_pct = 1.5;
-        assert_eq!(thicker_plate_note(&report), None);
-        // The 100 × 10 mm cap of 24 rings: the average meets the goal, its rim does not.
-        report.distance_optimized.avg_pct = 0.262;
-        report.distance_optimized.max_pct = 4.2;
-        let note = thicker_plate_note(&report).unwrap();
-        assert!(
-            note.contains("4.20 % from the target at its farthest vertex (goal 3.00 %)")
-                && note.contains("--layers auto"),
-            "{note}"
-        );
-        // The user's farthest-vertex goal, not a fixed one, decides.
-        report.max_distance_goal_pct = 5.0;
-        assert_eq!(thicker_plate_note(&report), None);
-        report.max_distance_goal_pct = 3.0;
-        report.distance_optimized.avg_pct = 0.35;
-        report.distance_optimized.max_pct = 1.5;
-        let note = thicker_plate_note(&report).unwrap();
-        assert!(note.contains("accuracy goal (0.30 % average)"), "{note}");
-        // Already chosen by `--layers auto`: nothing to suggest.
-        report
-            .layer_candidates
-            .push(shrink_morph::formats::report::LayerCandidate {
-                layers: 20,
-                distance_initial: Default::default(),
-                distance_optimized: None,
-            });
-        assert_eq!(thicker_plate_note(&report), None);
-    }
 }

@@ -9,6 +9,7 @@
 //! is also callable on its own ([`prepare_plate`], and the stage modules of the crate).
 
 mod config;
+mod feasibility;
 mod observer;
 mod optimize;
 mod output;
@@ -17,6 +18,7 @@ mod plate;
 mod print_files;
 
 pub use config::{ConfigError, DesignConfig, Layers, PathConfig};
+pub use feasibility::{assess, FeasibilityInputs};
 pub use observer::{
     GaussNewtonStep, Observer, OptimizationTimings, Phase, Silent, Stage, Warning, WorstVertexPass,
 };
@@ -137,12 +139,40 @@ pub fn compute(
         result.theta,
         Some(chosen.material),
     );
-    Ok(Design {
+    let mut design = Design {
         target,
         plate,
         simulated_initial: to_points(&chosen.x0),
         simulated,
         simulated_as_printed: None,
         report,
-    })
+    };
+    record_feasibility(&mut design, &chosen.model, config);
+    Ok(design)
+}
+
+/// Records in `design`'s report what limits its accuracy ([`assess`]), for the plate as
+/// printed once it has paths, else as designed. `model` is the plate's shell model.
+pub(super) fn record_feasibility(
+    design: &mut Design,
+    model: &crate::simulate::ShellModel,
+    config: &DesignConfig,
+) {
+    let (shape, distance) = match (
+        &design.simulated_as_printed,
+        &design.report.distance_as_printed,
+    ) {
+        (Some(shape), Some(d)) => (shape, d.clone()),
+        _ => (&design.simulated, design.report.distance_optimized.clone()),
+    };
+    let distances_mm = distances(&design.target, shape).0;
+    design.report.feasibility = Some(assess(&FeasibilityInputs {
+        target: &design.target,
+        model,
+        distances_mm: &distances_mm,
+        distance: &distance,
+        accuracy_goal_pct: config.accuracy_goal_pct,
+        max_distance_goal_pct: config.max_distance_goal_pct,
+        layers_chosen: config.layers == Layers::Auto,
+    }));
 }

@@ -69,6 +69,10 @@ pub fn print_paths(
             .collect();
     }
     design.simulated_as_printed = Some(followed.printed.equilibrium.positions);
+    // The model the paths were traced for: it was built from this plate before.
+    let model = crate::simulate::ShellModel::of_plate(&design.plate, material)
+        .map_err(|e| crate::Error::computation("as printed", e.to_string()))?;
+    super::record_feasibility(design, &model, config);
     Ok(followed.toolpaths.paths)
 }
 

@@ -77,6 +77,41 @@ pub struct Report {
     /// What reproduces the run (filled by the command line).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub invocation: Option<Invocation>,
+    /// What limits the plate's accuracy, measured on the target (present after a design).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasibility: Option<Feasibility>,
+}
+
+/// What limits how close a plate of this material can land, measured on the target.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Feasibility {
+    /// Whether the plate (as printed, else as designed) is within both distance goals.
+    pub meets_goals: bool,
+    /// Radius (mm) the plate curls to by itself along its paths (θ2 = 0): Δλ/(λ1·h) inverted.
+    pub natural_curl_radius_mm: f64,
+    /// Share of the vertices farther from the target than the accuracy goal (%).
+    pub far_vertices_pct: f64,
+    /// Each kind of region the plate cannot follow well, when the target has some.
+    pub limits: Vec<FeasibilityLimit>,
+    /// What to try, most promising first (empty when the goals are met).
+    pub advice: Vec<String>,
+}
+
+/// One kind of region a plate of this material cannot follow well.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FeasibilityLimit {
+    /// `in_plane` (lengths that λ1, λ2 cannot make), `tighter_than_curl` or
+    /// `flatter_than_curl` (curvature far from the plate's own curl).
+    pub kind: String,
+    /// Share of the target's area (%).
+    pub area_pct: f64,
+    /// Share of the far vertices that lie there (%).
+    pub far_vertices_pct: f64,
+    /// The region's typical figure: the length error (%) for `in_plane`, the curvature
+    /// radius (mm, area-weighted median) for the others.
+    pub measure: f64,
+    /// The finding in words.
+    pub explanation: String,
 }
 
 /// One accepted Gauss-Newton step of the θ2 optimization.
