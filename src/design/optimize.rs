@@ -84,7 +84,18 @@ pub(super) fn simulate_candidates(
     let mut newton_initial = 0;
     for (material, model) in models {
         let mut forward = ShellEquilibrium::new(&model, NewtonOptions::default())?;
-        let x0 = forward.equilibrium(&zero, &target_x)?;
+        let x0 = forward
+            .equilibrium(&zero, &target_x)
+            .map_err(|e| match e {
+                crate::Error::Computation { message, .. } => crate::Error::computation(
+                    "simulate",
+                    format!(
+                        "the plate's shape with θ2 = 0 could not be found from the target ({message}); \
+                         a rough or noisy target, such as a raw scan, does this: smooth it first"
+                    ),
+                ),
+                other => other,
+            })?;
         newton_initial += forward.newton_iterations;
         let distance = distances(target, &to_points(&x0)).1;
         if auto {
