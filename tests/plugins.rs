@@ -310,7 +310,7 @@ fn plugins_loaded_from_their_libraries_match_their_builtin_copies() {
             row.contains(kind) && row.contains(&path.display().to_string()),
             "{row}"
         );
-        assert!(row.contains(" 1 ") && row.contains("0.1.0"), "{row}");
+        assert!(row.contains(" 2 ") && row.contains("0.1.0"), "{row}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -411,6 +411,92 @@ fn c_plugin_compiled_against_the_header_loads_and_runs() {
         let y = 0.4 * i as f64;
         assert_eq!(c, &vec![[0.0, y], [10.0, y]]);
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_version_1_plugin_still_loads_and_is_called_layer_by_layer() {
+    let dir = scratch_dir("c-v1");
+    compile_c_plugin(&dir, "libc_lines_v1.so", &["-DSM_TEST_ABI_V1"]);
+    let registry = PluginRegistry::from_dirs(std::slice::from_ref(&dir));
+    assert!(registry.refusals().is_empty(), "{:?}", registry.refusals());
+    let plugin = registry.trajectory("c-lines").unwrap();
+    assert_eq!(plugin.info().abi_version, 1);
+    assert!(!plugin.traces_layers_together());
+    let (vertices, faces) = rectangle(10.0, 4.0, 4);
+    let field = vec![0.0; vertices.len()];
+    let requests: Vec<TrajectoryRequest> = (1..=3)
+        .map(|k| TrajectoryRequest {
+            layer_index: k,
+            ..request(&vertices, &faces, &field, "")
+        })
+        .collect();
+    let layers = plugin.generate_layers(&requests).unwrap();
+    let one = plugin.generate(&requests[0]).unwrap();
+    assert_eq!(one.len(), 11);
+    assert_eq!(layers, vec![one; 3]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn stripes_traces_all_layers_in_one_call_alike_on_any_thread_count_and_from_its_library() {
+    let dir = scratch_dir("layers");
+    let (vertices, faces) = annulus(12.0, 30.0, 6, 48);
+    let fields: Vec<Vec<f64>> = (0..4)
+        .map(|k| {
+            let turn = 0.1 * f64::from(k);
+            vertices
+                .iter()
+                .map(|p| 0.02 * p[0] - 0.01 * p[1] + turn)
+                .collect()
+        })
+        .collect();
+    let requests: Vec<TrajectoryRequest> = fields
+        .iter()
+        .zip(1..)
+        .map(|(field, k)| TrajectoryRequest {
+            layer_index: k,
+            ..request(&vertices, &faces, field, "")
+        })
+        .collect();
+    let builtin = PluginRegistry::builtins_only();
+    let stripes = builtin.trajectory("stripes").unwrap();
+    assert!(stripes.traces_layers_together());
+    let on_threads = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| stripes.generate_layers(&requests))
+            .unwrap()
+    };
+    let layers = on_threads(1);
+    assert_eq!(layers, on_threads(3));
+    assert_eq!(layers.len(), 4);
+    for (curves, field) in layers.iter().zip(&fields) {
+        let quality = shrink_morph_stripes::layer_quality(
+            &vertices,
+            &faces,
+            shrink_morph_stripes::AngleField::PerVertex(field),
+            curves,
+            0.4,
+        )
+        .unwrap();
+        assert!(quality.meets_targets(), "{}", quality.summary());
+    }
+    let file = trajectory_from_file(&copy_rust_plugin(RUST_PLUGINS[3].1, &dir)).unwrap();
+    assert!(file.traces_layers_together());
+    assert_eq!(file.generate_layers(&requests).unwrap(), layers);
+
+    // Layers of different plates are not given together.
+    let (other_vertices, other_faces) = rectangle(10.0, 4.0, 4);
+    let other_field = vec![0.0; other_vertices.len()];
+    let mixed = [
+        requests[0],
+        request(&other_vertices, &other_faces, &other_field, ""),
+    ];
+    let err = stripes.generate_layers(&mixed).unwrap_err();
+    assert!(err.to_string().contains("share one plate"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

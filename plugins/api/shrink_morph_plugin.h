@@ -42,8 +42,9 @@
 extern "C" {
 #endif
 
-/* Version of this ABI; a host refuses a descriptor carrying another value. */
-#define SM_PLUGIN_ABI_VERSION 1u
+/* Version of this ABI. Version 2 added generate_layers at the end of the descriptor; a host
+ * of version 2 still loads version-1 descriptors (without it) and refuses any other value. */
+#define SM_PLUGIN_ABI_VERSION 2u
 
 /* Name of the entry symbol. */
 #define SM_PLUGIN_ENTRY_SYMBOL "shrink_morph_plugin_descriptor"
@@ -102,6 +103,14 @@ typedef struct SmOrderingOutput {
  * *error to a NUL-terminated message allocated by the plugin (freed by free_error). */
 typedef int (*SmGenerateFn)(const SmTrajectoryInput *input, SmCurvesOutput *output,
                             char **error);
+/* Version 2, optional: every layer of one plate in one call. inputs[0..count] share the
+ * plate (vertices, faces), the spacing and the options, bottom layer first. On SM_STATUS_OK
+ * outputs[i] holds the curves of inputs[i] (each released by free_curves); on SM_STATUS_ERROR
+ * none is filled. A layer's curves may depend on the other layers of the call (one layer's
+ * solve may start from another's), but the outputs must be a deterministic function of all
+ * the inputs, whatever the number of threads. */
+typedef int (*SmGenerateLayersFn)(const SmTrajectoryInput *inputs, size_t count,
+                                  SmCurvesOutput *outputs, char **error);
 typedef void (*SmFreeCurvesFn)(SmCurvesOutput *output);
 typedef int (*SmOrderFn)(const SmOrderingInput *input, SmOrderingOutput *output,
                          char **error);
@@ -109,8 +118,9 @@ typedef void (*SmFreeOrderingFn)(SmOrderingOutput *output);
 typedef void (*SmFreeErrorFn)(char *message);
 
 /* What the entry symbol returns. abi_version is the first field in every ABI version.
- * A trajectory plugin sets generate and free_curves, an ordering plugin order and
- * free_ordering (the others NULL); free_error is always set. */
+ * A trajectory plugin sets generate and free_curves (and may set generate_layers), an
+ * ordering plugin order and free_ordering (the others NULL); free_error is always set.
+ * When generate_layers is NULL the host calls generate once per layer. */
 typedef struct SmPluginDescriptor {
     uint32_t abi_version;       /* SM_PLUGIN_ABI_VERSION */
     uint32_t kind;              /* SM_PLUGIN_KIND_* */
@@ -122,6 +132,7 @@ typedef struct SmPluginDescriptor {
     SmOrderFn order;
     SmFreeOrderingFn free_ordering;
     SmFreeErrorFn free_error;
+    SmGenerateLayersFn generate_layers; /* version 2; may be NULL */
 } SmPluginDescriptor;
 
 /* The entry point every plugin library exports. */

@@ -89,48 +89,18 @@ impl TrajectoryPlugin {
         format!("trajectory plugin `{}`", self.info.name)
     }
 
+    /// Whether the plugin traces every layer of a plate in one call
+    /// ([`TrajectoryPlugin::generate_layers`]), rather than layer by layer.
+    pub fn traces_layers_together(&self) -> bool {
+        self.descriptor.generate_layers.is_some()
+    }
+
     /// Runs the plugin on one layer and returns its validated curves. A failing plugin or an
     /// invalid result is a computation error (exit 1) naming the plugin.
     pub fn generate(&self, request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>> {
         let stage = self.stage();
-        let n = request.plate_vertices.len();
-        if request.field_angle_rad.len() != n {
-            return Err(Error::computation(
-                &stage,
-                format!(
-                    "{} field angles given for {n} plate vertices",
-                    request.field_angle_rad.len()
-                ),
-            ));
-        }
-        let mut faces_u32 = Vec::with_capacity(3 * request.faces.len());
-        for face in request.faces {
-            for &v in face {
-                if v >= n || v > u32::MAX as usize {
-                    return Err(Error::computation(
-                        &stage,
-                        format!("a face refers to vertex {v} of {n}"),
-                    ));
-                }
-                faces_u32.push(v as u32);
-            }
-        }
-        let vertices_xy: Vec<f64> = request.plate_vertices.iter().flatten().copied().collect();
-        let options = options_c_string(request.options)?;
-        let input = TrajectoryInput {
-            vertex_count: n,
-            vertices_xy: vertices_xy.as_ptr(),
-            face_count: request.faces.len(),
-            faces: faces_u32.as_ptr(),
-            field_angle_rad: request.field_angle_rad.as_ptr(),
-            spacing_mm: request.spacing_mm,
-            layer_index: request.layer_index,
-            layer_count: request.layer_count,
-            layer_height_mm: request.layer_height_mm,
-            layer_z_mm: request.layer_z_mm,
-            options: options.as_ptr(),
-            seed: request.seed,
-        };
+        let plate = PlateInput::new(request, &stage)?;
+        let input = plate.input(request);
         let mut output = CurvesOutput::empty();
         let mut error: *mut c_char = std::ptr::null_mut();
         let generate = self.descriptor.generate.expect("checked when loaded");
@@ -140,14 +110,147 @@ impl TrajectoryPlugin {
             let message = take_error(self.descriptor, error);
             return Err(Error::computation(stage, format!("failed: {message}")));
         }
-        let copied = copy_curves(&output);
+        self.take_curves(&mut output, request)
+    }
+
+    /// Runs the plugin on every layer of one plate (`requests` share the plate, spacing and
+    /// options, bottom layer first) and returns each layer's validated curves, in order: in
+    /// one call when the plugin has the entry point for it, else layer by layer. Errors as
+    /// [`TrajectoryPlugin::generate`], and when the requests do not share one plate.
+    pub fn generate_layers(
+        &self,
+        requests: &[TrajectoryRequest<'_>],
+    ) -> Result<Vec<Vec<Vec<[f64; 2]>>>> {
+        let (Some(generate_layers), Some(first)) =
+            (self.descriptor.generate_layers, requests.first())
+        else {
+            return requests.iter().map(|r| self.generate(r)).collect();
+        };
+        let stage = self.stage();
+        let same_plate = requests.iter().all(|r| {
+            r.plate_vertices == first.plate_vertices
+                && r.faces == first.faces
+                && r.spacing_mm.to_bits() == first.spacing_mm.to_bits()
+                && r.options == first.options
+        });
+        if !same_plate {
+            return Err(Error::computation(
+                stage,
+                "the layers given together do not share one plate, spacing and options",
+            ));
+        }
+        let plate = PlateInput::new(first, &stage)?;
+        for request in requests {
+            plate.check_field(request, &stage)?;
+        }
+        let inputs: Vec<TrajectoryInput> = requests.iter().map(|r| plate.input(r)).collect();
+        let mut outputs = vec![CurvesOutput::empty(); requests.len()];
+        let mut error: *mut c_char = std::ptr::null_mut();
+        // SAFETY: the inputs' arrays live until after the call; `outputs` holds one writable
+        // output per input, `error` is writable.
+        let status = unsafe {
+            generate_layers(
+                inputs.as_ptr(),
+                inputs.len(),
+                outputs.as_mut_ptr(),
+                &mut error,
+            )
+        };
+        if status != STATUS_OK {
+            let message = take_error(self.descriptor, error);
+            return Err(Error::computation(stage, format!("failed: {message}")));
+        }
+        // Every output is taken (and freed) before the first invalid one is reported.
+        let taken: Vec<Result<Vec<Vec<[f64; 2]>>>> = outputs
+            .iter_mut()
+            .zip(requests)
+            .map(|(output, request)| self.take_curves(output, request))
+            .collect();
+        taken.into_iter().collect()
+    }
+
+    /// Copies and frees one output the plugin filled for `request`, then validates it.
+    fn take_curves(
+        &self,
+        output: &mut CurvesOutput,
+        request: &TrajectoryRequest<'_>,
+    ) -> Result<Vec<Vec<[f64; 2]>>> {
+        let stage = self.stage();
+        let copied = copy_curves(output);
         let free_curves = self.descriptor.free_curves.expect("checked when loaded");
         // SAFETY: the output the plugin filled, handed back once and unchanged.
-        unsafe { free_curves(&mut output) };
+        unsafe { free_curves(output) };
         let curves = copied.map_err(|m| Error::computation(&stage, m.to_string()))?;
         check_inside_plate(&curves, request.plate_vertices, request.spacing_mm)
             .map_err(|m| Error::computation(&stage, m.to_string()))?;
         Ok(curves)
+    }
+}
+
+/// A request's plate in the ABI's layout: checked indices, interleaved coordinates and the
+/// options as a C string.
+struct PlateInput {
+    faces_u32: Vec<u32>,
+    vertices_xy: Vec<f64>,
+    options: CString,
+}
+
+impl PlateInput {
+    /// Checks `request`'s field length and face indices and converts its plate.
+    fn new(request: &TrajectoryRequest<'_>, stage: &str) -> Result<Self> {
+        let n = request.plate_vertices.len();
+        let mut faces_u32 = Vec::with_capacity(3 * request.faces.len());
+        for face in request.faces {
+            for &v in face {
+                if v >= n || v > u32::MAX as usize {
+                    return Err(Error::computation(
+                        stage,
+                        format!("a face refers to vertex {v} of {n}"),
+                    ));
+                }
+                faces_u32.push(v as u32);
+            }
+        }
+        let plate = PlateInput {
+            faces_u32,
+            vertices_xy: request.plate_vertices.iter().flatten().copied().collect(),
+            options: options_c_string(request.options)?,
+        };
+        plate.check_field(request, stage)?;
+        Ok(plate)
+    }
+
+    /// An error unless `request` has one field angle per plate vertex.
+    fn check_field(&self, request: &TrajectoryRequest<'_>, stage: &str) -> Result<()> {
+        let n = self.vertices_xy.len() / 2;
+        if request.field_angle_rad.len() != n {
+            return Err(Error::computation(
+                stage,
+                format!(
+                    "{} field angles given for {n} plate vertices",
+                    request.field_angle_rad.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The ABI input of `request`'s layer on this plate, borrowing both.
+    fn input(&self, request: &TrajectoryRequest<'_>) -> TrajectoryInput {
+        TrajectoryInput {
+            vertex_count: self.vertices_xy.len() / 2,
+            vertices_xy: self.vertices_xy.as_ptr(),
+            face_count: self.faces_u32.len() / 3,
+            faces: self.faces_u32.as_ptr(),
+            field_angle_rad: request.field_angle_rad.as_ptr(),
+            spacing_mm: request.spacing_mm,
+            layer_index: request.layer_index,
+            layer_count: request.layer_count,
+            layer_height_mm: request.layer_height_mm,
+            layer_z_mm: request.layer_z_mm,
+            options: self.options.as_ptr(),
+            seed: request.seed,
+        }
     }
 }
 

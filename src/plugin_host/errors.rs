@@ -1,7 +1,9 @@
 //! Why a plugin library is refused, and why a plugin's returned value is rejected.
 
 use super::PluginKind;
-use shrink_morph_plugin_api::{ABI_VERSION, ENTRY_SYMBOL, KIND_ORDERING, KIND_TRAJECTORY};
+use shrink_morph_plugin_api::{
+    ABI_VERSION, ENTRY_SYMBOL, KIND_ORDERING, KIND_TRAJECTORY, OLDEST_ABI_VERSION,
+};
 use std::path::PathBuf;
 
 /// Why a plugin file was not loaded.
@@ -17,7 +19,7 @@ pub enum RefusalReason {
     #[error("`{ENTRY_SYMBOL}` returned a null descriptor")]
     NullDescriptor,
     /// Built against another plugin ABI version.
-    #[error("plugin ABI version {0}, but this shrink-morph supports version {ABI_VERSION}")]
+    #[error("plugin ABI version {0}, but this shrink-morph supports versions {OLDEST_ABI_VERSION} to {ABI_VERSION}")]
     AbiVersion(u32),
     /// The descriptor's kind is neither trajectory nor ordering.
     #[error("unknown plugin kind {0} (expected {KIND_TRAJECTORY} = trajectory or {KIND_ORDERING} = ordering)")]

@@ -5,7 +5,8 @@ use std::ffi::{c_char, CStr};
 use std::path::{Path, PathBuf};
 
 use shrink_morph_plugin_api::{
-    EntryFn, PluginDescriptor, ABI_VERSION, ENTRY_SYMBOL, KIND_ORDERING, KIND_TRAJECTORY,
+    EntryFn, FreeCurvesFn, FreeErrorFn, FreeOrderingFn, GenerateFn, OrderFn, PluginDescriptor,
+    ABI_VERSION, ENTRY_SYMBOL, KIND_ORDERING, KIND_TRAJECTORY, OLDEST_ABI_VERSION,
 };
 
 use super::errors::RefusalReason;
@@ -48,22 +49,57 @@ pub(super) fn load_library(path: &Path) -> Result<Plugin, RefusalReason> {
     // SAFETY: the ABI guarantees the first field is the u32 ABI version, whatever the version;
     // nothing else is read before it matches.
     let abi_version = unsafe { descriptor_ptr.cast::<u32>().read() };
-    if abi_version != ABI_VERSION {
-        return Err(RefusalReason::AbiVersion(abi_version));
-    }
     // The descriptor lives as long as the library, which is never unloaded once accepted.
-    // SAFETY: non-null, version checked, static per the ABI.
-    let descriptor: &'static PluginDescriptor = unsafe { &*descriptor_ptr };
+    let descriptor: &'static PluginDescriptor = match abi_version {
+        // SAFETY: non-null, version checked, static per the ABI.
+        ABI_VERSION => unsafe { &*descriptor_ptr },
+        // SAFETY: as above, in the layout of version 1.
+        OLDEST_ABI_VERSION => upgrade(unsafe { &*descriptor_ptr.cast::<DescriptorV1>() }),
+        other => return Err(RefusalReason::AbiVersion(other)),
+    };
     // SAFETY: same descriptor.
     let info = unsafe { read_descriptor(descriptor, PluginOrigin::File(path.to_path_buf())) }?;
     std::mem::forget(library);
     Ok(Plugin { info, descriptor })
 }
 
-/// Reads and checks a descriptor whose ABI version already matches.
+/// The descriptor of ABI version 1: version 2's without `generate_layers`.
+#[repr(C)]
+struct DescriptorV1 {
+    abi_version: u32,
+    kind: u32,
+    name: *const c_char,
+    plugin_version: *const c_char,
+    description: *const c_char,
+    generate: Option<GenerateFn>,
+    free_curves: Option<FreeCurvesFn>,
+    order: Option<OrderFn>,
+    free_ordering: Option<FreeOrderingFn>,
+    free_error: Option<FreeErrorFn>,
+}
+
+/// A version-1 descriptor in the current layout, without `generate_layers`. Allocated once
+/// per loaded library and kept, like the library, until the process exits.
+fn upgrade(old: &DescriptorV1) -> &'static PluginDescriptor {
+    Box::leak(Box::new(PluginDescriptor {
+        abi_version: old.abi_version,
+        kind: old.kind,
+        name: old.name,
+        plugin_version: old.plugin_version,
+        description: old.description,
+        generate: old.generate,
+        free_curves: old.free_curves,
+        order: old.order,
+        free_ordering: old.free_ordering,
+        free_error: old.free_error,
+        generate_layers: None,
+    }))
+}
+
+/// Reads and checks a descriptor whose ABI version is supported.
 ///
 /// # Safety
-/// `descriptor` points to a descriptor of the current ABI whose strings are null or
+/// `descriptor` points to a descriptor in the current layout whose strings are null or
 /// NUL-terminated.
 pub(super) unsafe fn read_descriptor(
     descriptor: &PluginDescriptor,

@@ -6,8 +6,8 @@
 //! `SHRINK_MORPH_PLUGIN_PATH`, then `plugins/` next to the executable. The built-in plugins
 //! (`stripes`, `raster`, `greedy`, `2opt`) are the same crates linked into the binary; a file declaring
 //! the same name overrides its built-in. A file is refused when it is not a loadable library,
-//! lacks the entry symbol, has another ABI version or an unknown kind, a malformed descriptor,
-//! or a name an earlier file already declared. Refusals are warnings in the `plugins` listing
+//! lacks the entry symbol, has an unsupported ABI version or an unknown kind, a malformed
+//! descriptor, or a name an earlier file already declared. Refusals are warnings in the `plugins` listing
 //! and make [`PluginRegistry::trajectory`] / [`PluginRegistry::ordering`] fail with a usage
 //! error (exit 2), so a broken plugin installation is never silently ignored.
 //!
@@ -25,7 +25,7 @@ use shrink_morph_plugin_api::PluginDescriptor;
 
 pub use call::{apply_ordering, OrderingPlugin, TrajectoryPlugin, TrajectoryRequest};
 pub use errors::{InvalidOutput, RefusalReason};
-pub use shrink_morph_plugin_api::{Ordering, ABI_VERSION};
+pub use shrink_morph_plugin_api::{Ordering, ABI_VERSION, OLDEST_ABI_VERSION};
 
 use crate::{Error, Result};
 
@@ -72,7 +72,7 @@ pub struct PluginInfo {
     pub name: String,
     /// Trajectory or ordering.
     pub kind: PluginKind,
-    /// ABI version of its descriptor (always [`ABI_VERSION`] for a loaded plugin).
+    /// ABI version of its descriptor ([`OLDEST_ABI_VERSION`] to [`ABI_VERSION`]).
     pub abi_version: u32,
     /// The plugin's own version string.
     pub plugin_version: String,

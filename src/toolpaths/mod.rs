@@ -64,9 +64,10 @@ pub struct Traced {
 /// Runs the trajectory plugin on every layer of `plate`, on the plate split 1:4
 /// ([`TraceMesh`]) with the field whose mean over each face is the face's designed direction
 /// θ1 + t_k·θ2, plus the mean of its corners' `corrections[k][v]` (radians, one per layer
-/// and plate vertex) when given. Layers are traced as many at a time as the thread pool has
-/// threads (the ABI requires plugins to be thread-safe and deterministic), and `on_layer`
-/// hears of each, in order, once its group is done.
+/// and plate vertex) when given. A plugin that traces every layer of a plate in one call gets
+/// them all at once; any other traces as many layers at a time as the thread pool has
+/// threads (the ABI requires plugins to be thread-safe and deterministic). `on_layer` hears
+/// of each layer, in order, once it is traced.
 pub fn trace(
     plate: &PlateFile,
     material: &Material,
@@ -91,38 +92,67 @@ pub fn trace(
     };
     let started = Instant::now();
     let all: Vec<u32> = (1..=layers).collect();
-    let mut out = Vec::with_capacity(layers as usize);
-    for group in all.chunks(rayon::current_num_threads().max(1)) {
-        let traced: Vec<Result<PathLayer>> = group
+    let out = if trajectory.traces_layers_together() {
+        let fields: Vec<Vec<f64>> = all
             .par_iter()
-            .map(|&k| {
-                let field = mesh.field(&face_angles(k as usize - 1));
-                trace_layer(&mesh, &field, material, trajectory, k)
-            })
+            .map(|&k| mesh.field(&face_angles(k as usize - 1)))
             .collect();
-        for layer in traced {
-            let layer = layer?;
-            on_layer(layer.index);
-            out.push(layer);
+        let requests: Vec<TrajectoryRequest> = all
+            .iter()
+            .zip(&fields)
+            .map(|(&k, field)| layer_request(&mesh, field, material, k))
+            .collect();
+        let traced = trajectory.generate_layers(&requests)?;
+        let mut out = Vec::with_capacity(traced.len());
+        for (request, paths) in requests.iter().zip(traced) {
+            on_layer(request.layer_index);
+            out.push(PathLayer {
+                index: request.layer_index,
+                z: request.layer_z_mm,
+                paths,
+            });
         }
-    }
+        out
+    } else {
+        let mut out = Vec::with_capacity(layers as usize);
+        for group in all.chunks(rayon::current_num_threads().max(1)) {
+            let traced: Vec<Result<PathLayer>> = group
+                .par_iter()
+                .map(|&k| {
+                    let field = mesh.field(&face_angles(k as usize - 1));
+                    let request = layer_request(&mesh, &field, material, k);
+                    let paths = trajectory.generate(&request)?;
+                    Ok(PathLayer {
+                        index: k,
+                        z: request.layer_z_mm,
+                        paths,
+                    })
+                })
+                .collect();
+            for layer in traced {
+                let layer = layer?;
+                on_layer(layer.index);
+                out.push(layer);
+            }
+        }
+        out
+    };
     Ok(Traced {
         paths: PathsFile { layers: out },
         trajectory_s: started.elapsed().as_secs_f64(),
     })
 }
 
-/// Layer `k` (1-based) of `mesh` along `field` (one angle per vertex of `mesh`).
-fn trace_layer(
-    mesh: &TraceMesh,
-    field: &[f64],
+/// The request of layer `k` (1-based) of `mesh` along `field` (one angle per vertex of
+/// `mesh`).
+fn layer_request<'a>(
+    mesh: &'a TraceMesh,
+    field: &'a [f64],
     material: &Material,
-    trajectory: &TrajectoryPlugin,
     k: u32,
-) -> Result<PathLayer> {
+) -> TrajectoryRequest<'a> {
     let height = material.print.layer_height_mm;
-    let z = f64::from(k) * height;
-    let paths = trajectory.generate(&TrajectoryRequest {
+    TrajectoryRequest {
         plate_vertices: &mesh.vertices,
         faces: &mesh.faces,
         field_angle_rad: field,
@@ -130,11 +160,10 @@ fn trace_layer(
         layer_index: k,
         layer_count: material.print.layers,
         layer_height_mm: height,
-        layer_z_mm: z,
+        layer_z_mm: f64::from(k) * height,
         options: "",
         seed: u64::from(k),
-    })?;
-    Ok(PathLayer { index: k, z, paths })
+    }
 }
 
 /// Orders every traced layer with the ordering plugin: the first layer starts from the

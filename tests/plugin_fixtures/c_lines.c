@@ -4,6 +4,7 @@
  * of the plate (no clipping). Compile-time variants make broken plugins for the tests:
  *   -DSM_TEST_NAME='"x"'      another plugin name
  *   -DSM_TEST_WRONG_ABI       a descriptor of ABI version 99
+ *   -DSM_TEST_ABI_V1          a descriptor of ABI version 1 (no generate_layers)
  *   -DSM_TEST_UNKNOWN_KIND    a descriptor of kind 7
  *   -DSM_TEST_NO_ENTRY        no entry symbol at all
  * Options: `fault=nan` puts a NaN in the first curve, `fault=outside` moves it 1 m away,
@@ -79,6 +80,8 @@ static void free_error(char *message) { free(message); }
 static const SmPluginDescriptor descriptor = {
 #ifdef SM_TEST_WRONG_ABI
     99u,
+#elif defined(SM_TEST_ABI_V1)
+    1u,
 #else
     SM_PLUGIN_ABI_VERSION,
 #endif
@@ -95,6 +98,7 @@ static const SmPluginDescriptor descriptor = {
     NULL,
     NULL,
     free_error,
+    NULL, /* generate_layers: layer by layer */
 };
 
 #ifndef SM_TEST_NO_ENTRY

@@ -49,6 +49,7 @@ static const SmPluginDescriptor descriptor = {
     order,
     free_ordering,
     free_error,
+    NULL, /* generate_layers */
 };
 
 const SmPluginDescriptor *shrink_morph_plugin_descriptor(void) { return &descriptor; }

@@ -9,7 +9,8 @@ use std::sync::Once;
 
 use crate::{
     CurvesOutput, Ordering, OrderingFn, OrderingInput, OrderingOutput, OrderingRequest,
-    PluginError, TrajectoryFn, TrajectoryInput, TrajectoryRequest, STATUS_ERROR, STATUS_OK,
+    PluginError, TrajectoryFn, TrajectoryInput, TrajectoryLayersFn, TrajectoryRequest,
+    STATUS_ERROR, STATUS_OK,
 };
 
 thread_local! {
@@ -126,6 +127,60 @@ unsafe fn drop_slice<T>(ptr: *mut T, len: usize) {
     }
 }
 
+/// The safe request of one raw trajectory input, its face indices checked.
+///
+/// # Safety
+/// The pointers of `raw` follow the ABI and live during the call.
+unsafe fn trajectory_request<'a>(
+    raw: &'a TrajectoryInput,
+) -> Result<TrajectoryRequest<'a>, PluginError> {
+    let n = raw.vertex_count;
+    // SAFETY: lengths as documented on `TrajectoryInput`.
+    let request = unsafe {
+        TrajectoryRequest {
+            vertices: slice_or_empty(raw.vertices_xy.cast::<[f64; 2]>(), n)?,
+            faces: slice_or_empty(raw.faces.cast::<[u32; 3]>(), raw.face_count)?,
+            field_angle_rad: slice_or_empty(raw.field_angle_rad, n)?,
+            spacing_mm: raw.spacing_mm,
+            layer_index: raw.layer_index,
+            layer_count: raw.layer_count,
+            layer_height_mm: raw.layer_height_mm,
+            layer_z_mm: raw.layer_z_mm,
+            options: options_str(raw.options)?,
+            seed: raw.seed,
+        }
+    };
+    if let Some(face) = request
+        .faces
+        .iter()
+        .find(|f| f.iter().any(|&v| v as usize >= n))
+    {
+        return Err(PluginError::InvalidRequest(format!(
+            "face {face:?} refers to a vertex beyond {n}"
+        )));
+    }
+    Ok(request)
+}
+
+/// One layer's curves in the ABI's layout, released by [`free_curves`].
+fn curves_output(curves: &[Vec<[f64; 2]>]) -> CurvesOutput {
+    let mut offsets = Vec::with_capacity(curves.len() + 1);
+    let mut points = Vec::with_capacity(2 * curves.iter().map(Vec::len).sum::<usize>());
+    offsets.push(0);
+    for curve in curves {
+        for p in curve {
+            points.extend_from_slice(p);
+        }
+        offsets.push(points.len() / 2);
+    }
+    CurvesOutput {
+        curve_count: curves.len(),
+        point_count: points.len() / 2,
+        offsets: leak_slice(offsets),
+        points_xy: leak_slice(points),
+    }
+}
+
 /// Runs a safe trajectory function behind the C entry point `generate`.
 ///
 /// # Safety
@@ -143,53 +198,63 @@ pub unsafe fn generate_via(
             ));
         }
         // SAFETY: non-null and valid per the ABI.
-        let raw = unsafe { &*input };
-        let n = raw.vertex_count;
-        // SAFETY: lengths as documented on `TrajectoryInput`.
-        let request = unsafe {
-            TrajectoryRequest {
-                vertices: slice_or_empty(raw.vertices_xy.cast::<[f64; 2]>(), n)?,
-                faces: slice_or_empty(raw.faces.cast::<[u32; 3]>(), raw.face_count)?,
-                field_angle_rad: slice_or_empty(raw.field_angle_rad, n)?,
-                spacing_mm: raw.spacing_mm,
-                layer_index: raw.layer_index,
-                layer_count: raw.layer_count,
-                layer_height_mm: raw.layer_height_mm,
-                layer_z_mm: raw.layer_z_mm,
-                options: options_str(raw.options)?,
-                seed: raw.seed,
-            }
-        };
-        if let Some(face) = request
-            .faces
-            .iter()
-            .find(|f| f.iter().any(|&v| v as usize >= n))
-        {
-            return Err(PluginError::InvalidRequest(format!(
-                "face {face:?} refers to a vertex beyond {n}"
-            )));
-        }
-        generate(&request)
+        generate(&unsafe { trajectory_request(&*input) }?)
     });
     match result {
         Ok(curves) => {
-            let mut offsets = Vec::with_capacity(curves.len() + 1);
-            let mut points = Vec::with_capacity(2 * curves.iter().map(Vec::len).sum::<usize>());
-            offsets.push(0);
-            for curve in &curves {
-                for p in curve {
-                    points.extend_from_slice(p);
-                }
-                offsets.push(points.len() / 2);
-            }
-            let filled = CurvesOutput {
-                curve_count: curves.len(),
-                point_count: points.len() / 2,
-                offsets: leak_slice(offsets),
-                points_xy: leak_slice(points),
-            };
             // SAFETY: checked non-null inside `run_guarded` (an error is returned otherwise).
-            unsafe { *output = filled };
+            unsafe { *output = curves_output(&curves) };
+            STATUS_OK
+        }
+        Err(failure) => {
+            // SAFETY: `error` is null or writable per the ABI.
+            unsafe { set_error(error, &failure) };
+            STATUS_ERROR
+        }
+    }
+}
+
+/// Runs a safe all-layers function behind the C entry point `generate_layers`; fills every
+/// output or none.
+///
+/// # Safety
+/// The pointers follow the ABI: `inputs` valid for reading `count` inputs, `outputs` for
+/// writing `count` outputs, `error` for writing.
+pub unsafe fn generate_layers_via(
+    generate_layers: TrajectoryLayersFn,
+    inputs: *const TrajectoryInput,
+    count: usize,
+    outputs: *mut CurvesOutput,
+    error: *mut *mut c_char,
+) -> i32 {
+    let result = run_guarded(|| {
+        if inputs.is_null() || outputs.is_null() {
+            return Err(PluginError::InvalidRequest(
+                "null inputs or outputs pointer".to_string(),
+            ));
+        }
+        // SAFETY: non-null, `count` inputs per the ABI.
+        let raw = unsafe { std::slice::from_raw_parts(inputs, count) };
+        let mut requests = Vec::with_capacity(count);
+        for input in raw {
+            // SAFETY: each input follows the ABI.
+            requests.push(unsafe { trajectory_request(input) }?);
+        }
+        let layers = generate_layers(&requests)?;
+        if layers.len() != count {
+            return Err(PluginError::Failed(format!(
+                "the plugin returned {} layers for {count}",
+                layers.len()
+            )));
+        }
+        Ok(layers)
+    });
+    match result {
+        Ok(layers) => {
+            for (i, curves) in layers.iter().enumerate() {
+                // SAFETY: checked non-null inside `run_guarded`; `count` outputs per the ABI.
+                unsafe { *outputs.add(i) = curves_output(curves) };
+            }
             STATUS_OK
         }
         Err(failure) => {

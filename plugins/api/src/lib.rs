@@ -24,8 +24,14 @@ use std::ffi::c_char;
 pub use error::PluginError;
 pub use options::{OptionError, Options};
 
-/// Version of this ABI. A host refuses a plugin whose descriptor carries another value.
-pub const ABI_VERSION: u32 = 1;
+/// Version of this ABI, written by the macros of this crate. Version 2 added
+/// [`PluginDescriptor::generate_layers`] at the end of the descriptor; a host of version 2
+/// still loads descriptors of version 1 ([`OLDEST_ABI_VERSION`]) and refuses any other.
+pub const ABI_VERSION: u32 = 2;
+
+/// Oldest descriptor version a host of this ABI loads: version 1, the descriptor without
+/// [`PluginDescriptor::generate_layers`] (its layout is this one's without the last field).
+pub const OLDEST_ABI_VERSION: u32 = 1;
 
 /// Name of the entry symbol every plugin library exports:
 /// `const PluginDescriptor *shrink_morph_plugin_descriptor(void)`.
@@ -161,6 +167,20 @@ pub type GenerateFn = unsafe extern "C" fn(
     error: *mut *mut c_char,
 ) -> i32;
 
+/// `int generate_layers(const TrajectoryInput *inputs, size_t count, CurvesOutput *outputs,
+/// char **error)` (ABI version 2): every layer of one plate in one call. `inputs[0..count]`
+/// share the plate (vertices, faces), the spacing and the options, bottom layer first; on
+/// [`STATUS_OK`] `outputs[i]` holds layer `inputs[i]`'s curves (each released by
+/// `free_curves`), on [`STATUS_ERROR`] none is filled. A layer's curves may depend on the
+/// other layers of the call (a plugin may start one layer's solve from another's), but the
+/// outputs must be a deterministic function of all inputs, whatever the number of threads.
+pub type GenerateLayersFn = unsafe extern "C" fn(
+    inputs: *const TrajectoryInput,
+    count: usize,
+    outputs: *mut CurvesOutput,
+    error: *mut *mut c_char,
+) -> i32;
+
 /// `void free_curves(CurvesOutput *)`: releases what `generate` put into the output.
 pub type FreeCurvesFn = unsafe extern "C" fn(output: *mut CurvesOutput);
 
@@ -181,12 +201,12 @@ pub type FreeErrorFn = unsafe extern "C" fn(message: *mut c_char);
 /// is loaded.
 ///
 /// `abi_version` comes first and stays first in every future ABI version. A trajectory
-/// plugin sets `generate` and `free_curves`, an ordering plugin `order` and
-/// `free_ordering`; the others are null. `free_error` is always set.
+/// plugin sets `generate` and `free_curves` (and may set `generate_layers`), an ordering
+/// plugin `order` and `free_ordering`; the others are null. `free_error` is always set.
 #[repr(C)]
-#[derive(Debug)]
+#[derive(Debug, Clone, Copy)]
 pub struct PluginDescriptor {
-    /// Must equal [`ABI_VERSION`].
+    /// [`ABI_VERSION`]; a version-1 descriptor ends before `generate_layers`.
     pub abi_version: u32,
     /// [`KIND_TRAJECTORY`] or [`KIND_ORDERING`].
     pub kind: u32,
@@ -207,6 +227,9 @@ pub struct PluginDescriptor {
     pub free_ordering: Option<FreeOrderingFn>,
     /// Releases error messages.
     pub free_error: Option<FreeErrorFn>,
+    /// Optional trajectory entry point for every layer of a plate at once (ABI version 2);
+    /// the host calls `generate` layer by layer when it is null.
+    pub generate_layers: Option<GenerateLayersFn>,
 }
 
 // SAFETY: a descriptor is immutable static data: pointers to static strings and to functions
@@ -282,6 +305,12 @@ pub struct Ordering {
 /// Safe signature of a Rust trajectory plugin.
 pub type TrajectoryFn = fn(&TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError>;
 
+/// Safe signature of a Rust trajectory plugin's [`GenerateLayersFn`]: every layer of one
+/// plate (same vertices, faces, spacing and options, bottom first), one list of curves per
+/// layer in the same order.
+pub type TrajectoryLayersFn =
+    fn(&[TrajectoryRequest<'_>]) -> Result<Vec<Vec<Vec<[f64; 2]>>>, PluginError>;
+
 /// Safe signature of a Rust ordering plugin.
 pub type OrderingFn = fn(&OrderingRequest<'_>) -> Result<Ordering, PluginError>;
 
@@ -294,10 +323,33 @@ pub type OrderingFn = fn(&OrderingRequest<'_>) -> Result<Ordering, PluginError>;
 /// }
 /// ```
 /// The function has the type [`TrajectoryFn`]; a panic inside it becomes an error message.
+/// An optional last item `generate_layers: my_layers` (a [`TrajectoryLayersFn`]) also sets
+/// [`PluginDescriptor::generate_layers`].
 #[macro_export]
 macro_rules! trajectory_plugin {
     (name: $name:literal, version: $version:literal, description: $description:literal,
      generate: $generate:path $(,)?) => {
+        $crate::trajectory_plugin!(@descriptor $name, $version, $description, $generate, None);
+    };
+    (name: $name:literal, version: $version:literal, description: $description:literal,
+     generate: $generate:path, generate_layers: $layers:path $(,)?) => {
+        unsafe extern "C" fn __shrink_morph_generate_layers(
+            inputs: *const $crate::TrajectoryInput,
+            count: usize,
+            outputs: *mut $crate::CurvesOutput,
+            error: *mut *mut ::std::ffi::c_char,
+        ) -> i32 {
+            // SAFETY: the host upholds the ABI contract for the pointers.
+            unsafe { $crate::glue::generate_layers_via($layers, inputs, count, outputs, error) }
+        }
+
+        $crate::trajectory_plugin!(
+            @descriptor $name, $version, $description, $generate,
+            Some(__shrink_morph_generate_layers)
+        );
+    };
+    (@descriptor $name:literal, $version:literal, $description:literal, $generate:path,
+     $layers:expr) => {
         unsafe extern "C" fn __shrink_morph_generate(
             input: *const $crate::TrajectoryInput,
             output: *mut $crate::CurvesOutput,
@@ -318,6 +370,7 @@ macro_rules! trajectory_plugin {
             order: None,
             free_ordering: None,
             free_error: Some($crate::glue::free_error),
+            generate_layers: $layers,
         };
 
         /// The plugin's descriptor, as exported by its shared library.
@@ -353,6 +406,7 @@ macro_rules! ordering_plugin {
             order: Some(__shrink_morph_order),
             free_ordering: Some($crate::glue::free_ordering),
             free_error: Some($crate::glue::free_error),
+            generate_layers: None,
         };
 
         /// The plugin's descriptor, as exported by its shared library.

@@ -39,6 +39,8 @@ pub mod synthetic;
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 pub use error::StripeError;
 pub use field::{layer_angle, line_angle_difference, vertex_angles_from_face_angles, AngleField};
 pub use isolines::{polyline_length, simplify_polyline};
@@ -210,27 +212,52 @@ impl StripeSolver {
     /// solver), or from scratch with `None`.
     pub fn set_warm_start(&mut self, solution: Option<Vec<f64>>) -> Result<(), StripeError> {
         if let Some(s) = &solution {
-            if s.len() != 2 * self.mesh.positions.len() || s.iter().any(|v| !v.is_finite()) {
-                return Err(StripeError::WarmStartMismatch {
-                    given: s.len(),
-                    needed: 2 * self.mesh.positions.len(),
-                });
-            }
+            self.check_warm_start(s)?;
         }
         self.previous = solution;
+        Ok(())
+    }
+
+    /// An error unless `solution` is finite and has two values per refined vertex.
+    fn check_warm_start(&self, solution: &[f64]) -> Result<(), StripeError> {
+        let needed = 2 * self.mesh.positions.len();
+        if solution.len() != needed || solution.iter().any(|v| !v.is_finite()) {
+            return Err(StripeError::WarmStartMismatch {
+                given: solution.len(),
+                needed,
+            });
+        }
         Ok(())
     }
 
     /// Curves for one layer's `field`, warm-started from the previous layer solved by this
     /// solver (if any).
     pub fn solve_layer(&mut self, field: AngleField<'_>) -> Result<StripeResult, StripeError> {
+        let previous = self.previous.take();
+        let mut result = self.solve_layer_from(field, previous.as_deref())?;
+        result.stats.setup_seconds = std::mem::take(&mut self.setup_seconds);
+        self.previous = Some(result.solution.clone());
+        Ok(result)
+    }
+
+    /// Curves for one layer's `field`, started from `warm_start` (a [`StripeResult::solution`]
+    /// of this solver) or, with `None`, from scratch; the solver is left as it was, so
+    /// several layers may be solved at once. Its stats count no setup time.
+    pub fn solve_layer_from(
+        &self,
+        field: AngleField<'_>,
+        warm_start: Option<&[f64]>,
+    ) -> Result<StripeResult, StripeError> {
         let solve_start = Instant::now();
         let input_angles = field::vertex_angles(&self.input_positions, &self.input_faces, field)?;
         let angles = self.refined_angles(&input_angles);
         let form = one_form(&self.mesh, &angles, self.spacing_mm);
-        let warm_started = self.previous.is_some();
-        let initial = match self.previous.take() {
-            Some(previous) => previous,
+        if let Some(s) = warm_start {
+            self.check_warm_start(s)?;
+        }
+        let warm_started = warm_start.is_some();
+        let initial = match warm_start {
+            Some(previous) => previous.to_vec(),
             None => tree_integrated_guess(&self.mesh, &form),
         };
         let weights = if self.options.alignment_weight == 1.0 {
@@ -284,11 +311,10 @@ impl StripeSolver {
             zero_faces: extraction.zero_faces,
             field_singular_faces: extraction.field_singular_faces,
             warm_started,
-            setup_seconds: std::mem::take(&mut self.setup_seconds),
+            setup_seconds: 0.0,
             solve_seconds,
             extract_seconds: extract_start.elapsed().as_secs_f64(),
         };
-        self.previous = Some(solution.psi.clone());
         Ok(StripeResult {
             curves,
             solution: solution.psi,
@@ -365,9 +391,44 @@ pub fn stripe_layers(
     spacing_mm: f64,
     options: StripeOptions,
 ) -> Result<Vec<StripeResult>, StripeError> {
+    stripe_layers_chained(vertices, faces, layer_fields, spacing_mm, options, 1)
+}
+
+/// Curves for every layer of one plate as [`stripe_layers`], but layer k is warm-started
+/// from layer k − `chains` (the first `chains` layers from scratch), so that `chains`
+/// sequences of layers are solved at the same time on the thread pool. The result depends
+/// on `chains`, not on the number of threads. The first layer's stats carry the setup time.
+pub fn stripe_layers_chained(
+    vertices: &[[f64; 2]],
+    faces: &[[usize; 3]],
+    layer_fields: &[AngleField<'_>],
+    spacing_mm: f64,
+    options: StripeOptions,
+    chains: usize,
+) -> Result<Vec<StripeResult>, StripeError> {
     let mut solver = StripeSolver::new(vertices, faces, spacing_mm, layer_fields, options)?;
-    layer_fields
-        .iter()
-        .map(|field| solver.solve_layer(*field))
-        .collect()
+    let setup_seconds = std::mem::take(&mut solver.setup_seconds);
+    let chains = chains.clamp(1, layer_fields.len().max(1));
+    let chain = |first: usize| -> Result<Vec<StripeResult>, StripeError> {
+        let mut results: Vec<StripeResult> = Vec::new();
+        for &field in layer_fields.iter().skip(first).step_by(chains) {
+            let previous = results.last().map(|r| r.solution.as_slice());
+            results.push(solver.solve_layer_from(field, previous)?);
+        }
+        Ok(results)
+    };
+    let solved: Vec<Result<Vec<StripeResult>, StripeError>> =
+        (0..chains).into_par_iter().map(chain).collect();
+    let mut per_chain = Vec::with_capacity(chains);
+    for results in solved {
+        per_chain.push(results?.into_iter());
+    }
+    // Layer k is the (k / chains)-th of chain k % chains.
+    let mut layers: Vec<StripeResult> = (0..layer_fields.len())
+        .filter_map(|k| per_chain[k % chains].next())
+        .collect();
+    if let Some(first) = layers.first_mut() {
+        first.stats.setup_seconds = setup_seconds;
+    }
+    Ok(layers)
 }

@@ -1,10 +1,12 @@
-//! The `stripes` trajectory plugin (the default) over the plugin ABI: one layer per call,
-//! stripe patterns on the plate with the layer's line field.
+//! The `stripes` trajectory plugin (the default) over the plugin ABI: one layer per
+//! `generate` call, or every layer of a plate in one `generate_layers` call, which refines the
+//! plate and analyses its system once for all layers and warm-starts each layer from the
+//! one [`WARM_START_CHAINS`] below it.
 //!
 //! Options: `max_edge_spacings` (coarsest edge in spacings, default 4), `max_turn_deg`
 //! (refine where the field turns more than this across an edge, default 3).
 
-use crate::{stripe_curves, AngleField, StripeOptions, StripeRequest};
+use crate::{stripe_curves, stripe_layers_chained, AngleField, StripeOptions, StripeRequest};
 use shrink_morph_plugin_api::{Options, PluginError, TrajectoryRequest};
 
 shrink_morph_plugin_api::trajectory_plugin! {
@@ -12,14 +14,20 @@ shrink_morph_plugin_api::trajectory_plugin! {
     version: "0.1.0",
     description: "stripe patterns following the layer's field; options max_edge_spacings, max_turn_deg",
     generate: generate,
+    generate_layers: generate_layers,
 }
 
 /// Option keys the plugin accepts.
 pub const OPTION_KEYS: &[&str] = &["max_edge_spacings", "max_turn_deg"];
 
-/// Generates one layer's curves.
-pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError> {
-    let options = Options::parse(request.options, OPTION_KEYS)?;
+/// Sequences of layers `generate_layers` solves side by side, each layer warm-started from
+/// the previous one of its sequence: two keep both cores of a small machine busy, and the
+/// curves stay the same on any number of threads.
+pub const WARM_START_CHAINS: usize = 2;
+
+/// The solver settings of `options`.
+fn stripe_options(options: &str) -> Result<StripeOptions, PluginError> {
+    let options = Options::parse(options, OPTION_KEYS)?;
     let mut stripe_options = StripeOptions::default();
     if let Some(v) = options.f64("max_edge_spacings")? {
         stripe_options.max_edge_spacings = v;
@@ -27,18 +35,50 @@ pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, P
     if let Some(v) = options.f64("max_turn_deg")? {
         stripe_options.max_turn_deg = v;
     }
-    let faces: Vec<[usize; 3]> = request
+    Ok(stripe_options)
+}
+
+/// The plate's faces with `usize` indices.
+fn faces_of(request: &TrajectoryRequest<'_>) -> Vec<[usize; 3]> {
+    request
         .faces
         .iter()
         .map(|f| f.map(|i| i as usize))
-        .collect();
+        .collect()
+}
+
+/// Generates one layer's curves.
+pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, PluginError> {
     let result = stripe_curves(&StripeRequest {
         vertices: request.vertices,
-        faces: &faces,
+        faces: &faces_of(request),
         field: AngleField::PerVertex(request.field_angle_rad),
         spacing_mm: request.spacing_mm,
         warm_start: None,
-        options: stripe_options,
+        options: stripe_options(request.options)?,
     })?;
     Ok(result.curves)
+}
+
+/// Generates the curves of every layer of one plate (the ABI guarantees the requests share
+/// the plate, spacing and options), on one refinement for all of them.
+pub fn generate_layers(
+    requests: &[TrajectoryRequest<'_>],
+) -> Result<Vec<Vec<Vec<[f64; 2]>>>, PluginError> {
+    let Some(first) = requests.first() else {
+        return Ok(Vec::new());
+    };
+    let fields: Vec<AngleField> = requests
+        .iter()
+        .map(|r| AngleField::PerVertex(r.field_angle_rad))
+        .collect();
+    let results = stripe_layers_chained(
+        first.vertices,
+        &faces_of(first),
+        &fields,
+        first.spacing_mm,
+        stripe_options(first.options)?,
+        WARM_START_CHAINS,
+    )?;
+    Ok(results.into_iter().map(|r| r.curves).collect())
 }
