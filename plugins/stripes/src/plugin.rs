@@ -1,7 +1,6 @@
 //! The `stripes` trajectory plugin (the default) over the plugin ABI: one layer per
 //! `generate` call, or every layer of a plate in one `generate_layers` call, which refines the
-//! plate and analyses its system once for all layers and warm-starts each layer from the
-//! one [`WARM_START_CHAINS`] below it.
+//! plate and analyses its system once for all layers and solves the layers side by side.
 //!
 //! Options: `max_edge_spacings` (coarsest edge in spacings, default 4), `max_turn_deg`
 //! (refine where the field turns more than this across an edge, default 3).
@@ -19,11 +18,6 @@ shrink_morph_plugin_api::trajectory_plugin! {
 
 /// Option keys the plugin accepts.
 pub const OPTION_KEYS: &[&str] = &["max_edge_spacings", "max_turn_deg"];
-
-/// Sequences of layers `generate_layers` solves side by side, each layer warm-started from
-/// the previous one of its sequence: two keep both cores of a small machine busy, and the
-/// curves stay the same on any number of threads.
-pub const WARM_START_CHAINS: usize = 2;
 
 /// The solver settings of `options`.
 fn stripe_options(options: &str) -> Result<StripeOptions, PluginError> {
@@ -61,7 +55,11 @@ pub fn generate(request: &TrajectoryRequest<'_>) -> Result<Vec<Vec<[f64; 2]>>, P
 }
 
 /// Generates the curves of every layer of one plate (the ABI guarantees the requests share
-/// the plate, spacing and options), on one refinement for all of them.
+/// the plate, spacing and options), on one refinement for all of them. Every layer starts
+/// from scratch: started from a neighbouring layer's solution, the inverse iteration stops
+/// (its Rayleigh quotient settled) while the curves still lean towards that layer's
+/// direction, which evens out the layers' turn through the thickness and lands the printed
+/// plate farther from the target (docs/method.md, "Paths that print the field").
 pub fn generate_layers(
     requests: &[TrajectoryRequest<'_>],
 ) -> Result<Vec<Vec<Vec<[f64; 2]>>>, PluginError> {
@@ -78,7 +76,8 @@ pub fn generate_layers(
         &fields,
         first.spacing_mm,
         stripe_options(first.options)?,
-        WARM_START_CHAINS,
+        // One chain per layer: no layer is warm-started, all are solved side by side.
+        requests.len(),
     )?;
     Ok(results.into_iter().map(|r| r.curves).collect())
 }
