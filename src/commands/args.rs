@@ -178,6 +178,11 @@ pub struct DesignOptions {
     /// Loop-subdivide the target until it has at least this many faces.
     #[arg(long = "min-faces", value_name = "N", default_value_t = 1000)]
     pub min_faces: usize,
+    /// Remesh a target with more faces than this to about this many before the design
+    /// (default 10000, or --min-faces when larger); badly shaped triangles are remeshed at
+    /// the target's own size. At least --min-faces.
+    #[arg(long = "max-faces", value_name = "N")]
+    pub max_faces: Option<usize>,
     /// Number of printed layers (default: the material's), or `auto` (design only): of the
     /// material's count ×1, ×1.5, ×2 and ×3, the two whose plates with θ2 = 0 land closest to
     /// the target are optimized and the better one is kept. Thicker plates curl less, which
@@ -220,6 +225,7 @@ impl DesignOptions {
             accuracy_goal_pct: self.accuracy_goal,
             max_distance_goal_pct: self.max_distance_goal,
             min_faces: self.min_faces,
+            max_faces: self.max_faces,
             layers: match self.layers {
                 None => Layers::FromMaterial,
                 Some(LayerCount::Fixed(n)) => Layers::Fixed(n),
@@ -256,6 +262,7 @@ fn flag_error(e: ConfigError) -> Error {
         "accuracy_goal_pct" => "--accuracy-goal",
         "max_distance_goal_pct" => "--max-distance-goal",
         "min_faces" => "--min-faces",
+        "max_faces" => "--max-faces",
         "layers" => "--layers",
         other => other,
     };

@@ -35,7 +35,7 @@ impl DesignCache {
         h.write(env!("CARGO_PKG_VERSION").as_bytes());
         h.write(target_bytes);
         let design = format!(
-            "width={:?};smoothing={:?};theta2_regularization={:?};theta2_smoothness={:?};theta2_limit={:?};accuracy_goal={:?};max_distance_goal={:?};layers_option={:?};min_faces={};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
+            "width={:?};smoothing={:?};theta2_regularization={:?};theta2_smoothness={:?};theta2_limit={:?};accuracy_goal={:?};max_distance_goal={:?};layers_option={:?};min_faces={};max_faces={:?};shrinkage={:?};stiffness={:?};layers={};height={:?};thickness={:?}",
             options.width,
             options.smoothing,
             options.theta2_regularization,
@@ -45,6 +45,7 @@ impl DesignCache {
             options.max_distance_goal,
             options.layers,
             options.min_faces,
+            options.max_faces,
             material.shrinkage,
             material.stiffness,
             material.print.layers,

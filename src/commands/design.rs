@@ -148,6 +148,14 @@ pub fn print_summary(report: &Report, dir: &Path) {
         report.vertices,
         dir.display()
     );
+    if let Some(r) = &report.remeshing {
+        eprintln!(
+            "  remeshed {} → {} faces (edges ≈ {:.2} mm) in {:.1} s: surface within {:.2} mm max / {:.3} mm mean ({:.2} / {:.3} % of the diagonal), outline within {:.2} mm; smallest angle {:.1}° → {:.1}°",
+            r.input_faces, r.output_faces, r.target_edge_mm, r.time_s, r.max_deviation_mm,
+            r.mean_deviation_mm, r.max_deviation_pct, r.mean_deviation_pct,
+            r.boundary_deviation_mm, r.min_angle_before_deg, r.min_angle_after_deg
+        );
+    }
     if let Some(d) = &report.distance_as_printed {
         let robust = report.robustness.as_ref().map_or(String::new(), |r| {
             format!(", robust p90 {:.2} / {:.2}", r.p90.avg_pct, r.p90.max_pct)

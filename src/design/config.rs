@@ -2,6 +2,11 @@
 
 use std::path::PathBuf;
 
+/// Faces above which a target is remeshed when [`DesignConfig::max_faces`] is not set: on
+/// this project's 2-core reference machine a design at this size takes about a minute, and
+/// finer meshes gain no accuracy the print can show (measured in the commit that set it).
+pub const DEFAULT_MAX_FACES: usize = 10_000;
+
 /// How many layers the plate has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Layers {
@@ -75,6 +80,9 @@ pub struct DesignConfig {
     pub max_distance_goal_pct: f64,
     /// The target is subdivided until it has at least this many faces (≥ 1).
     pub min_faces: usize,
+    /// A target with more faces is remeshed to about this many before the design (≥
+    /// [`Self::min_faces`]); `None` is [`DEFAULT_MAX_FACES`], or `min_faces` when larger.
+    pub max_faces: Option<usize>,
     /// Layer count.
     pub layers: Layers,
     /// Whether the as-printed plate gets its robustness draws.
@@ -96,6 +104,7 @@ impl Default for DesignConfig {
             accuracy_goal_pct: crate::inverse::DEFAULT_ACCURACY_GOAL_PCT,
             max_distance_goal_pct: crate::inverse::worst::DEFAULT_MAX_DISTANCE_GOAL_PCT,
             min_faces: 1000,
+            max_faces: None,
             layers: Layers::FromMaterial,
             robustness: true,
             path_corrections: crate::as_printed::FollowOptions::default().max_corrections,
@@ -166,6 +175,10 @@ impl DesignConfig {
         if self.min_faces == 0 {
             return Err(ConfigError::new("min_faces", "must be at least 1".into()));
         }
+        if let Some(max) = self.max_faces.filter(|&max| max < self.min_faces) {
+            let problem = format!("must be at least min_faces ({}), got {max}", self.min_faces);
+            return Err(ConfigError::new("max_faces", problem));
+        }
         match self.layers {
             Layers::Fixed(layers) if layers < 2 => Err(ConfigError::new(
                 "layers",
@@ -173,6 +186,12 @@ impl DesignConfig {
             )),
             _ => Ok(()),
         }
+    }
+
+    /// The face count above which the target is remeshed, after defaults.
+    pub fn max_faces(&self) -> usize {
+        self.max_faces
+            .unwrap_or(DEFAULT_MAX_FACES.max(self.min_faces))
     }
 
     /// The θ2 regularization weights (wM, wL) after defaults.
@@ -224,6 +243,19 @@ mod tests {
             assert_eq!(err.setting, setting, "{err}");
             assert!(err.to_string().starts_with(setting), "{err}");
         }
+    }
+
+    #[test]
+    fn max_faces_defaults_above_min_faces_and_may_not_be_below_it() {
+        let mut c = DesignConfig::default();
+        assert_eq!(c.max_faces(), DEFAULT_MAX_FACES);
+        c.min_faces = 17_152;
+        assert_eq!(c.max_faces(), 17_152);
+        assert_eq!(c.validate(), Ok(()));
+        c.max_faces = Some(17_151);
+        assert_eq!(c.validate().unwrap_err().setting, "max_faces");
+        c.max_faces = Some(17_152);
+        assert_eq!(c.validate(), Ok(()));
     }
 
     #[test]

@@ -16,7 +16,7 @@ mod paths;
 mod plate;
 mod print_files;
 
-pub use config::{ConfigError, DesignConfig, Layers, PathConfig};
+pub use config::{ConfigError, DesignConfig, Layers, PathConfig, DEFAULT_MAX_FACES};
 pub use observer::{
     GaussNewtonStep, Observer, OptimizationTimings, Phase, Silent, Stage, Warning, WorstVertexPass,
 };
@@ -84,9 +84,11 @@ pub fn compute(
         model,
         distortion,
         parameterization_s,
+        remeshing,
     } = prepare_plate(target_path, config, material)?;
     report.timings_s.parameterization = parameterization_s;
     report.distortion = Some(distortion);
+    report.remeshing = remeshing;
     observer.phase_finished(Phase::Flatten);
     report.faces = target.face_count();
     report.vertices = target.vertex_count();

@@ -4,7 +4,7 @@ use super::DesignConfig;
 use crate::flatten::{self, FlattenOptions};
 use crate::formats::report;
 use crate::inverse::orientation;
-use crate::mesh::{self, Topology, TriMesh};
+use crate::mesh::{self, remesh, RemeshOptions, Topology, TriMesh};
 use crate::profiles::Material;
 use crate::simulate::ShellModel;
 use crate::{Error, Result};
@@ -24,13 +24,17 @@ pub struct PreparedPlate {
     pub model: ShellModel,
     /// Distortion figures of the flattening.
     pub distortion: report::Distortion,
-    /// Time of the parameterization (s).
+    /// Time of the parameterization (s), remeshing included.
     pub parameterization_s: f64,
+    /// What remeshing the target to its working resolution did, when it was remeshed.
+    pub remeshing: Option<report::Remeshing>,
 }
 
-/// Loads, scales to `config.width_mm`, subdivides to `config.min_faces` and flattens the
-/// target at `target_path`, and turns the plate the side up that curls like the target.
-/// Fails on an unreadable or invalid target file, or a flattening that does not succeed.
+/// Loads, scales to `config.width_mm`, remeshes above `config.max_faces()` faces or when
+/// its triangles are badly shaped ([`working_resolution`]), subdivides to `config.min_faces`
+/// and flattens the target at `target_path`, and turns the plate the side up that curls
+/// like the target. Fails on an unreadable or invalid target file, or a remeshing or
+/// flattening that does not succeed.
 pub fn prepare_plate(
     target_path: &Path,
     config: &DesignConfig,
@@ -39,6 +43,7 @@ pub fn prepare_plate(
     let (input, _topology, _summary) = mesh::load_target(target_path)?;
     let t = Instant::now();
     let scaled = flatten::scale_to_width(&input, config.width_mm)?;
+    let (scaled, remeshing) = working_resolution(scaled, config)?;
     let (prepared, _subdivision) = mesh::subdivide_to_min_faces(&scaled, config.min_faces)?;
     let prepared_topology = Topology::build(prepared.vertex_count(), &prepared.faces)
         .map_err(|e| Error::computation("subdivide", e.to_string()))?;
@@ -72,7 +77,39 @@ pub fn prepare_plate(
         model,
         distortion: flat.distortion,
         parameterization_s,
+        remeshing,
     })
+}
+
+/// The target at its working resolution: remeshed to `config.max_faces()` faces when it has
+/// more, remeshed at its own face count (within `config.min_faces..=config.max_faces()`)
+/// when more than [`remesh::SLIVER_AREA_FRACTION`] of its area is in slivers or needles,
+/// and unchanged otherwise (the paper's models).
+fn working_resolution(
+    target: TriMesh,
+    config: &DesignConfig,
+) -> Result<(TriMesh, Option<report::Remeshing>)> {
+    let started = Instant::now();
+    let max_faces = config.max_faces();
+    let target_faces = if target.face_count() > max_faces {
+        max_faces
+    } else if remesh::is_badly_shaped(&target) {
+        target.face_count().clamp(config.min_faces, max_faces)
+    } else {
+        return Ok((target, None));
+    };
+    let options = RemeshOptions {
+        target_faces,
+        ..RemeshOptions::default()
+    };
+    let (remeshed, done) =
+        mesh::remesh(&target, &options).map_err(|e| Error::computation("remesh", e.to_string()))?;
+    let summary = report::Remeshing::new(
+        &done,
+        remeshed.bounding_box_diagonal(),
+        started.elapsed().as_secs_f64(),
+    );
+    Ok((remeshed, Some(summary)))
 }
 
 /// The shell model of a plate whose faces are the target's.

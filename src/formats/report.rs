@@ -29,6 +29,10 @@ pub struct Report {
     /// Flattening distortion figures, when the flattening stage ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distortion: Option<Distortion>,
+    /// What remeshing the target to its working resolution did (only when it was remeshed:
+    /// above `--max-faces`, or badly shaped triangles).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remeshing: Option<Remeshing>,
     /// Filament mass (g).
     #[serde(default)]
     pub filament_g: f64,
@@ -248,6 +252,53 @@ pub struct Distortion {
     pub small_mean: f64,
     /// Max |σ_small − 1/λ2|.
     pub small_max: f64,
+}
+
+/// The remeshing of the target to its working resolution, distances at the design's scale.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Remeshing {
+    /// Faces of the target as read (scaled).
+    pub input_faces: usize,
+    /// Faces after remeshing.
+    pub output_faces: usize,
+    /// Edge length the remeshing aimed at (mm).
+    pub target_edge_mm: f64,
+    /// Largest distance between the remeshed and the input surface, sampled both ways (mm).
+    pub max_deviation_mm: f64,
+    /// Mean of those distances (mm).
+    pub mean_deviation_mm: f64,
+    /// `max_deviation_mm` in % of the remeshed target's bounding-box diagonal.
+    pub max_deviation_pct: f64,
+    /// `mean_deviation_mm` in % of that diagonal.
+    pub mean_deviation_pct: f64,
+    /// Largest distance between the two outlines (boundary loops), both ways (mm).
+    pub boundary_deviation_mm: f64,
+    /// Smallest triangle angle of the input (degrees).
+    pub min_angle_before_deg: f64,
+    /// Smallest triangle angle after remeshing (degrees).
+    pub min_angle_after_deg: f64,
+    /// Wall-clock seconds of the remeshing.
+    pub time_s: f64,
+}
+
+impl Remeshing {
+    /// The figures of `done`, with percentages of `diagonal_mm` (> 0) and its time.
+    pub fn new(done: &crate::mesh::RemeshReport, diagonal_mm: f64, time_s: f64) -> Self {
+        let pct = |mm: f64| 100.0 * mm / diagonal_mm;
+        Remeshing {
+            input_faces: done.input_faces,
+            output_faces: done.output_faces,
+            target_edge_mm: done.target_edge_mm,
+            max_deviation_mm: done.deviation.max_mm,
+            mean_deviation_mm: done.deviation.mean_mm,
+            max_deviation_pct: pct(done.deviation.max_mm),
+            mean_deviation_pct: pct(done.deviation.mean_mm),
+            boundary_deviation_mm: done.boundary_deviation_mm,
+            min_angle_before_deg: done.min_angle_before_deg,
+            min_angle_after_deg: done.min_angle_after_deg,
+            time_s,
+        }
+    }
 }
 
 /// Per-vertex distances and their average and maximum in % of the target's bbox diagonal.

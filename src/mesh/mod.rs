@@ -3,13 +3,15 @@
 //! Owns reading target meshes in every format users bring ([`formats`]), reading and writing
 //! OBJ files ([`obj`]), validation with precise messages
 //! ([`validate`](mod@validate)), connectivity ([`Topology`]), Loop subdivision with its sparse
-//! subdivision matrix ([`subdivide`]), the discrete operators (cotangent Laplacian, lumped
+//! subdivision matrix ([`subdivide`]), isotropic remeshing to a face count
+//! ([`remesh`](mod@remesh)), the discrete operators (cotangent Laplacian, lumped
 //! mass) the later stages assemble from ([`operators`]) and analytic example surfaces
 //! ([`shapes`]).
 
 pub(crate) mod formats;
 pub mod obj;
 pub(crate) mod operators;
+pub mod remesh;
 pub mod shapes;
 pub(crate) mod subdivide;
 #[cfg(test)]
@@ -19,6 +21,7 @@ pub mod validate;
 
 pub use formats::{read_mesh, MeshFormat, MeshInfo};
 pub use obj::{read_obj, write_obj};
+pub use remesh::{remesh, RemeshError, RemeshOptions, RemeshReport};
 pub use subdivide::subdivide_to_min_faces;
 pub use topology::{Topology, TopologyError};
 pub use validate::{load_target, validate, MeshError, MeshSummary};

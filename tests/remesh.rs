@@ -1,0 +1,235 @@
+//! Remeshing a target to its working resolution (issue 25 item 2): a noisy 50,000-face
+//! surface to at most `--max-faces` faces with its outline and shape kept, holes kept,
+//! slivers improved, the same result on every run, and a design of a large target end to end.
+
+mod common;
+
+use nalgebra::Vector3;
+use shrink_morph::mesh::remesh::{mesh_min_angle_deg, sliver_area_fraction};
+use shrink_morph::mesh::{remesh, RemeshOptions, RemeshReport, Topology, TriMesh};
+
+/// The tolerance docs/design.md states: the remeshed surface within one target edge length
+/// of the input at every sampled point (the outline's detail finer than an edge is smoothed
+/// away), and within 0.1 % of the bounding-box diagonal on average.
+const MEAN_DEVIATION_PCT: f64 = 0.1;
+
+fn within_tolerance(report: &RemeshReport, diagonal: f64) -> bool {
+    report.deviation.max_mm <= report.target_edge_mm
+        && report.boundary_deviation_mm <= report.target_edge_mm
+        && 100.0 * report.deviation.mean_mm / diagonal < MEAN_DEVIATION_PCT
+}
+
+/// A reproducible number in [0, 1) for each `k` (the SplitMix64 finalizer of `k`).
+fn hashed_unit(k: u64) -> f64 {
+    let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (z ^ (z >> 31)) as f64 / 2f64.powi(64)
+}
+
+/// Holes as (centre x, centre y, radius) in mm.
+type Holes<'a> = &'a [(f64, f64, f64)];
+
+/// A disc of radius 50 mm cut from an n × n grid whose vertices are jittered by ±35 % of a
+/// cell and whose cells are split along a random diagonal, without the cells whose centre
+/// is in a hole; heights: a spherical cap of radius 120 mm with waves and `noise_mm` of
+/// uniform noise. The outline and the holes are staircases of cells, as scanned and
+/// voxel-made meshes have.
+fn noisy_disc(n: usize, holes: Holes, noise_mm: f64) -> TriMesh {
+    let mut draws = 0u64;
+    let mut rng = || {
+        draws += 1;
+        hashed_unit(draws)
+    };
+    let (r, h) = (50.0, 100.0 / n as f64);
+    let index = |i: usize, j: usize| i * (n + 1) + j;
+    let mut positions = Vec::with_capacity((n + 1) * (n + 1));
+    for i in 0..=n {
+        for j in 0..=n {
+            let x = -r + i as f64 * h + (rng() - 0.5) * 0.7 * h;
+            let y = -r + j as f64 * h + (rng() - 0.5) * 0.7 * h;
+            let cap = (120f64.powi(2) - x * x - y * y).max(0.0).sqrt() - 120.0;
+            let z = cap + 3.0 * (x / 9.0).sin() * (y / 11.0).cos() + (rng() - 0.5) * noise_mm;
+            positions.push(Vector3::new(x, y, z));
+        }
+    }
+    let mut faces = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let (cx, cy) = (-r + (i as f64 + 0.5) * h, -r + (j as f64 + 0.5) * h);
+            let in_hole = holes
+                .iter()
+                .any(|&(hx, hy, hr)| (cx - hx).powi(2) + (cy - hy).powi(2) < hr * hr);
+            if cx * cx + cy * cy > r * r || in_hole {
+                continue;
+            }
+            let [a, b, c, d] = [
+                index(i, j),
+                index(i + 1, j),
+                index(i + 1, j + 1),
+                index(i, j + 1),
+            ];
+            if rng() < 0.5 {
+                faces.extend([[a, b, c], [a, c, d]]);
+            } else {
+                faces.extend([[a, b, d], [b, c, d]]);
+            }
+        }
+    }
+    TriMesh::without_unreferenced(positions, faces).0
+}
+
+fn boundary_loops(mesh: &TriMesh) -> usize {
+    Topology::build(mesh.vertex_count(), &mesh.faces)
+        .expect("an oriented manifold")
+        .boundary_loops
+        .len()
+}
+
+fn remeshed(mesh: &TriMesh, target_faces: usize) -> (TriMesh, RemeshReport) {
+    let options = RemeshOptions {
+        target_faces,
+        ..RemeshOptions::default()
+    };
+    remesh(mesh, &options).expect("the remeshing succeeds")
+}
+
+#[test]
+fn a_noisy_50k_surface_is_remeshed_to_the_working_resolution_within_the_tolerance() {
+    let input = noisy_disc(180, &[], 0.3);
+    assert!(input.face_count() > 50_000, "{}", input.face_count());
+    let (output, report) = remeshed(&input, 10_000);
+    assert!(output.face_count() <= 10_000, "{}", output.face_count());
+    assert!(output.face_count() >= 8_000, "{}", output.face_count());
+    assert_eq!(boundary_loops(&output), 1);
+    assert!(
+        within_tolerance(&report, input.bounding_box_diagonal()),
+        "{report:?}"
+    );
+    assert!(
+        report.min_angle_after_deg > report.min_angle_before_deg,
+        "{report:?}"
+    );
+    assert!(report.min_angle_after_deg > 15.0, "{report:?}");
+    assert!(sliver_area_fraction(&output) < sliver_area_fraction(&input));
+    assert!(
+        report.corners <= 2,
+        "a staircase outline has no corner at this resolution: {report:?}"
+    );
+}
+
+#[test]
+fn three_holes_stay_three_holes() {
+    let holes = [(-20.0, 10.0, 9.0), (18.0, 15.0, 8.0), (0.0, -22.0, 10.0)];
+    let input = noisy_disc(60, &holes, 0.0);
+    assert_eq!(boundary_loops(&input), 4);
+    let (output, report) = remeshed(&input, 1500);
+    assert_eq!(boundary_loops(&output), 4);
+    assert!(output.face_count() <= 1500);
+    assert!(
+        within_tolerance(&report, input.bounding_box_diagonal()),
+        "{report:?}"
+    );
+}
+
+/// A square plate of needles: each of 40 × 40 cells split into two triangles, the cells 10×
+/// longer than wide, with a 90° corner at each end of the outline.
+fn needles() -> TriMesh {
+    let (nx, ny) = (40, 40);
+    let index = |i: usize, j: usize| i * (ny + 1) + j;
+    let positions = (0..=nx)
+        .flat_map(|i| (0..=ny).map(move |j| Vector3::new(i as f64 * 2.0, j as f64 * 0.2, 0.0)))
+        .collect();
+    let faces = (0..nx)
+        .flat_map(|i| (0..ny).map(move |j| (i, j)))
+        .flat_map(|(i, j)| {
+            let [a, b, c, d] = [
+                index(i, j),
+                index(i + 1, j),
+                index(i + 1, j + 1),
+                index(i, j + 1),
+            ];
+            [[a, b, c], [a, c, d]]
+        })
+        .collect();
+    TriMesh::new(positions, faces)
+}
+
+#[test]
+fn slivers_are_improved_and_sharp_corners_kept() {
+    let input = needles();
+    assert!(sliver_area_fraction(&input) > 0.9);
+    let (output, report) = remeshed(&input, input.face_count());
+    assert!(mesh_min_angle_deg(&output) > 20.0, "{report:?}");
+    assert!(sliver_area_fraction(&output) < 0.01);
+    assert_eq!(report.corners, 4, "{report:?}");
+    let (lo, hi) = output.bounding_box();
+    assert!(
+        (lo - Vector3::zeros()).norm() < 1e-9 && (hi - Vector3::new(80.0, 8.0, 0.0)).norm() < 1e-9
+    );
+    assert!(
+        report.deviation.max_mm < 1e-9,
+        "a plane stays a plane: {report:?}"
+    );
+}
+
+#[test]
+fn the_result_is_the_same_on_every_run_and_thread_count() {
+    let input = noisy_disc(60, &[(0.0, 0.0, 10.0)], 0.3);
+    let (first, _) = remeshed(&input, 2000);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let (single, _) = pool.install(|| remeshed(&input, 2000));
+    assert_eq!(first, single);
+    assert_eq!(first, remeshed(&input, 2000).0);
+}
+
+/// Designs a 12,000-face noisy cap through the command line with `--max-faces 3000`: the
+/// target is remeshed, `report.json` says how, and `target.obj` is the remeshed target.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "a whole design: run with --release")]
+fn a_target_above_max_faces_designs_end_to_end_at_the_working_resolution() {
+    let dir = common::temp_dir("remesh-design");
+    let target = dir.join("noisy.obj");
+    shrink_morph::mesh::write_obj(&target, &noisy_disc(88, &[], 0.3)).unwrap();
+    let out = dir.join("out");
+    common::design_file_40mm(&target, &out, &["--max-faces", "3000", "--no-robustness"]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let remeshing = &report["remeshing"];
+    assert!(
+        remeshing["input_faces"].as_u64().unwrap() > 12_000,
+        "{remeshing}"
+    );
+    let faces = remeshing["output_faces"].as_u64().unwrap();
+    assert!(
+        faces <= 3000 && faces == report["faces"].as_u64().unwrap(),
+        "{report}"
+    );
+    let edge = remeshing["target_edge_mm"].as_f64().unwrap();
+    assert!(
+        remeshing["max_deviation_mm"].as_f64().unwrap() <= edge,
+        "{remeshing}"
+    );
+    assert!(remeshing["mean_deviation_pct"].as_f64().unwrap() < MEAN_DEVIATION_PCT);
+    let written = shrink_morph::mesh::read_obj(&out.join("target.obj")).unwrap();
+    assert_eq!(written.face_count() as u64, faces);
+}
+
+#[test]
+fn max_faces_below_min_faces_is_refused_with_the_flag_named() {
+    let dir = common::temp_dir("remesh-flag");
+    let target = common::small_target(&dir);
+    let (code, _, err) = common::shrink_morph(&[
+        "design",
+        target.to_str().unwrap(),
+        "--min-faces",
+        "2000",
+        "--max-faces",
+        "1000",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--max-faces must be at least"), "{err}");
+}
