@@ -5,8 +5,8 @@
 mod common;
 
 use nalgebra::Vector3;
-use shrink_morph::mesh::remesh::{mesh_min_angle_deg, sliver_area_fraction};
-use shrink_morph::mesh::{remesh, RemeshOptions, RemeshReport, Topology, TriMesh};
+use shrink_morph::mesh::remesh::{is_badly_shaped, mesh_min_angle_deg, sliver_area_fraction};
+use shrink_morph::mesh::{remesh, RemeshError, RemeshOptions, RemeshReport, Topology, TriMesh};
 
 /// The tolerance docs/design.md states: the remeshed surface within one target edge length
 /// of the input at every sampled point (the outline's detail finer than an edge is smoothed
@@ -232,4 +232,59 @@ fn max_faces_below_min_faces_is_refused_with_the_flag_named() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--max-faces must be at least"), "{err}");
+}
+
+/// The paper's models are neither above the default `--max-faces` nor badly shaped, so their
+/// designs (and golden files) are those of before the remeshing existed.
+#[test]
+fn the_paper_models_are_left_as_they_are() {
+    let Some(dir) = common::paper_meshes::paper_meshes_or_skip() else {
+        return;
+    };
+    for name in [
+        "saddle",
+        "beetle",
+        "face",
+        "top",
+        "hat",
+        "hemisphere",
+        "hemisphere-big",
+    ] {
+        let mesh = shrink_morph::mesh::read_obj(&dir.join(format!("{name}.obj"))).unwrap();
+        assert!(
+            mesh.face_count() <= shrink_morph::design::DEFAULT_MAX_FACES,
+            "{name}"
+        );
+        assert!(
+            !is_badly_shaped(&mesh),
+            "{name}: {}",
+            sliver_area_fraction(&mesh)
+        );
+    }
+}
+
+#[test]
+fn an_empty_or_non_manifold_mesh_is_refused_with_a_typed_error() {
+    let options = RemeshOptions::default();
+    assert!(matches!(
+        remesh(&TriMesh::default(), &options),
+        Err(RemeshError::Empty { .. })
+    ));
+    let fan = noisy_disc(4, &[], 0.0);
+    let mut bow_tie = fan.clone();
+    let shift = Vector3::new(200.0, 0.0, 0.0);
+    let offset = bow_tie.positions.len();
+    bow_tie
+        .positions
+        .extend(fan.positions.iter().map(|p| p + shift));
+    bow_tie
+        .faces
+        .extend(fan.faces.iter().map(|f| f.map(|v| v + offset)));
+    // Two faces through one edge the other way round: not an oriented manifold.
+    let [a, b, c] = bow_tie.faces[0];
+    bow_tie.faces.push([a, b, c + offset]);
+    assert!(matches!(
+        remesh(&bow_tie, &options),
+        Err(RemeshError::Topology(_))
+    ));
 }

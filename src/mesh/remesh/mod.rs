@@ -135,18 +135,7 @@ pub fn remesh(
     for _ in 0..options.rounds.max(1) {
         round(&mut editable, edge, &surface);
     }
-    // Boundary triangles and corners leave the count above the area's estimate: lengthen
-    // the edges by the excess and settle again.
-    for _ in 0..4 {
-        let faces = editable.face_count();
-        if faces <= options.target_faces {
-            break;
-        }
-        edge *= (faces as f64 / options.target_faces as f64).sqrt() * 1.01;
-        for _ in 0..2 {
-            round(&mut editable, edge, &surface);
-        }
-    }
+    settle_face_count(&mut editable, &mut edge, options.target_faces, &surface);
     widen_angles(&mut editable);
     let (positions, faces) = editable.compact();
     let result = TriMesh::new(positions, faces);
@@ -168,6 +157,34 @@ pub fn remesh(
     };
     Ok((result, report))
 }
+
+/// Rescales the edge length by the face count's distance from `target_faces` (boundary
+/// triangles, corners and refused collapses keep it off the area's estimate) and settles
+/// again, until the count is within [`FACE_COUNT_SLACK`] below `target_faces`, or at most
+/// `target_faces` after a few tries.
+fn settle_face_count(
+    mesh: &mut EditableMesh,
+    edge: &mut f64,
+    target_faces: usize,
+    surface: &Surface,
+) {
+    for attempt in 0..6 {
+        let faces = mesh.face_count() as f64;
+        let target = target_faces as f64;
+        let close = faces >= (1.0 - FACE_COUNT_SLACK) * target || attempt >= 3;
+        if faces <= target && close {
+            return;
+        }
+        // Aim inside the slack, so that the next count lands in it rather than above.
+        *edge *= (faces / ((1.0 - 0.5 * FACE_COUNT_SLACK) * target)).sqrt();
+        for _ in 0..2 {
+            round(mesh, *edge, surface);
+        }
+    }
+}
+
+/// How far below the target face count a result may end (fraction of it).
+const FACE_COUNT_SLACK: f64 = 0.08;
 
 /// The boundary loops' edges as degenerate triangles; `None` for a closed mesh.
 fn boundary_grid(mesh: &TriMesh, topology: &Topology) -> Option<ClosestGrid> {
