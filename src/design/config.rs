@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-/// Faces above which a target is remeshed when [`DesignConfig::max_faces`] is not set: on
-/// this project's 2-core reference machine a design at this size takes about a minute, and
-/// finer meshes gain no accuracy the print can show (measured in the commit that set it).
+/// Faces above which a target is remeshed when [`DesignConfig::max_faces`] is not set: finer
+/// targets land no closer as printed and take about twice as long to design per 50 % more
+/// faces; coarser ones land less predictably (measured in the commit that set it).
 pub const DEFAULT_MAX_FACES: usize = 10_000;
 
 /// How many layers the plate has.
