@@ -15,8 +15,10 @@ use nalgebra::{Matrix2, Vector3};
 const IN_PLANE_ERROR: f64 = 0.02;
 /// Curvature beyond this multiple of the natural curl counts as far tighter.
 const TIGHT_FACTOR: f64 = 3.0;
-/// Curvature below this fraction of the natural curl counts as nearly flat.
-const FLAT_FACTOR: f64 = 0.2;
+/// Curvature below this fraction of the natural curl counts as nearly flat (symmetric to
+/// [`TIGHT_FACTOR`]: a 100 × 10 mm cap, radius 130 mm against 31 mm, is one; it lands
+/// closer on a thicker plate, docs/design.md).
+const FLAT_FACTOR: f64 = 1.0 / 3.0;
 /// A region is reported when it holds at least this share of the far vertices.
 const REPORTED_FAR_SHARE: f64 = 0.2;
 
