@@ -391,42 +391,29 @@ pub fn stripe_layers(
     spacing_mm: f64,
     options: StripeOptions,
 ) -> Result<Vec<StripeResult>, StripeError> {
-    stripe_layers_chained(vertices, faces, layer_fields, spacing_mm, options, 1)
+    let mut solver = StripeSolver::new(vertices, faces, spacing_mm, layer_fields, options)?;
+    layer_fields
+        .iter()
+        .map(|field| solver.solve_layer(*field))
+        .collect()
 }
 
-/// Curves for every layer of one plate as [`stripe_layers`], but layer k is warm-started
-/// from layer k − `chains` (the first `chains` layers from scratch), so that `chains`
-/// sequences of layers are solved at the same time on the thread pool. The result depends
-/// on `chains`, not on the number of threads. The first layer's stats carry the setup time.
-pub fn stripe_layers_chained(
+/// Curves for every layer of one plate as [`stripe_layers`], but every layer from scratch,
+/// side by side on the thread pool: the result does not depend on the number of threads.
+/// The first layer's stats carry the setup time.
+pub fn stripe_layers_from_scratch(
     vertices: &[[f64; 2]],
     faces: &[[usize; 3]],
     layer_fields: &[AngleField<'_>],
     spacing_mm: f64,
     options: StripeOptions,
-    chains: usize,
 ) -> Result<Vec<StripeResult>, StripeError> {
     let mut solver = StripeSolver::new(vertices, faces, spacing_mm, layer_fields, options)?;
     let setup_seconds = std::mem::take(&mut solver.setup_seconds);
-    let chains = chains.clamp(1, layer_fields.len().max(1));
-    let chain = |first: usize| -> Result<Vec<StripeResult>, StripeError> {
-        let mut results: Vec<StripeResult> = Vec::new();
-        for &field in layer_fields.iter().skip(first).step_by(chains) {
-            let previous = results.last().map(|r| r.solution.as_slice());
-            results.push(solver.solve_layer_from(field, previous)?);
-        }
-        Ok(results)
-    };
-    let solved: Vec<Result<Vec<StripeResult>, StripeError>> =
-        (0..chains).into_par_iter().map(chain).collect();
-    let mut per_chain = Vec::with_capacity(chains);
-    for results in solved {
-        per_chain.push(results?.into_iter());
-    }
-    // Layer k is the (k / chains)-th of chain k % chains.
-    let mut layers: Vec<StripeResult> = (0..layer_fields.len())
-        .filter_map(|k| per_chain[k % chains].next())
-        .collect();
+    let mut layers = layer_fields
+        .par_iter()
+        .map(|&field| solver.solve_layer_from(field, None))
+        .collect::<Result<Vec<_>, _>>()?;
     if let Some(first) = layers.first_mut() {
         first.stats.setup_seconds = setup_seconds;
     }

@@ -5,7 +5,7 @@
 //! Options: `max_edge_spacings` (coarsest edge in spacings, default 4), `max_turn_deg`
 //! (refine where the field turns more than this across an edge, default 3).
 
-use crate::{stripe_curves, stripe_layers_chained, AngleField, StripeOptions, StripeRequest};
+use crate::{stripe_curves, stripe_layers_from_scratch, AngleField, StripeOptions, StripeRequest};
 use shrink_morph_plugin_api::{Options, PluginError, TrajectoryRequest};
 
 shrink_morph_plugin_api::trajectory_plugin! {
@@ -70,14 +70,12 @@ pub fn generate_layers(
         .iter()
         .map(|r| AngleField::PerVertex(r.field_angle_rad))
         .collect();
-    let results = stripe_layers_chained(
+    let results = stripe_layers_from_scratch(
         first.vertices,
         &faces_of(first),
         &fields,
         first.spacing_mm,
         stripe_options(first.options)?,
-        // One chain per layer: no layer is warm-started, all are solved side by side.
-        requests.len(),
     )?;
     Ok(results.into_iter().map(|r| r.curves).collect())
 }
