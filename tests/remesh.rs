@@ -5,7 +5,10 @@
 mod common;
 
 use nalgebra::Vector3;
-use shrink_morph::mesh::remesh::{is_badly_shaped, mesh_min_angle_deg, sliver_area_fraction};
+use shrink_morph::mesh::remesh::{
+    is_badly_shaped, mesh_min_angle_deg, sliver_area_fraction, NEEDLE_ANGLE_DEG,
+    SLIVER_AREA_FRACTION,
+};
 use shrink_morph::mesh::{remesh, RemeshError, RemeshOptions, RemeshReport, Topology, TriMesh};
 
 /// The tolerance docs/design.md states: the remeshed surface within one target edge length
@@ -171,6 +174,39 @@ fn slivers_are_improved_and_sharp_corners_kept() {
         report.deviation.max_mm < 1e-9,
         "a plane stays a plane: {report:?}"
     );
+}
+
+/// On a surface as rough as a raw scan (noise as large as the cells), smoothing and
+/// projection would fold or flatten faces; no remeshed face is narrower than a needle.
+#[test]
+fn a_rough_surface_is_remeshed_without_needles_or_folds() {
+    let rough = common::rough::rough_disc(&common::rough::RoughDisc {
+        radius_mm: 50.0,
+        cells: 60,
+        jitter: 0.49,
+        noise_mm: 2.0,
+        sphere_radius_mm: 120.0,
+        holes: vec![],
+        seed: 1,
+    });
+    let (output, report) = remeshed(&rough, rough.face_count());
+    assert!(report.min_angle_after_deg > NEEDLE_ANGLE_DEG, "{report:?}");
+    assert_eq!(boundary_loops(&output), 1);
+}
+
+/// One needle is enough: a fine cap with one vertex slid almost onto its neighbour has a
+/// negligible area in slivers, yet it is remeshed.
+#[test]
+fn a_single_needle_makes_a_target_badly_shaped() {
+    let mut cap = shrink_morph::mesh::shapes::spherical_cap_with_width(100.0, 10.0, 20).unwrap();
+    assert!(!is_badly_shaped(&cap));
+    let [a, b, _] = cap.faces[cap.face_count() / 2];
+    let toward = cap.positions[b];
+    let from = cap.positions[a];
+    cap.positions[a] = from + 0.97 * (toward - from);
+    assert!(mesh_min_angle_deg(&cap) < NEEDLE_ANGLE_DEG);
+    assert!(sliver_area_fraction(&cap) < SLIVER_AREA_FRACTION);
+    assert!(is_badly_shaped(&cap));
 }
 
 #[test]

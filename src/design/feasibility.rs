@@ -235,6 +235,9 @@ fn weighted_median(region: &[&FaceMeasure], in_plane: bool) -> f64 {
     values.last().map_or(0.0, |v| v.0)
 }
 
+/// A curvature radius (mm) from which a region is called flat in words.
+const FLAT_RADIUS_MM: f64 = 10_000.0;
+
 fn explain(region: Region, limit: &FeasibilityLimit, natural: f64) -> String {
     let share = format!(
         "{:.0} % of the far vertices lie where",
@@ -250,10 +253,17 @@ fn explain(region: Region, limit: &FeasibilityLimit, natural: f64) -> String {
             "{share} the target curves far tighter than the plate's own curl ({:.0} % of its area, radius {:.0} mm against {radius:.0} mm)",
             limit.area_pct, limit.measure
         ),
-        Region::Flat => format!(
-            "{share} the target is nearly flat ({:.0} % of its area, radius {:.0} mm or more): the plate curls by itself to a radius of about {radius:.0} mm and cannot stay flat",
-            limit.area_pct, limit.measure.min(99_999.0)
-        ),
+        Region::Flat => {
+            let how = if limit.measure >= FLAT_RADIUS_MM {
+                "flat".to_string()
+            } else {
+                format!("radius {:.0} mm", limit.measure)
+            };
+            format!(
+                "{share} the target is nearly flat ({:.0} % of its area, {how}): the plate curls by itself to a radius of about {radius:.0} mm and cannot stay flat",
+                limit.area_pct
+            )
+        }
     }
 }
 

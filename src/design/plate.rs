@@ -83,7 +83,8 @@ pub fn prepare_plate(
 
 /// The target at its working resolution: remeshed to `config.max_faces()` faces when it has
 /// more, remeshed at its own face count (within `config.min_faces..=config.max_faces()`)
-/// when more than [`remesh::SLIVER_AREA_FRACTION`] of its area is in slivers or needles,
+/// when more than [`remesh::SLIVER_AREA_FRACTION`] of its area is in slivers or needles or a
+/// face has an angle below [`remesh::NEEDLE_ANGLE_DEG`],
 /// and unchanged otherwise (the paper's models).
 fn working_resolution(
     target: TriMesh,

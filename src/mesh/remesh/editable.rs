@@ -28,6 +28,17 @@ pub(super) struct EditableMesh {
 /// it the flip would change the surface's shape, not only its triangles.
 const COPLANAR_COSINE: f64 = 0.95;
 
+/// Smallest angle (radians, 5°) a smoothing move may leave in a face, unless the face was
+/// already narrower and the move does not narrow it further; and below which
+/// [`EditableMesh::flip_toward_wider_angles`] flips faces that are not nearly coplanar.
+const MIN_EDITED_ANGLE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// Whether a move that changes a face's smallest angle from `before` to `after` (radians)
+/// makes a needle ([`MIN_EDITED_ANGLE`]).
+fn narrows(before: f64, after: f64) -> bool {
+    after < before.min(MIN_EDITED_ANGLE)
+}
+
 /// The smallest corner angle of a triangle (radians).
 fn min_angle(p: [Point; 3]) -> f64 {
     (0..3)
@@ -88,6 +99,22 @@ impl EditableMesh {
             .map(|f| self.faces[f].map(|v| index[v]))
             .collect();
         (positions, faces)
+    }
+
+    /// The live faces whose smallest angle is below [`MIN_EDITED_ANGLE`].
+    pub(super) fn needles(&self) -> Vec<[usize; 3]> {
+        (0..self.faces.len())
+            .filter(|&f| self.face_alive[f])
+            .map(|f| self.faces[f])
+            .filter(|face| min_angle(face.map(|v| self.positions[v])) < MIN_EDITED_ANGLE)
+            .collect()
+    }
+
+    /// Whether `face` is still a live face (with its corners in this order).
+    pub(super) fn has_face(&self, face: [usize; 3]) -> bool {
+        self.vertex_faces[face[0]]
+            .iter()
+            .any(|&f| self.faces[f] == face)
     }
 
     /// Number of live faces.
@@ -338,22 +365,52 @@ impl EditableMesh {
             return false;
         };
         let [a, b, c, d] = quad.corners;
-        let (n1, n2) = (self.face_normal([a, b, c]), self.face_normal([b, a, d]));
-        if n1.dot(&n2) <= COPLANAR_COSINE * n1.norm() * n2.norm() {
-            return false;
-        }
         let smallest = |faces: [[usize; 3]; 2]| {
             faces
                 .iter()
                 .map(|f| min_angle(f.map(|v| self.positions[v])))
                 .fold(f64::INFINITY, f64::min)
         };
-        let gain = smallest([[a, d, c], [b, c, d]]) - smallest([[a, b, c], [b, a, d]]);
-        if gain <= 1e-6 || !self.flip_keeps_orientation(&quad, COPLANAR_COSINE) {
+        let before = smallest([[a, b, c], [b, a, d]]);
+        // A needle goes even where the surface is rough: it costs the design more than the
+        // flip's change of shape does.
+        let cosine = if before < MIN_EDITED_ANGLE {
+            MIN_NORMAL_COSINE
+        } else {
+            COPLANAR_COSINE
+        };
+        let (n1, n2) = (self.face_normal([a, b, c]), self.face_normal([b, a, d]));
+        if n1.dot(&n2) <= cosine * n1.norm() * n2.norm() {
+            return false;
+        }
+        let gain = smallest([[a, d, c], [b, c, d]]) - before;
+        if gain <= 1e-6 || !self.flip_keeps_orientation(&quad, cosine) {
             return false;
         }
         self.apply_flip(&quad);
         true
+    }
+
+    /// Moves `v` to `point` unless that turns one of its faces' normals by much or
+    /// [`narrows`] one (projecting onto a noisy surface, or three boundary vertices onto one
+    /// straight piece of the outline, would otherwise fold or flatten a face). Returns
+    /// whether it did.
+    pub(super) fn move_vertex(&mut self, v: usize, point: Point) -> bool {
+        let keeps_faces = self.vertex_faces[v].iter().all(|&f| {
+            let face = self.faces[f];
+            let before = face.map(|u| self.positions[u]);
+            let after = face.map(|u| if u == v { point } else { self.positions[u] });
+            let (n0, n1) = (
+                (before[1] - before[0]).cross(&(before[2] - before[0])),
+                (after[1] - after[0]).cross(&(after[2] - after[0])),
+            );
+            n1.dot(&n0) > MIN_NORMAL_COSINE * n0.norm() * n1.norm()
+                && !narrows(min_angle(before), min_angle(after))
+        });
+        if keeps_faces {
+            self.positions[v] = point;
+        }
+        keeps_faces
     }
 
     /// The two faces of interior edge a–b and their corners a, b, c (opposite in the face

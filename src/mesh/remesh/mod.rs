@@ -15,8 +15,8 @@ mod editable;
 mod quality;
 
 pub use quality::{
-    is_badly_shaped, mesh_min_angle_deg, sliver_area_fraction, Deviation, SLIVER_ANGLE_DEG,
-    SLIVER_AREA_FRACTION,
+    is_badly_shaped, mesh_min_angle_deg, sliver_area_fraction, Deviation, NEEDLE_ANGLE_DEG,
+    SLIVER_ANGLE_DEG, SLIVER_AREA_FRACTION,
 };
 
 use super::{Topology, TopologyError, TriMesh};
@@ -137,6 +137,7 @@ pub fn remesh(
     }
     settle_face_count(&mut editable, &mut edge, options.target_faces, &surface);
     widen_angles(&mut editable);
+    remove_needles(&mut editable, edge);
     let (positions, faces) = editable.compact();
     let result = TriMesh::new(positions, faces);
     check_topology(mesh, &topology, &result)?;
@@ -335,6 +336,35 @@ fn widen_angles(mesh: &mut EditableMesh) {
     }
 }
 
+/// Collapses the shortest edge it can of every face still narrower than a needle's angle
+/// after the flips (where a vertex lies almost on the opposite edge and that edge cannot be
+/// flipped), allowing edges up to twice `edge` long; a few sweeps.
+fn remove_needles(mesh: &mut EditableMesh, edge: f64) {
+    for _ in 0..4 {
+        let needles = mesh.needles();
+        if needles.is_empty() {
+            return;
+        }
+        for face in needles {
+            if !mesh.has_face(face) {
+                continue;
+            }
+            let mut sides = [0, 1, 2].map(|k| [face[k], face[(k + 1) % 3]]);
+            let length = |[a, b]: [usize; 2]| (mesh.positions[a] - mesh.positions[b]).norm();
+            sides.sort_by(|&s, &t| length(s).total_cmp(&length(t)));
+            for [a, b] in sides {
+                let collapsed = plan_collapse(mesh, a, b).is_some_and(|(remove, keep, point)| {
+                    mesh.collapse(remove, keep, point, 2.0 * edge)
+                });
+                if collapsed {
+                    break;
+                }
+            }
+        }
+        widen_angles(mesh);
+    }
+}
+
 /// Which end of a–b goes, which stays and where: a boundary or corner vertex keeps its
 /// place, otherwise both meet at the midpoint. `None` when both are corners.
 fn plan_collapse(mesh: &EditableMesh, a: usize, b: usize) -> Option<(usize, usize, Vector3<f64>)> {
@@ -351,7 +381,7 @@ fn plan_collapse(mesh: &EditableMesh, a: usize, b: usize) -> Option<(usize, usiz
 
 /// Moves every live vertex but the corners halfway to its neighbours' centroid (within the
 /// tangent plane inside, along the outline on the boundary), then onto the input surface or
-/// its boundary.
+/// its boundary, unless that folds or narrows a face ([`EditableMesh::move_vertex`]).
 fn smooth_and_project(mesh: &mut EditableMesh, surface: &Surface) {
     let moved: Vec<Option<Vector3<f64>>> = (0..mesh.positions.len())
         .into_par_iter()
@@ -378,9 +408,11 @@ fn smooth_and_project(mesh: &mut EditableMesh, surface: &Surface) {
             Some(surface.faces.closest(&(p + 0.5 * step)).0)
         })
         .collect();
+    // One vertex at a time, each checked against its neighbours' current places, so that no
+    // two moves fold a face between them.
     for (v, p) in moved.into_iter().enumerate() {
         if let Some(p) = p {
-            mesh.positions[v] = p;
+            mesh.move_vertex(v, p);
         }
     }
 }

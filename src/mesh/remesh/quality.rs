@@ -14,6 +14,13 @@ pub const SLIVER_ANGLE_DEG: f64 = 10.0;
 /// or scanned mesh that needs it has several percent.
 pub const SLIVER_AREA_FRACTION: f64 = 0.01;
 
+/// A target with a single face whose smallest angle is below this (degrees) is remeshed at its
+/// own resolution too, whatever its area: one such needle distorts the flattening around it
+/// (by up to 38 % on a jittered cap with holes, whose smallest angle is 0.4°) and stiffens the
+/// shell there so much that the equilibrium from the target stalls. The paper's models have
+/// none below 8°.
+pub const NEEDLE_ANGLE_DEG: f64 = 5.0;
+
 /// The smallest corner angle of face `f` (degrees).
 pub fn min_angle_deg(mesh: &TriMesh, f: usize) -> f64 {
     let p = mesh.faces[f].map(|v| mesh.positions[v]);
@@ -46,9 +53,10 @@ pub fn sliver_area_fraction(mesh: &TriMesh) -> f64 {
     slivers / total
 }
 
-/// Whether more than [`SLIVER_AREA_FRACTION`] of the area is in slivers or needles.
+/// Whether more than [`SLIVER_AREA_FRACTION`] of the area is in slivers or needles, or a
+/// face has an angle below [`NEEDLE_ANGLE_DEG`].
 pub fn is_badly_shaped(mesh: &TriMesh) -> bool {
-    sliver_area_fraction(mesh) > SLIVER_AREA_FRACTION
+    sliver_area_fraction(mesh) > SLIVER_AREA_FRACTION || mesh_min_angle_deg(mesh) < NEEDLE_ANGLE_DEG
 }
 
 /// Distances between two surfaces, sampled both ways at vertices and face centroids (mm).
