@@ -267,7 +267,10 @@ fn max_faces_below_min_faces_is_refused_with_the_flag_named() {
         "1000",
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--max-faces must be at least"), "{err}");
+    assert!(
+        err.contains("--max-faces must be at least the minimum face count (2000)"),
+        "{err}"
+    );
 }
 
 /// The paper's models are neither above the default `--max-faces` nor badly shaped, so their

@@ -176,7 +176,10 @@ impl DesignConfig {
             return Err(ConfigError::new("min_faces", "must be at least 1".into()));
         }
         if let Some(max) = self.max_faces.filter(|&max| max < self.min_faces) {
-            let problem = format!("must be at least min_faces ({}), got {max}", self.min_faces);
+            let problem = format!(
+                "must be at least the minimum face count ({}), got {max}",
+                self.min_faces
+            );
             return Err(ConfigError::new("max_faces", problem));
         }
         match self.layers {
