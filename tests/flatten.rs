@@ -445,6 +445,7 @@ fn rough_cap(seed: u64, holes: Vec<[f64; 3]>) -> TriMesh {
         jitter: 0.49,
         noise_mm: 2.0,
         sphere_radius_mm: 120.0,
+        waves_mm: 0.0,
         holes,
         seed,
     })

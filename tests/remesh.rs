@@ -22,64 +22,25 @@ fn within_tolerance(report: &RemeshReport, diagonal: f64) -> bool {
         && 100.0 * report.deviation.mean_mm / diagonal < MEAN_DEVIATION_PCT
 }
 
-/// A reproducible number in [0, 1) for each `k` (the SplitMix64 finalizer of `k`).
-fn hashed_unit(k: u64) -> f64 {
-    let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    (z ^ (z >> 31)) as f64 / 2f64.powi(64)
-}
-
 /// Holes as (centre x, centre y, radius) in mm.
-type Holes<'a> = &'a [(f64, f64, f64)];
+type Holes<'a> = &'a [[f64; 3]];
 
 /// A disc of radius 50 mm cut from an n × n grid whose vertices are jittered by ±35 % of a
 /// cell and whose cells are split along a random diagonal, without the cells whose centre
-/// is in a hole; heights: a spherical cap of radius 120 mm with waves and `noise_mm` of
-/// uniform noise. The outline and the holes are staircases of cells, as scanned and
+/// is in a hole; heights: a spherical cap of radius 120 mm with 3 mm waves and noise uniform
+/// in ±`noise_mm`/2. The outline and the holes are staircases of cells, as scanned and
 /// voxel-made meshes have.
 fn noisy_disc(n: usize, holes: Holes, noise_mm: f64) -> TriMesh {
-    let mut draws = 0u64;
-    let mut rng = || {
-        draws += 1;
-        hashed_unit(draws)
-    };
-    let (r, h) = (50.0, 100.0 / n as f64);
-    let index = |i: usize, j: usize| i * (n + 1) + j;
-    let mut positions = Vec::with_capacity((n + 1) * (n + 1));
-    for i in 0..=n {
-        for j in 0..=n {
-            let x = -r + i as f64 * h + (rng() - 0.5) * 0.7 * h;
-            let y = -r + j as f64 * h + (rng() - 0.5) * 0.7 * h;
-            let cap = (120f64.powi(2) - x * x - y * y).max(0.0).sqrt() - 120.0;
-            let z = cap + 3.0 * (x / 9.0).sin() * (y / 11.0).cos() + (rng() - 0.5) * noise_mm;
-            positions.push(Vector3::new(x, y, z));
-        }
-    }
-    let mut faces = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            let (cx, cy) = (-r + (i as f64 + 0.5) * h, -r + (j as f64 + 0.5) * h);
-            let in_hole = holes
-                .iter()
-                .any(|&(hx, hy, hr)| (cx - hx).powi(2) + (cy - hy).powi(2) < hr * hr);
-            if cx * cx + cy * cy > r * r || in_hole {
-                continue;
-            }
-            let [a, b, c, d] = [
-                index(i, j),
-                index(i + 1, j),
-                index(i + 1, j + 1),
-                index(i, j + 1),
-            ];
-            if rng() < 0.5 {
-                faces.extend([[a, b, c], [a, c, d]]);
-            } else {
-                faces.extend([[a, b, d], [b, c, d]]);
-            }
-        }
-    }
-    TriMesh::without_unreferenced(positions, faces).0
+    common::rough::rough_disc(&common::rough::RoughDisc {
+        radius_mm: 50.0,
+        cells: n,
+        jitter: 0.35,
+        noise_mm: noise_mm / (2.0 * 3f64.sqrt()),
+        sphere_radius_mm: 120.0,
+        waves_mm: 3.0,
+        holes: holes.to_vec(),
+        seed: 1,
+    })
 }
 
 fn boundary_loops(mesh: &TriMesh) -> usize {
@@ -123,7 +84,7 @@ fn a_noisy_50k_surface_is_remeshed_to_the_working_resolution_within_the_toleranc
 
 #[test]
 fn three_holes_stay_three_holes() {
-    let holes = [(-20.0, 10.0, 9.0), (18.0, 15.0, 8.0), (0.0, -22.0, 10.0)];
+    let holes = [[-20.0, 10.0, 9.0], [18.0, 15.0, 8.0], [0.0, -22.0, 10.0]];
     let input = noisy_disc(60, &holes, 0.0);
     assert_eq!(boundary_loops(&input), 4);
     let (output, report) = remeshed(&input, 1500);
@@ -186,6 +147,7 @@ fn a_rough_surface_is_remeshed_without_needles_or_folds() {
         jitter: 0.49,
         noise_mm: 2.0,
         sphere_radius_mm: 120.0,
+        waves_mm: 0.0,
         holes: vec![],
         seed: 1,
     });
@@ -211,7 +173,7 @@ fn a_single_needle_makes_a_target_badly_shaped() {
 
 #[test]
 fn the_result_is_the_same_on_every_run_and_thread_count() {
-    let input = noisy_disc(60, &[(0.0, 0.0, 10.0)], 0.3);
+    let input = noisy_disc(60, &[[0.0, 0.0, 10.0]], 0.3);
     let (first, _) = remeshed(&input, 2000);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

@@ -22,6 +22,7 @@ fn jittered_disc(sphere_radius_mm: f64, holes: &[[f64; 3]]) -> mesh::TriMesh {
         jitter: 0.45,
         noise_mm: 0.0,
         sphere_radius_mm,
+        waves_mm: 0.0,
         holes: holes.to_vec(),
         seed: 3,
     })

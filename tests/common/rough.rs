@@ -1,5 +1,5 @@
 //! Targets as users bring them, made here: a jittered grid with randomly chosen diagonals
-//! (irregular triangles, slivers among them), noisy heights, round holes, seeded.
+//! (irregular triangles, slivers among them), waves and noisy heights, round holes, seeded.
 
 use nalgebra::Vector3;
 use shrink_morph::mesh::TriMesh;
@@ -16,6 +16,8 @@ pub struct RoughDisc {
     pub noise_mm: f64,
     /// Radius of the sphere the disc is draped on (mm); infinite for a flat target.
     pub sphere_radius_mm: f64,
+    /// Amplitude of waves added to the heights, `waves_mm`·sin(x / 9 mm)·cos(y / 11 mm).
+    pub waves_mm: f64,
     /// Round holes: centre x, y and radius (mm).
     pub holes: Vec<[f64; 3]>,
     /// Seed of the jitter, the diagonals and the noise.
@@ -55,7 +57,8 @@ pub fn rough_disc(spec: &RoughDisc) -> TriMesh {
             } else {
                 0.0
             };
-            let z = dome + spec.noise_mm * 3f64.sqrt() * rng.symmetric();
+            let waves = spec.waves_mm * (x / 9.0).sin() * (y / 11.0).cos();
+            let z = dome + waves + spec.noise_mm * 3f64.sqrt() * rng.symmetric();
             positions.push(Vector3::new(x, y, z));
         }
     }
