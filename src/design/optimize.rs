@@ -234,9 +234,12 @@ fn worst_vertex_passes(
         &goal.objective,
         result,
         max_goal,
-        // The passes trade average for maximum: they stop at the first slow progress.
+        // The passes trade average for maximum: they stop at the first slow progress, and a
+        // pass whose plate the solve from the target does not reproduce ends there (its
+        // verified plate competes) rather than optimizing again from that landing.
         &InverseOptions {
             far_distance: f64::INFINITY,
+            target_restarts: 0,
             ..inverse_options.clone()
         },
         step_reporter(observer, Stage::WorstVertexPass, Instant::now()),

@@ -293,12 +293,13 @@ pub struct InverseOptions {
     /// rejected: a trial that needs many more than an accepted one does (a few to a dozen)
     /// is almost always rejected afterwards, so its solve is cut short.
     pub trial_iterations: usize,
-    /// After convergence, re-solve the equilibrium from the target positions (what
-    /// `simulate --init target.obj` does on the written plate) and, when that lands on
-    /// another equilibrium, continue from it; at most this many times. The returned positions
-    /// are always that last solve from the target (when this is not 0), so the reported
-    /// distance is the plate's: a warm-started chain can drift to a shape that the solve from
-    /// the target does not reach. Each restart costs a further optimization run.
+    /// After convergence the equilibrium is always re-solved from the target positions (what
+    /// `simulate --init target.obj` does on the written plate); when that lands on another
+    /// equilibrium, the optimization continues from it at most this many times (0: never;
+    /// the last plate along the chain that the solve from the target agrees with, or that
+    /// landing, is returned). The returned positions are always a solve from the target, so
+    /// the reported distance is the plate's: a warm-started chain can drift to a shape that
+    /// the solve from the target does not reach. Each restart costs a further optimization run.
     pub target_restarts: usize,
     /// Memory of the Anderson acceleration of the Gauss-Newton iteration (0: off). Where the
     /// target is not reachable, Gauss-Newton misses the curvature of x(θ) weighted by the
@@ -1267,9 +1268,6 @@ pub fn optimize<M: EquilibriumModel>(
         // solve from the target lands elsewhere.
         let mut chain = vec![(gn.theta.clone(), gn.f)];
         converged = gn.run_chain(&mut chain, &mut on_step)?;
-        if options.target_restarts == 0 {
-            break;
-        }
         let check = gn.check_from_target(&chain, &mut verified)?;
         let Some(Landing {
             positions,
@@ -1664,12 +1662,13 @@ mod tests {
         assert!(result.theta.iter().any(|t| t.abs() > 0.1));
     }
 
-    #[test]
-    fn a_chain_that_ends_on_a_multistable_plate_falls_back_to_its_last_verified_plate() {
+    /// A multistable toy: from the target, plates with some |θ| beyond 0.45 land on a far
+    /// branch, and the chain (warm-started) walks past that on its way to the true θ.
+    /// Optimized from θ = 0 with `options`: the result, the model and the objective, and
+    /// the objective at θ = 0.
+    fn multistable_run(options: &InverseOptions) -> (InverseResult, ToyModel, Objective, f64) {
         let mut toy = ToyModel::new(20, 5);
         let objective = objective_for(&mut toy, &[0.7, -0.4, 0.2, 0.9, -0.6], 1e-6);
-        // From the target, plates with some |θ| beyond 0.45 land on a far branch: the chain
-        // (warm-started) walks past that on its way to the true θ.
         let mut model = ToyModel {
             far_branch_from: Some(objective.target.clone()),
             far_beyond: 0.45,
@@ -1677,15 +1676,14 @@ mod tests {
         };
         let start_x = model.equilibrium(&[0.0; 5], &[0.0; 20]).unwrap();
         let start_f = objective.value(&start_x, &[0.0; 5]);
-        let result = optimize(
-            &mut model,
-            &objective,
-            &[0.0; 5],
-            &start_x,
-            &InverseOptions::default(),
-            |_| {},
-        )
-        .unwrap();
+        let result =
+            optimize(&mut model, &objective, &[0.0; 5], &start_x, options, |_| {}).unwrap();
+        (result, model, objective, start_f)
+    }
+
+    #[test]
+    fn a_chain_that_ends_on_a_multistable_plate_falls_back_to_its_last_verified_plate() {
+        let (result, mut model, objective, start_f) = multistable_run(&InverseOptions::default());
         assert!(!result.kept_start);
         let largest = result.theta.iter().fold(0.0f64, |m, t| m.max(t.abs()));
         assert!(largest > 0.0 && largest <= 0.45, "θ {:?}", result.theta);
@@ -1694,6 +1692,22 @@ mod tests {
         assert_eq!(result.positions, from_target);
         let f = objective.value(&result.positions, &result.theta);
         assert!(f < 0.5 * start_f, "objective {f}, start {start_f}");
+    }
+
+    /// Without restarts the plate is still checked from the target: the chain's last
+    /// verified plate comes back, never the warm-started chain's end.
+    #[test]
+    fn without_restarts_the_plate_is_still_the_one_solved_from_the_target() {
+        let options = InverseOptions {
+            target_restarts: 0,
+            ..InverseOptions::default()
+        };
+        let (result, mut model, objective, _) = multistable_run(&options);
+        assert_eq!(result.target_restarts, 0);
+        let largest = result.theta.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+        assert!(largest <= 0.45, "θ {:?}", result.theta);
+        let from_target = model.equilibrium(&result.theta, &objective.target).unwrap();
+        assert_eq!(result.positions, from_target);
     }
 
     /// A stiff toy with `n` coordinates whose target is moved off the reachable set by up to
