@@ -11,7 +11,9 @@
 //! least squares, a step of Lawson's algorithm towards the minimax fit, restricted to the far
 //! vertices). A pass's plate replaces the best only if it is stable from the target, lowers
 //! the maximum and keeps the average within [`AVERAGE_GROWTH_LIMIT`]. A pass that fails
-//! leaves the factors raised, so the next one pulls the same vertices harder.
+//! leaves the factors raised, so the next one pulls the same vertices harder; one whose
+//! optimization returns its start (nothing its solve from the target reaches beats the best
+//! plate) ends the passes.
 //!
 //! Shallow targets at 10 layers are multistable (their rims roll one way or the other), and
 //! which pass succeeds varies with the mesh: see `docs/method.md`.
@@ -145,11 +147,17 @@ pub fn reduce_worst_distance<M: EquilibriumModel>(
             max: worst,
             kept,
         });
+        let returned_start = next.kept_start;
         if kept {
             best_max = worst;
             best = next;
             // It is not the θ = 0 plate the optimization may have kept, whatever its pass did.
             best.kept_start = false;
+        }
+        if returned_start {
+            // Nothing the solve from the target reproduces beats the best plate even under
+            // these weights: heavier ones start from the same plate and find the same.
+            break;
         }
     }
     best.iterations = iterations;
