@@ -436,21 +436,6 @@ fn bad_inputs_are_errors_not_panics() {
     ));
 }
 
-/// A rough, scan-like surface: jittered grid cells cut in two by random diagonals, draped on
-/// a sphere, with ±3.5 mm of height noise folding many triangles over their neighbours.
-fn rough_cap(seed: u64, holes: Vec<[f64; 3]>) -> TriMesh {
-    common::rough::rough_disc(&common::rough::RoughDisc {
-        radius_mm: 50.0,
-        cells: 60,
-        jitter: 0.49,
-        noise_mm: 2.0,
-        sphere_radius_mm: 120.0,
-        waves_mm: 0.0,
-        holes,
-        seed,
-    })
-}
-
 #[test]
 fn rough_scan_like_surfaces_flatten_without_turned_over_faces() {
     // Without the injective steps, local/global turned faces of both over.
@@ -461,7 +446,7 @@ fn rough_scan_like_surfaces_flatten_without_turned_over_faces() {
             vec![[-20.0, 10.0, 9.0], [18.0, 15.0, 8.0], [0.0, -22.0, 10.0]],
         ),
     ] {
-        let mesh = rough_cap(seed, holes);
+        let mesh = common::rough::scan_like_cap(seed, holes);
         let result = run(&mesh, 100.0, 0.0);
         assert_valid_plate(&result, 100.0);
     }

@@ -141,16 +141,7 @@ fn slivers_are_improved_and_sharp_corners_kept() {
 /// projection would fold or flatten faces; no remeshed face is narrower than a needle.
 #[test]
 fn a_rough_surface_is_remeshed_without_needles_or_folds() {
-    let rough = common::rough::rough_disc(&common::rough::RoughDisc {
-        radius_mm: 50.0,
-        cells: 60,
-        jitter: 0.49,
-        noise_mm: 2.0,
-        sphere_radius_mm: 120.0,
-        waves_mm: 0.0,
-        holes: vec![],
-        seed: 1,
-    });
+    let rough = common::rough::scan_like_cap(1, vec![]);
     let (output, report) = remeshed(&rough, rough.face_count());
     assert!(report.min_angle_after_deg > NEEDLE_ANGLE_DEG, "{report:?}");
     assert_eq!(boundary_loops(&output), 1);

@@ -85,3 +85,18 @@ pub fn rough_disc(spec: &RoughDisc) -> TriMesh {
     }
     TriMesh::without_unreferenced(positions, faces).0
 }
+
+/// A rough, scan-like surface: a 100 mm disc of 60 × 60 jittered cells on a sphere of radius
+/// 120 mm, with ±3.5 mm of height noise folding many triangles over their neighbours.
+pub fn scan_like_cap(seed: u64, holes: Vec<[f64; 3]>) -> TriMesh {
+    rough_disc(&RoughDisc {
+        radius_mm: 50.0,
+        cells: 60,
+        jitter: 0.49,
+        noise_mm: 2.0,
+        sphere_radius_mm: 120.0,
+        waves_mm: 0.0,
+        holes,
+        seed,
+    })
+}
