@@ -268,18 +268,20 @@ pub struct InverseOptions {
     /// Halvings of the step before the line search gives up.
     pub max_line_search_steps: usize,
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
-    /// less than this fraction of it (within `far_distance` of the target; farther,
-    /// `far_stall_fraction` applies). A fraction in [0, 1); 0 never stalls. With the weak
+    /// less than this fraction of it (within `far_distance` of the target; beyond twice that,
+    /// `far_stall_fraction`; between, a geometric blend). A fraction in [0, 1); 0 never
+    /// stalls. With the weak
     /// default regularization the last steps only creep along the θ2 limit, so a tighter
     /// fraction buys little accuracy for many more steps (`docs/benchmarks.md`).
     pub stall_fraction: f64,
     /// While the average vertex distance to the target
     /// ([`Objective::average_vertex_distance`], in the positions' unit) is above this, the
-    /// stall test uses `far_stall_fraction` instead of `stall_fraction`: a plate still far
-    /// from the target keeps improving slowly but usefully, one close to it only creeps
-    /// along the θ2 limit. `f64::INFINITY`: always `stall_fraction`.
+    /// stall test moves from `stall_fraction` toward `far_stall_fraction`, reached at twice
+    /// this distance: a plate still far from the target keeps improving slowly but
+    /// usefully, one close to it only creeps along the θ2 limit. `f64::INFINITY`: always
+    /// `stall_fraction`; 0: always `far_stall_fraction`.
     pub far_distance: f64,
-    /// Stall fraction while farther than `far_distance` (same range as `stall_fraction`):
+    /// Stall fraction at twice `far_distance` and beyond (same range as `stall_fraction`):
     /// smaller, so that a plate still far from the target keeps going.
     pub far_stall_fraction: f64,
     /// Steps over which progress is measured for `stall_fraction`.
@@ -867,15 +869,21 @@ fn first_trial_length(objective: &Objective, x: &[f64], dx: &[f64]) -> f64 {
     }
 }
 
-/// The stall fraction that applies at positions `x`: [`InverseOptions::far_stall_fraction`]
-/// while farther from the target than [`InverseOptions::far_distance`], else
-/// [`InverseOptions::stall_fraction`].
+/// The stall fraction that applies at positions `x`: [`InverseOptions::stall_fraction`]
+/// within [`InverseOptions::far_distance`] of the target, [`InverseOptions::far_stall_fraction`]
+/// beyond twice that, and between them geometrically in the distance's excess over
+/// `far_distance`. A plate just beyond the goal is treated almost like one just within it:
+/// it is as near its attainable optimum, and a jump there made such plates creep for many
+/// steps (docs/method.md, "Stopping by an accuracy goal").
 fn stall_fraction_at(options: &InverseOptions, objective: &Objective, x: &[f64]) -> f64 {
-    if objective.average_vertex_distance(x) > options.far_distance {
-        options.far_stall_fraction
+    let excess = objective.average_vertex_distance(x) / options.far_distance - 1.0;
+    // A zero far distance (every plate is far) makes the ratio infinite or NaN.
+    let t = if excess.is_nan() {
+        1.0
     } else {
-        options.stall_fraction
-    }
+        excess.clamp(0.0, 1.0)
+    };
+    options.stall_fraction.powf(1.0 - t) * options.far_stall_fraction.powf(t)
 }
 
 /// What [`optimize`] tells its caller after each accepted Gauss-Newton step.
@@ -1757,10 +1765,9 @@ mod tests {
         );
     }
 
-    #[test]
-    fn worst_vertex_passes_lower_the_largest_distance_and_only_run_beyond_the_goal() {
-        // 7 "vertices" of 3 coordinates, an unreachable target: METHOD.md's least squares
-        // leaves one vertex farther than the others.
+    /// 7 "vertices" of 3 coordinates, an unreachable target, optimized with the default
+    /// options: METHOD.md's least squares leaves one vertex farther than the others.
+    fn optimized_unreachable() -> (ToyModel, Objective, InverseResult) {
         let (mut model, objective) = unreachable_problem(21, 1.0);
         let options = InverseOptions::default();
         let optimized = optimize(
@@ -1772,6 +1779,13 @@ mod tests {
             |_| {},
         )
         .unwrap();
+        (model, objective, optimized)
+    }
+
+    #[test]
+    fn worst_vertex_passes_lower_the_largest_distance_and_only_run_beyond_the_goal() {
+        let (mut model, objective, optimized) = optimized_unreachable();
+        let options = InverseOptions::default();
         let before = objective.distance_stats(&optimized.positions);
         let (max0, avg0) = (before.max, before.average);
 
@@ -1852,6 +1866,34 @@ mod tests {
     }
 
     #[test]
+    fn a_kept_pass_that_barely_nears_the_goal_ends_the_passes() {
+        let (mut model, objective, optimized) = optimized_unreachable();
+        let options = InverseOptions::default();
+        let max0 = objective.distance_stats(&optimized.positions).max;
+        // A goal far out of reach: the first pass is kept but brings the maximum less than
+        // a tenth of the way to it.
+        let goal = 0.05 * max0;
+        let mut reported = Vec::new();
+        let passes = worst::reduce_worst_distance(
+            &mut model,
+            &objective,
+            optimized,
+            goal,
+            &options,
+            |_| {},
+            |pass| reported.push(pass),
+        )
+        .unwrap();
+        assert_eq!(passes.passes, 1, "{reported:?}");
+        assert!(reported[0].kept);
+        assert!(max0 - reported[0].max < worst::MIN_PASS_GAIN * (max0 - goal));
+        assert_eq!(
+            objective.distance_stats(&passes.result.positions).max,
+            reported[0].max
+        );
+    }
+
+    #[test]
     fn a_plate_far_from_the_target_stops_only_on_the_far_stall_rule() {
         // 7 "vertices" of 3 coordinates, an unreachable target.
         let (mut model, objective) = unreachable_problem(21, 1.0);
@@ -1864,16 +1906,27 @@ mod tests {
             anderson_memory: 0,
             ..InverseOptions::default()
         };
-        // The rule itself: the far fraction exactly while farther than the goal.
+        // The rule itself: the near fraction within the far distance, the far one beyond
+        // twice it, geometrically between.
         let x = model.equilibrium(&[0.0; 5], &[0.0; 21]).unwrap();
         let d = objective.average_vertex_distance(&x);
         assert!(d > 0.1);
+        let blend = |far_distance: f64| InverseOptions {
+            stall_fraction: 1e-2,
+            far_stall_fraction: 1e-4,
+            far_distance,
+            ..InverseOptions::default()
+        };
+        let at = |far_distance: f64| stall_fraction_at(&blend(far_distance), &objective, &x);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
+        assert!(close(at(1.01 * d), 1e-2));
+        assert!(close(at(f64::INFINITY), 1e-2));
+        assert!(close(at(d / 1.5), 1e-3), "{}", at(d / 1.5));
+        assert!(close(at(d / 2.0), 1e-4));
+        assert!(close(at(d / 3.0), 1e-4));
+        assert!(close(at(0.0), 1e-4));
         assert_eq!(stall_fraction_at(&options(0.99 * d), &objective, &x), 0.0);
         assert_eq!(stall_fraction_at(&options(1.01 * d), &objective, &x), 0.5);
-        assert_eq!(
-            stall_fraction_at(&options(f64::INFINITY), &objective, &x),
-            0.5
-        );
 
         let run = |model: &mut ToyModel, far_distance: f64| {
             let zero = [0.0; 21];

@@ -13,7 +13,8 @@
 //! the maximum and keeps the average within [`AVERAGE_GROWTH_LIMIT`]. A pass that fails
 //! leaves the factors raised, so the next one pulls the same vertices harder; one whose
 //! optimization returns its start (nothing its solve from the target reaches beats the best
-//! plate) ends the passes.
+//! plate), or that is kept but brings the maximum barely closer to the goal
+//! ([`MIN_PASS_GAIN`]), ends the passes.
 //!
 //! Shallow targets at 10 layers are multistable (their rims roll one way or the other), and
 //! which pass succeeds varies with the mesh: see `docs/method.md`.
@@ -38,6 +39,13 @@ pub const REWEIGHT_FROM: f64 = 0.5;
 /// optimized plate's: the passes trade some average for the maximum, not all of it (the
 /// cap: 0.284 → 0.380 %).
 pub const AVERAGE_GROWTH_LIMIT: f64 = 1.5;
+
+/// A kept pass that lowers the farthest vertex by less than this fraction of its excess over
+/// the goal ends the passes: heavier weights on the same vertices gain less still (the
+/// 50,896-face noisy saddle: 3.15 → 3.109 → 3.103 → 3.100 %, its third pass 43 s), while
+/// the passes that reach the goal gain far more (the coarse cap: 3.93 → 3.36 %, 61 % of its
+/// excess).
+pub const MIN_PASS_GAIN: f64 = 0.1;
 
 /// What [`reduce_worst_distance`] did.
 #[derive(Debug, Clone)]
@@ -148,15 +156,16 @@ pub fn reduce_worst_distance<M: EquilibriumModel>(
             kept,
         });
         let returned_start = next.kept_start;
+        let small_gain = kept && best_max - worst < MIN_PASS_GAIN * (best_max - goal);
         if kept {
             best_max = worst;
             best = next;
             // It is not the θ = 0 plate the optimization may have kept, whatever its pass did.
             best.kept_start = false;
         }
-        if returned_start {
+        if returned_start || small_gain {
             // Nothing the solve from the target reproduces beats the best plate even under
-            // these weights: heavier ones start from the same plate and find the same.
+            // these weights, or barely: heavier ones start from it and find as little.
             break;
         }
     }
