@@ -254,6 +254,16 @@ pub const DEFAULT_SMOOTHNESS: f64 = 1e-3;
 /// steepest descent instead.
 const GENERIC_LU_MAX_UNKNOWNS: usize = 12_000;
 
+/// A Gauss-Newton step whose predicted decrease ½|gᵀΔθ| exceeds this multiple of the
+/// objective is not searched along. The Gauss-Newton model is a sum of squares (the
+/// linearized distance plus the quadratic regularization), so in exact arithmetic a full step
+/// lowers it by at most the objective itself; a step predicting more comes from a nearly
+/// singular system (a plate near a fold, where dx/dθ is huge), and the trials along it fail
+/// or gain next to nothing: on a 26,528-face two-bump target such steps predicted 40 to 2·10⁷
+/// times the objective; ten of their searches failed (100 trials, 93 s), one lowered the
+/// objective by 0.03 %. The slack covers rounding.
+const IMPOSSIBLE_DECREASE: f64 = 2.0;
+
 /// Relative objective increase up to which the equilibrium re-solved from the target counts as
 /// the same one as the warm-started chain's.
 const TARGET_RESTART_TOLERANCE: f64 = 0.05;
@@ -1019,7 +1029,15 @@ impl<'a, M: EquilibriumModel> GaussNewton<'a, M> {
             } else {
                 1.0
             };
-            let Some(accepted) = self.line_search(&step, curvature.damping, first_length) else {
+            let searched =
+                if !step.steepest_descent && self.decrement > IMPOSSIBLE_DECREASE * self.f {
+                    // Fails as its search would, without the trials: retried damped, or the end.
+                    self.previous_decrement = self.decrement;
+                    None
+                } else {
+                    self.line_search(&step, curvature.damping, first_length)
+                };
+            let Some(accepted) = searched else {
                 if self.options.adaptive_damping && self.failed_searches < 3 {
                     // Retry from here with a much shorter, more gradient-like step.
                     self.failed_searches += 1;
@@ -1346,6 +1364,12 @@ mod tests {
         far_beyond: f64,
         /// Equilibria other than those of θ = 0 are reported unstable.
         unstable_unless_zero: bool,
+        /// When set, the model's own Hessian solve (the adjoint's) returns this multiple of
+        /// the true solution: a gradient inconsistent with the step's linearization, as a
+        /// nearly singular Hessian gives.
+        adjoint_scale: Option<f64>,
+        /// The diagonal Hessian of the last [`EquilibriumModel::factorize_hessian`].
+        factorized: Vec<f64>,
     }
 
     impl ToyModel {
@@ -1363,6 +1387,8 @@ mod tests {
                 far_branch_from: None,
                 far_beyond: 0.0,
                 unstable_unless_zero: false,
+                adjoint_scale: None,
+                factorized: Vec::new(),
             }
         }
     }
@@ -1422,6 +1448,20 @@ mod tests {
         }
         fn is_stable(&mut self, _x: &[f64], theta: &[f64]) -> bool {
             !self.unstable_unless_zero || theta.iter().all(|&t| t == 0.0)
+        }
+        fn factorize_hessian(&mut self, x: &[f64], _theta: &[f64]) -> bool {
+            self.factorized = (0..x.len())
+                .filter(|i| !self.fixed.contains(i))
+                .map(|i| self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i])
+                .collect();
+            self.adjoint_scale.is_some()
+        }
+        fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
+            let scale = self.adjoint_scale.unwrap_or(1.0);
+            rhs.iter()
+                .zip(&self.factorized)
+                .map(|(r, d)| scale * r / d)
+                .collect()
         }
         fn projected_hessian(&self, x: &[f64], theta: &[f64]) -> Result<SparseMatrix> {
             Ok(self.second_derivatives(x, theta)?.0)
@@ -1730,6 +1770,47 @@ mod tests {
             *t += offset * (1.3 * i as f64).sin();
         }
         (model, objective)
+    }
+
+    #[test]
+    fn the_gauss_newton_model_never_predicts_a_decrease_beyond_the_objective() {
+        // The bound behind IMPOSSIBLE_DECREASE: the model is a sum of squares, so its full
+        // step lowers it by at most the objective, near and far from the optimum, with the
+        // target reachable or not.
+        for offset in [0.0, 1.0] {
+            let (mut model, objective) = unreachable_problem(21, offset);
+            let mut solvers = StepSolvers::default();
+            for k in 0..6 {
+                let theta: Vec<f64> = (0..5).map(|i| 0.3 * k as f64 * (i as f64).cos()).collect();
+                let x = model.equilibrium(&theta, &[0.0; 21]).unwrap();
+                let f = objective.value(&x, &theta);
+                let step =
+                    gauss_newton_step(&mut model, &objective, &x, &theta, &mut solvers).unwrap();
+                assert!(!step.steepest_descent);
+                let decrement = 0.5 * step.slope.abs();
+                assert!(decrement <= f * (1.0 + 1e-9), "{decrement} > {f}");
+            }
+        }
+    }
+
+    #[test]
+    fn steps_that_predict_more_than_the_objective_are_not_searched() {
+        // An adjoint a million times too large: every step predicts far more decrease than
+        // the objective holds, and no trial is solved along any of them.
+        let (mut model, objective) = unreachable_problem(21, 1.0);
+        model.adjoint_scale = Some(1e6);
+        let result = optimize(
+            &mut model,
+            &objective,
+            &[0.0; 5],
+            &[0.0; 21],
+            &InverseOptions::default(),
+            |_| panic!("no step is accepted"),
+        )
+        .unwrap();
+        assert_eq!(result.timings.trials, 0);
+        assert_eq!(result.iterations, 0);
+        assert_eq!(result.theta, vec![0.0; 5]);
     }
 
     #[test]
