@@ -280,9 +280,9 @@ pub struct InverseOptions {
     /// Stop as stalled when the last `stall_window` steps together lowered the objective by
     /// less than this fraction of it (within `far_distance` of the target; beyond twice that,
     /// `far_stall_fraction`; between, a geometric blend). A fraction in [0, 1); 0 never
-    /// stalls. With the weak
-    /// default regularization the last steps only creep along the θ2 limit, so a tighter
-    /// fraction buys little accuracy for many more steps (`docs/benchmarks.md`).
+    /// stalls. With the weak default regularization the last steps only creep along the θ2
+    /// limit, so a tighter fraction buys little accuracy for many more steps
+    /// (`docs/benchmarks.md`).
     pub stall_fraction: f64,
     /// While the average vertex distance to the target
     /// ([`Objective::average_vertex_distance`], in the positions' unit) is above this, the
@@ -1450,11 +1450,15 @@ mod tests {
             !self.unstable_unless_zero || theta.iter().all(|&t| t == 0.0)
         }
         fn factorize_hessian(&mut self, x: &[f64], _theta: &[f64]) -> bool {
+            if self.adjoint_scale.is_none() {
+                // The generic factorizations, as for any model without its own solver.
+                return false;
+            }
             self.factorized = (0..x.len())
                 .filter(|i| !self.fixed.contains(i))
                 .map(|i| self.stiffness[i] + 3.0 * self.cubic * x[i] * x[i])
                 .collect();
-            self.adjoint_scale.is_some()
+            true
         }
         fn solve_hessian(&mut self, rhs: &[f64]) -> Vec<f64> {
             let scale = self.adjoint_scale.unwrap_or(1.0);
