@@ -277,10 +277,11 @@ fn advise(limits: &[FeasibilityLimit], layers_chosen: bool) -> Vec<String> {
                 "--layers auto: a thicker plate curls less",
                 "a smaller --width: the shape's curvature grows toward the plate's curl",
             ],
-            "tighter_than_curl" => &[
-                "a larger --width: the shape's curvature shrinks toward the plate's curl",
-                "--layers auto: a thinner plate curls more",
-            ],
+            // No layer count: `--layers auto` only tries thicker plates, and a thinner one
+            // lands farther as printed (docs/method.md, "No thinner plate for tight curves").
+            "tighter_than_curl" => {
+                &["a larger --width: the shape's curvature shrinks toward the plate's curl"]
+            }
             _ => &["another material (calibrate one): no setting changes how much a plate shrinks along and across its paths"],
         };
         advice.extend(tips);
@@ -402,5 +403,20 @@ mod tests {
             "{:?}",
             f.advice
         );
+    }
+
+    #[test]
+    fn tight_curvature_is_advised_a_larger_width_not_a_layer_count() {
+        let tight = FeasibilityLimit {
+            kind: "tighter_than_curl".into(),
+            area_pct: 30.0,
+            far_vertices_pct: 60.0,
+            measure: 8.0,
+            explanation: String::new(),
+        };
+        let advice = advise(&[tight], false);
+        assert!(advice[0].starts_with("a larger --width"), "{advice:?}");
+        // `--layers auto` stays among the general tips, but nothing promises a thinner plate.
+        assert!(!advice.iter().any(|a| a.contains("thinner")), "{advice:?}");
     }
 }
