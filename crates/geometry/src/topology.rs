@@ -108,7 +108,7 @@ fn build_edges(
     faces: &[[usize; 3]],
     checks: Checks,
 ) -> Result<(EdgeTable, Vec<bool>), TopologyError> {
-    let mut edge_index: HashMap<(usize, usize), usize> = HashMap::with_capacity(faces.len() * 2);
+    let mut edge_index = EdgeIndex::new(faces);
     let mut edges = Vec::with_capacity(faces.len() * 3 / 2 + 1);
     let mut edge_faces: Vec<[Option<usize>; 2]> = Vec::with_capacity(edges.capacity());
     let mut edge_forward: Vec<bool> = Vec::with_capacity(edges.capacity());
@@ -123,8 +123,8 @@ fn build_edges(
             let to = face[(k + 2) % 3];
             let key = (from.min(to), from.max(to));
             let forward = from < to;
-            let e = match edge_index.get(&key) {
-                Some(&e) => {
+            let e = match edge_index.find(key, &edges) {
+                Some(e) => {
                     let first = edge_faces[e][0].expect("edge has a first face");
                     if edge_faces[e][1].is_some() {
                         return Err(TopologyError::NonManifoldEdge { a: key.0, b: key.1 });
@@ -144,7 +144,7 @@ fn build_edges(
                     edges.push([key.0, key.1]);
                     edge_faces.push([Some(fi), None]);
                     edge_forward.push(forward);
-                    edge_index.insert(key, e);
+                    edge_index.insert(key.0, e);
                     e
                 }
             };
@@ -157,6 +157,46 @@ fn build_edges(
         face_edges,
     };
     Ok((table, edge_forward))
+}
+
+/// Edges by their lower vertex, as singly linked lists threaded through the edge numbers:
+/// a lookup scans only the edges of one vertex (a handful), with no hashing.
+struct EdgeIndex {
+    /// First edge of each lower vertex, `NONE` when it has none yet.
+    first: Vec<usize>,
+    /// Next edge with the same lower vertex, per edge.
+    next: Vec<usize>,
+}
+
+impl EdgeIndex {
+    const NONE: usize = usize::MAX;
+
+    fn new(faces: &[[usize; 3]]) -> Self {
+        let vertices = faces.iter().flatten().max().map_or(0, |&v| v + 1);
+        EdgeIndex {
+            first: vec![Self::NONE; vertices],
+            next: Vec::with_capacity(faces.len() * 3 / 2 + 1),
+        }
+    }
+
+    /// The number of edge `key` = (lo, hi), lo < hi, among `edges` (numbered as inserted).
+    fn find(&self, (lo, hi): (usize, usize), edges: &[[usize; 2]]) -> Option<usize> {
+        let mut e = self.first[lo];
+        while e != Self::NONE {
+            if edges[e][1] == hi {
+                return Some(e);
+            }
+            e = self.next[e];
+        }
+        None
+    }
+
+    /// Records edge `e` (the next number) with lower vertex `lo`.
+    fn insert(&mut self, lo: usize, e: usize) {
+        debug_assert_eq!(e, self.next.len());
+        self.next.push(self.first[lo]);
+        self.first[lo] = e;
+    }
 }
 
 /// Boundary loops as vertex sequences in the direction their faces run them, longest first;
@@ -386,6 +426,41 @@ mod tests {
             Topology::build(5, &faces),
             Err(TopologyError::NonManifoldVertex { v: 0 })
         ));
+    }
+
+    #[test]
+    fn edges_are_numbered_in_order_of_first_use() {
+        // A 4 × 3 grid of squares, each cut in two: vertices with up to six edges, met in
+        // every order.
+        let mut faces = Vec::new();
+        for j in 0..3 {
+            for i in 0..4 {
+                let v = j * 5 + i;
+                faces.push([v, v + 1, v + 6]);
+                faces.push([v, v + 6, v + 5]);
+            }
+        }
+        let table = EdgeTable::build(&faces).unwrap();
+        let mut expected: Vec<[usize; 2]> = Vec::new();
+        for face in &faces {
+            for k in 0..3 {
+                let (a, b) = (face[(k + 1) % 3], face[(k + 2) % 3]);
+                let key = [a.min(b), a.max(b)];
+                let e = expected.iter().position(|&x| x == key).unwrap_or_else(|| {
+                    expected.push(key);
+                    expected.len() - 1
+                });
+                assert_eq!(table.edges[e], key);
+            }
+        }
+        assert_eq!(table.edges, expected);
+        for (f, face) in faces.iter().enumerate() {
+            for k in 0..3 {
+                let [a, b] = table.edges[table.face_edges[f][k]];
+                let (p, q) = (face[(k + 1) % 3], face[(k + 2) % 3]);
+                assert_eq!([a, b], [p.min(q), p.max(q)]);
+            }
+        }
     }
 
     #[test]
