@@ -62,8 +62,15 @@ pub struct StripeOptions {
     /// Most inverse iterations per layer (default 30).
     pub max_iterations: usize,
     /// Stop iterating when the Rayleigh quotient changes by less than this, relative
-    /// (default 1e-4).
+    /// (default 1e-4)...
     pub tolerance: f64,
+    /// ...plus this fraction of ν² = (2π/spacing)², the energy of a phase gradient off by
+    /// √(this) of ν (default 1e-5: 0.3 %). The iteration starts from a phase that follows
+    /// the field exactly along a spanning tree; stopped here (on the face 5 iterations a
+    /// layer instead of 9 at 1e-6) the curves keep more of that, and the printed plate lands
+    /// closer on average on all six paper models (docs/method.md, "The stripes' stopping
+    /// rule").
+    pub energy_tolerance: f64,
     /// How much more a phase drift along the stripes (misalignment) costs than one across
     /// them (uneven spacing), as a ratio of derivative weights; 1 is the isotropic energy of
     /// the paper (default 2).
@@ -85,6 +92,7 @@ impl Default for StripeOptions {
             min_edge_spacings: 1.0,
             max_iterations: 30,
             tolerance: 1e-4,
+            energy_tolerance: 1e-5,
             alignment_weight: 2.0,
             simplify_tolerance_mm: 0.01,
             fork_trim_spacings: 1.0,
@@ -274,9 +282,8 @@ impl StripeSolver {
             IterationLimits {
                 max_iterations: self.options.max_iterations,
                 tolerance: self.options.tolerance,
-                // Energy of a phase gradient off by 1e-3 (relative): far below anything
-                // visible in the stripes.
-                absolute_tolerance: 1e-6 * (std::f64::consts::TAU / self.spacing_mm).powi(2),
+                absolute_tolerance: self.options.energy_tolerance
+                    * (std::f64::consts::TAU / self.spacing_mm).powi(2),
             },
         )?;
         let solve_seconds = solve_start.elapsed().as_secs_f64();
@@ -354,6 +361,7 @@ fn check_options(spacing_mm: f64, options: &StripeOptions) -> Result<(), StripeE
         return Err(StripeError::EdgeSpacingsCrossed);
     }
     if !(options.tolerance >= 0.0
+        && options.energy_tolerance >= 0.0
         && options.simplify_tolerance_mm >= 0.0
         && options.fork_trim_spacings >= 0.0
         && options.min_curve_spacings >= 0.0)
