@@ -6,6 +6,7 @@
 //!   --turn DEG    refine where the field turns more than DEG per edge
 //!   --min-edge X  smallest refined edge in spacings
 //!   --iters N     most inverse iterations per layer
+//!   --energy-tol X  stop iterating at this fraction of ν² (see `StripeOptions`)
 //!   --align A     alignment weight (1 = isotropic energy)
 //!   --trim X      shorten stripes ending at forks by X spacings
 //!   --mesh MM     edge length of the synthetic input plates (default 2)
@@ -141,6 +142,9 @@ fn options_from_args(args: &[String]) -> StripeOptions {
     }
     if let Some(v) = number("--trim") {
         options.fork_trim_spacings = v;
+    }
+    if let Some(v) = number("--energy-tol") {
+        options.energy_tolerance = v;
     }
     if let Some(v) = flag_value(args, "--iters") {
         options.max_iterations = v.parse().expect("--iters takes a number");

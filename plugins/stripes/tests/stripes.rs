@@ -250,6 +250,15 @@ fn bad_input_is_an_error() {
     bad.options.max_edge_spacings = 0.0;
     assert!(stripe_curves(&bad).is_err());
 
+    for energy_tolerance in [-1e-5, f64::NAN] {
+        let mut bad = ok.clone();
+        bad.options.energy_tolerance = energy_tolerance;
+        assert!(stripe_curves(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("tolerances"));
+    }
+
     // A vertex that no face uses is harmless.
     let mut vertices = plate.vertices.clone();
     vertices.push([100.0, 100.0]);
