@@ -66,10 +66,9 @@ pub struct StripeOptions {
     pub tolerance: f64,
     /// ...plus this fraction of ν² = (2π/spacing)², the energy of a phase gradient off by
     /// √(this) of ν (default 1e-5: 0.3 %). The iteration starts from a phase that follows
-    /// the field exactly along a spanning tree; stopped here (on the face 5 iterations a
-    /// layer instead of 9 at 1e-6) the curves keep more of that, and the printed plate lands
-    /// closer on average on all six paper models (docs/method.md, "The stripes' stopping
-    /// rule").
+    /// the field exactly along a spanning tree and trades that alignment for even spacing:
+    /// a larger value stops sooner, nearer the field (figures in docs/method.md, "The
+    /// stripes' stopping rule").
     pub energy_tolerance: f64,
     /// How much more a phase drift along the stripes (misalignment) costs than one across
     /// them (uneven spacing), as a ratio of derivative weights; 1 is the isotropic energy of
