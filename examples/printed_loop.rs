@@ -3,7 +3,8 @@
 //! as-printed distance and mean turn, the chosen one, and the robustness draws.
 //!
 //! Run: `cargo run --release --example printed_loop -- [--corrections N] [--gain G]
-//! [--patience P] [--no-robustness] [--save] DIR [DIR ...]`. `--save` writes the kept
+//! [--patience P] [--no-robustness] [--noise DEG]
+//! [--lambda-scatter FRACTION] [--save] DIR [DIR ...]`. `--save` writes the kept
 //! trace's ordered paths to `DIR/paths_corrected.json` (for `examples/path_quality.rs`).
 
 use std::path::Path;
@@ -97,6 +98,18 @@ fn main() {
             "--gain" => settings.follow.gain = value(),
             "--patience" => settings.follow.patience = value() as usize,
             "--no-robustness" => settings.printed.robustness = None,
+            "--noise" => {
+                let v = value();
+                if let Some(r) = settings.printed.robustness.as_mut() {
+                    r.direction_noise_deg = v;
+                }
+            }
+            "--lambda-scatter" => {
+                let v = value();
+                if let Some(r) = settings.printed.robustness.as_mut() {
+                    r.lambda_scatter = v;
+                }
+            }
             "--save" => settings.save = true,
             _ => dirs.push(a),
         }
