@@ -355,3 +355,43 @@ fn max_distance_goal_runs_worst_vertex_passes_that_lower_the_farthest_vertex() {
         assert!(err.contains("--max-distance-goal"), "{err}");
     }
 }
+
+/// The top (paper settings): its θ2 = 0 plate lands 6 / 53 % off, and Gauss-Newton from there
+/// crawls (63 steps, the first 17 shortened by the line search); from the θ2 matched to the
+/// target's curvature it takes 25 (docs/method.md, "The θ2 optimization's start").
+#[test]
+fn the_top_starts_from_its_curvature_matched_theta2_and_converges_in_fewer_steps() {
+    let Some(dir) = common::paper_meshes::paper_meshes_or_skip() else {
+        return;
+    };
+    let config = shrink_morph::design::DesignConfig {
+        width_mm: 250.0,
+        min_faces: 3584,
+        robustness: false,
+        ..Default::default()
+    };
+    let material =
+        shrink_morph::profiles::load_material(shrink_morph::profiles::DEFAULT_MATERIAL).unwrap();
+    let design = shrink_morph::design::compute(
+        &dir.join("top.obj"),
+        &config,
+        &material,
+        &shrink_morph::design::Silent,
+    )
+    .unwrap();
+    let report = &design.report;
+    let start = report.distance_start.as_ref().expect("the matched start");
+    eprintln!(
+        "start {:.3} / {:.3} %, θ2 = 0 {:.3} / {:.3} %, {} steps, optimized {:.3} / {:.3} %",
+        start.avg_pct,
+        start.max_pct,
+        report.distance_initial.avg_pct,
+        report.distance_initial.max_pct,
+        report.iterations.gauss_newton,
+        report.distance_optimized.avg_pct,
+        report.distance_optimized.max_pct
+    );
+    assert!(report.iterations.gauss_newton <= 40);
+    // As close as from θ2 = 0 (0.186 / 2.976 %).
+    assert!(report.distance_optimized.avg_pct < 0.2 && report.distance_optimized.max_pct < 3.1);
+}

@@ -325,3 +325,53 @@ fn line_search_trials_refuse_unstable_equilibria() {
         .fold(0.0, f64::max);
     assert!(height > 1.0, "dome height {height}");
 }
+
+/// A 2.5 mm disc, paths along x, raised into the quadratic surface whose second fundamental
+/// form in plate coordinates is `form` (slopes below 0.1, so that the form is nearly exact).
+fn quadratic_target(form: &nalgebra::Matrix2<f64>) -> (ShellModel, TriMesh) {
+    let disc = shapes::disc(1.25, 6).unwrap();
+    let plate: Vec<Vector2<f64>> = disc
+        .positions
+        .iter()
+        .map(|p| Vector2::new(p.x, p.y))
+        .collect();
+    let topology = Topology::build(disc.vertex_count(), &disc.faces).unwrap();
+    let material = load_material(DEFAULT_MATERIAL).unwrap();
+    let theta1 = vec![0.0; disc.face_count()];
+    let model = ShellModel::new(&plate, &disc.faces, &topology, &theta1, &material).unwrap();
+    // Λ is positive where the surface curves away from its normal (+z for these faces).
+    let raised = plate
+        .iter()
+        .map(|p| nalgebra::Vector3::new(p.x, p.y, -0.5 * p.dot(&(form * p))))
+        .collect();
+    (model, TriMesh::new(raised, disc.faces.clone()))
+}
+
+#[test]
+fn curvature_matched_theta2_recovers_the_theta2_whose_rest_curvature_the_target_has() {
+    use shrink_morph::inverse::start::curvature_matched_theta2;
+    for wanted in [0.35, -0.6, 0.0] {
+        let (model, _) = quadratic_target(&nalgebra::Matrix2::zeros());
+        let (model, target) = quadratic_target(&model.rest_second_form(wanted));
+        let theta2 = curvature_matched_theta2(&model, &target, 1.0);
+        let topology = Topology::build(target.vertex_count(), &target.faces).unwrap();
+        let boundary = topology.boundary_vertex_mask(target.vertex_count());
+        let worst = theta2
+            .iter()
+            .enumerate()
+            .filter(|(v, _)| !boundary[*v])
+            .map(|(_, t)| (t - wanted).abs())
+            .fold(0.0, f64::max);
+        // Measured: within 0.01 rad (the slopes reach 0.15, the grid step is 0.005 rad).
+        // Measured 0.005 (the grid step) and 0.020 at -0.6; the error falls as the square of
+        // the slopes (0.046 and 0.178 on a 5 mm disc).
+        assert!(
+            worst < 0.03,
+            "θ2 {wanted}: interior vertices off by {worst}"
+        );
+        assert!(theta2.iter().all(|t| t.abs() <= 1.0));
+        // The limit bounds the fit.
+        let bounded = curvature_matched_theta2(&model, &target, 0.2);
+        assert!(bounded.iter().all(|t| t.abs() <= 0.2 + 1e-12));
+    }
+}

@@ -161,23 +161,27 @@ pub(super) fn optimize_closest(
     observer: &dyn Observer,
 ) -> Result<Optimized> {
     let target = goal.target;
-    let zero = vec![0.0; target.vertex_count()];
     let inverse_options = InverseOptions {
         far_distance: goal.config.accuracy_goal_pct / 100.0 * goal.diagonal,
         ..InverseOptions::default()
     };
-    // The best candidate so far, with its equilibrium model (the worst-vertex passes reuse it).
-    let mut best: Option<(usize, InverseResult, ShellEquilibrium)> = None;
+    // The best candidate so far, with its equilibrium model (the worst-vertex passes reuse it)
+    // and its start's distance when that was not θ2 = 0.
+    let mut best: Option<(usize, InverseResult, ShellEquilibrium, Option<Distance>)> = None;
     let mut gauss_newton = 0;
     for &candidate in order {
         let mut forward =
             ShellEquilibrium::new(&candidates[candidate].model, NewtonOptions::default())?;
         let started = Instant::now();
+        let start = optimization_start(&candidates[candidate], &mut forward, goal);
+        let start_distance = start
+            .matched
+            .then(|| distances(target, &to_points(&start.x)).1);
         let result = inverse::optimize(
             &mut forward,
             &goal.objective,
-            &zero,
-            &candidates[candidate].x0,
+            &start.theta,
+            &start.x,
             &inverse_options,
             step_reporter(observer, Stage::Optimization, started),
         )?;
@@ -190,12 +194,14 @@ pub(super) fn optimize_closest(
         let value = |r: &InverseResult| goal.objective.value(&r.positions, &r.theta);
         if best
             .as_ref()
-            .is_none_or(|(_, b, _)| value(&result) < value(b))
+            .is_none_or(|(_, b, _, _)| value(&result) < value(b))
         {
-            best = Some((candidate, result, forward));
+            best = Some((candidate, result, forward, start_distance));
         }
     }
-    let (chosen, result, mut forward) = best.expect("at least one candidate is optimized");
+    let (chosen, result, mut forward, start_distance) =
+        best.expect("at least one candidate is optimized");
+    report.distance_start = start_distance;
     let optimized_steps = result.iterations;
     let worst = worst_vertex_passes(&mut forward, goal, result, &inverse_options, observer)?;
     gauss_newton += worst.result.iterations - optimized_steps;
@@ -217,6 +223,47 @@ pub(super) fn optimize_closest(
         chosen,
         result: worst.result,
     })
+}
+
+/// Where the θ2 optimization of one candidate starts.
+struct Start {
+    /// θ2 per vertex (radians).
+    theta: Vec<f64>,
+    /// Its equilibrium coordinates.
+    x: Vec<f64>,
+    /// True for the curvature-matched θ2, false for θ2 = 0.
+    matched: bool,
+}
+
+/// The closer, by the objective, of θ2 = 0 (the candidate's equilibrium) and the
+/// curvature-matched θ2 ([`inverse::start::curvature_matched_theta2`]) with its equilibrium
+/// solved from the target; θ2 = 0 when that solve fails.
+fn optimization_start(candidate: &Candidate, forward: &mut ShellEquilibrium, goal: &Goal) -> Start {
+    let target = goal.target;
+    let zero = Start {
+        theta: vec![0.0; target.vertex_count()],
+        x: candidate.x0.clone(),
+        matched: false,
+    };
+    let theta = inverse::start::curvature_matched_theta2(
+        &candidate.model,
+        target,
+        goal.config.theta2_limit_rad,
+    );
+    let Ok(x) = forward.equilibrium(&theta, &to_coordinates(&target.positions)) else {
+        return zero;
+    };
+    let matched = Start {
+        theta,
+        x,
+        matched: true,
+    };
+    let value = |s: &Start| goal.objective.value(&s.x, &s.theta);
+    if value(&matched) < value(&zero) {
+        matched
+    } else {
+        zero
+    }
 }
 
 /// The worst-vertex passes (run only while some vertex is beyond the farthest-vertex goal).

@@ -57,6 +57,10 @@ pub struct Report {
     /// passes ran; `distance_optimized` is the distance after them).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distance_before_worst_vertex_passes: Option<Distance>,
+    /// Distance of the plate the θ2 optimization started from when that was the θ2 matched to
+    /// the target's curvature (absent when it started from θ2 = 0, `distance_initial`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_start: Option<Distance>,
     /// Largest |θ2| of the written plate (radians).
     #[serde(default)]
     pub theta2_max_rad: f64,

@@ -16,6 +16,7 @@
 mod kkt;
 pub mod orientation;
 pub mod shell;
+pub mod start;
 pub mod worst;
 
 use crate::numerics::{self, CholeskySolver, DistanceStats, FreeDofs, LuSolver, SparseMatrix};
