@@ -235,9 +235,10 @@ struct Start {
     matched: bool,
 }
 
-/// The closer, by the objective, of θ2 = 0 (the candidate's equilibrium) and the
-/// curvature-matched θ2 ([`inverse::start::curvature_matched_theta2`]) with its equilibrium
-/// solved from the target; θ2 = 0 when that solve fails.
+/// θ2 = 0 (the candidate's equilibrium) when that plate is within the max-distance goal
+/// everywhere; otherwise the closer, by the objective, of θ2 = 0 and the curvature-matched θ2
+/// ([`inverse::start::curvature_matched_theta2`]) with its equilibrium solved from the target
+/// (θ2 = 0 when that solve fails).
 fn optimization_start(candidate: &Candidate, forward: &mut ShellEquilibrium, goal: &Goal) -> Start {
     let target = goal.target;
     let zero = Start {
@@ -245,6 +246,11 @@ fn optimization_start(candidate: &Candidate, forward: &mut ShellEquilibrium, goa
         x: candidate.x0.clone(),
         matched: false,
     };
+    // A plate already near the target everywhere needs no other start: the matched one costs
+    // an equilibrium solve and, on hemisphere-big, two more steps to the same plate.
+    if candidate.distance.max_pct <= goal.config.max_distance_goal_pct {
+        return zero;
+    }
     let theta = inverse::start::curvature_matched_theta2(
         &candidate.model,
         target,
