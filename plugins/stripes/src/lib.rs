@@ -48,7 +48,7 @@ pub use quality::{layer_quality, Quality};
 pub use svg::layer_svg;
 
 use mesh::{refine, validate_plate, PlateMesh, RefineCriteria};
-use solve::{one_form, tree_integrated_guess, IterationLimits, StripeSystem};
+use solve::{one_form, IterationLimits, SpanningForest, StripeSystem, Workspace};
 
 /// Tuning of the stripe solver. `Default` gives the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -164,6 +164,7 @@ pub struct StripeSolver {
     input_faces: Vec<[usize; 3]>,
     input_positions: Vec<[f64; 2]>,
     system: StripeSystem,
+    forest: SpanningForest,
     spacing_mm: f64,
     options: StripeOptions,
     previous: Option<Vec<f64>>,
@@ -196,7 +197,9 @@ impl StripeSolver {
         };
         let (mesh, parents) = refine(mesh, fields, criteria)?;
         let system = StripeSystem::new(&mesh)?;
+        let forest = SpanningForest::new(&mesh);
         Ok(StripeSolver {
+            forest,
             mesh,
             parents,
             input_vertices: vertices.len(),
@@ -255,6 +258,16 @@ impl StripeSolver {
         field: AngleField<'_>,
         warm_start: Option<&[f64]>,
     ) -> Result<StripeResult, StripeError> {
+        self.solve_layer_in(field, warm_start, &mut self.system.workspace()?)
+    }
+
+    /// [`Self::solve_layer_from`] in `workspace` (one of this solver's system).
+    fn solve_layer_in(
+        &self,
+        field: AngleField<'_>,
+        warm_start: Option<&[f64]>,
+        workspace: &mut Workspace,
+    ) -> Result<StripeResult, StripeError> {
         let solve_start = Instant::now();
         let input_angles = field::vertex_angles(&self.input_positions, &self.input_faces, field)?;
         let angles = self.refined_angles(&input_angles);
@@ -265,7 +278,7 @@ impl StripeSolver {
         let warm_started = warm_start.is_some();
         let initial = match warm_start {
             Some(previous) => previous.to_vec(),
-            None => tree_integrated_guess(&self.mesh, &form),
+            None => self.forest.integrate(&self.mesh, &form),
         };
         let weights = if self.options.alignment_weight == 1.0 {
             self.mesh.cotangent_weights(None)
@@ -284,6 +297,7 @@ impl StripeSolver {
                 absolute_tolerance: self.options.energy_tolerance
                     * (std::f64::consts::TAU / self.spacing_mm).powi(2),
             },
+            workspace,
         )?;
         let solve_seconds = solve_start.elapsed().as_secs_f64();
 
@@ -417,9 +431,16 @@ pub fn stripe_layers_from_scratch(
 ) -> Result<Vec<StripeResult>, StripeError> {
     let mut solver = StripeSolver::new(vertices, faces, spacing_mm, layer_fields, options)?;
     let setup_seconds = std::mem::take(&mut solver.setup_seconds);
+    // One workspace per rayon job, reused by the layers it solves.
     let mut layers = layer_fields
         .par_iter()
-        .map(|&field| solver.solve_layer_from(field, None))
+        .map_init(
+            || solver.system.workspace(),
+            |workspace, &field| match workspace {
+                Ok(w) => solver.solve_layer_in(field, None, w),
+                Err(e) => Err(e.clone()),
+            },
+        )
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(first) = layers.first_mut() {
         first.stats.setup_seconds = setup_seconds;

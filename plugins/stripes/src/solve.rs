@@ -9,10 +9,12 @@
 //! ν·X (X the field direction turned by 90°, ν = 2π/spacing) along the edge, with the
 //! field angle linear along the edge. The plate is flat, so the transport is trivial.
 
-use faer::prelude::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{MatMut, Side};
+use faer::{Conj, MatMut, Par, Side};
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use crate::field::line_angle_difference;
@@ -64,9 +66,15 @@ pub(crate) struct StripeSystem {
     diag_slot: Vec<[usize; 2]>,
     /// Value slots of the (hi,lo) block per edge: entry (2hi+a, 2lo+b) at `[2a+b]`.
     edge_slot: Vec<[usize; 4]>,
-    symbolic: SymbolicLlt<usize>,
+    symbolic: SymbolicCholesky<usize>,
     /// Lumped vertex areas (the mass matrix, per complex unknown).
     pub mass: Vec<f64>,
+}
+
+/// The numeric factor and scratch memory of one eigen-solve at a time.
+pub(crate) struct Workspace {
+    factor: Vec<f64>,
+    stack: MemBuffer,
 }
 
 /// When inverse iteration stops.
@@ -119,8 +127,13 @@ impl StripeSystem {
         }
         let pattern =
             SymbolicSparseColMat::new_checked(2 * n, 2 * n, col_ptr.clone(), None, row_idx.clone());
-        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower)
-            .map_err(|e| StripeError::SymbolicFactorization(format!("{e:?}")))?;
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| StripeError::SymbolicFactorization(format!("{e:?}")))?;
         Ok(StripeSystem {
             vertex_count: n,
             col_ptr,
@@ -186,9 +199,28 @@ impl StripeSystem {
             .sqrt()
     }
 
-    /// Smallest eigenvector of A ψ = λ M ψ (A from `form` and the edge `weights`) by inverse power iteration from `initial`, with one
-    /// numeric Cholesky (on the shared symbolic one) reused by every iteration, until the
-    /// `limits`.
+    /// Buffers for [`Self::smallest_eigenvector`]: one per thread, reused layer after layer
+    /// (a factor of a 200 mm plate is some 70 MB, which costs as much to allocate and fault
+    /// in as a tenth of the layer's solve).
+    pub fn workspace(&self) -> Result<Workspace, StripeError> {
+        let scratch = StackReq::any_of(&[
+            self.symbolic
+                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        Ok(Workspace {
+            factor: vec![0.0; self.symbolic.len_val()],
+            stack: MemBuffer::try_new(scratch).map_err(|_| {
+                StripeError::Factorization("out of memory for its workspace".into())
+            })?,
+        })
+    }
+
+    /// Smallest eigenvector of A ψ = λ M ψ (A from `form` and the edge `weights`) by inverse
+    /// power iteration from `initial`, with one numeric Cholesky (on the shared symbolic one,
+    /// in `workspace`) reused by every iteration, until the `limits`. The factorization runs
+    /// on one thread, so the result does not depend on the thread pool (layers run side by
+    /// side instead).
     pub fn smallest_eigenvector(
         &self,
         mesh: &PlateMesh,
@@ -196,6 +228,7 @@ impl StripeSystem {
         weights: &[f64],
         initial: &[f64],
         limits: IterationLimits,
+        workspace: &mut Workspace,
     ) -> Result<EigenSolution, StripeError> {
         let n2 = 2 * self.vertex_count;
         let mut energy = self.energy_values(form, weights);
@@ -226,9 +259,18 @@ impl StripeSystem {
             self.row_idx.clone(),
         );
         let matrix = SparseColMatRef::new(pattern.as_ref(), &shifted);
-        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix, Side::Lower)
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut workspace.factor,
+                matrix,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut workspace.stack),
+                Default::default(),
+            )
             .map_err(|e| StripeError::Factorization(format!("{e:?}")))?;
-
+        let llt = LltRef::new(&self.symbolic, &workspace.factor);
         let mut psi = initial.to_vec();
         let norm = self.mass_norm(&psi);
         if !(norm.is_finite() && norm > 0.0) {
@@ -246,7 +288,12 @@ impl StripeSystem {
                 .zip(&self.mass)
                 .flat_map(|(p, m)| [m * p[0], m * p[1]])
                 .collect();
-            llt.solve_in_place(MatMut::from_column_major_slice_mut(&mut rhs, n2, 1));
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut rhs, n2, 1),
+                Par::Seq,
+                MemStack::new(&mut workspace.stack),
+            );
             let norm = self.mass_norm(&rhs);
             if !(norm.is_finite() && norm > 0.0) {
                 return Err(StripeError::IterationBrokeDown);
@@ -273,51 +320,93 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// An initial ψ that satisfies the 1-form exactly along a breadth-first spanning tree of the
-/// edges (so the curl of the field is left on the other edges), one tree per component.
-pub(crate) fn tree_integrated_guess(mesh: &PlateMesh, form: &OneForm) -> Vec<f64> {
-    let n = mesh.positions.len();
-    let mut incident: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
-        incident[lo].push(e);
-        incident[hi].push(e);
-    }
-    let mut psi = vec![0.0; 2 * n];
-    let mut visited = vec![false; n];
-    let mut queue = std::collections::VecDeque::new();
-    for root in 0..n {
-        if visited[root] {
-            continue;
+/// A breadth-first spanning forest of a plate's edges, one tree per component: fixed by the
+/// mesh, so it is built once and every layer's initial ψ integrates its own 1-form along it.
+pub(crate) struct SpanningForest {
+    vertex_count: usize,
+    /// First vertex of each component, in visiting order.
+    roots: Vec<usize>,
+    /// Tree edges in visiting order: each reaches a new vertex from one already reached.
+    steps: Vec<TreeStep>,
+}
+
+/// One tree edge of a [`SpanningForest`].
+struct TreeStep {
+    /// The vertex already reached.
+    from: usize,
+    /// The vertex it reaches.
+    to: usize,
+    /// The mesh edge joining them.
+    edge: usize,
+}
+
+impl SpanningForest {
+    pub fn new(mesh: &PlateMesh) -> Self {
+        let n = mesh.positions.len();
+        let mut incident: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (e, &[lo, hi]) in mesh.edges.iter().enumerate() {
+            incident[lo].push(e);
+            incident[hi].push(e);
         }
-        visited[root] = true;
-        psi[2 * root] = 1.0;
-        queue.push_back(root);
-        while let Some(v) = queue.pop_front() {
-            for &e in &incident[v] {
-                let [lo, hi] = mesh.edges[e];
-                let other = if lo == v { hi } else { lo };
-                if visited[other] {
-                    continue;
+        let mut roots = Vec::new();
+        let mut steps = Vec::with_capacity(n);
+        let mut visited = vec![false; n];
+        let mut queue = std::collections::VecDeque::new();
+        for root in 0..n {
+            if visited[root] {
+                continue;
+            }
+            visited[root] = true;
+            roots.push(root);
+            queue.push_back(root);
+            while let Some(v) = queue.pop_front() {
+                for &e in &incident[v] {
+                    let [lo, hi] = mesh.edges[e];
+                    let other = if lo == v { hi } else { lo };
+                    if !visited[other] {
+                        visited[other] = true;
+                        steps.push(TreeStep {
+                            from: v,
+                            to: other,
+                            edge: e,
+                        });
+                        queue.push_back(other);
+                    }
                 }
-                visited[other] = true;
-                let (sin, cos) = form.omega_rad[e].sin_cos();
-                let s = f64::from(form.sign[e]);
-                let (a, b) = (psi[2 * v], psi[2 * v + 1]);
-                let (x, y) = if v == lo {
-                    // ψ̂_hi = e^{iω} ψ_lo, then undo the conjugation.
-                    (cos * a - sin * b, s * (sin * a + cos * b))
-                } else {
-                    // ψ_lo = e^{−iω} ψ̂_hi.
-                    let (ha, hb) = (a, s * b);
-                    (cos * ha + sin * hb, -sin * ha + cos * hb)
-                };
-                psi[2 * other] = x;
-                psi[2 * other + 1] = y;
-                queue.push_back(other);
             }
         }
+        SpanningForest {
+            vertex_count: n,
+            roots,
+            steps,
+        }
     }
-    psi
+
+    /// An initial ψ that satisfies `form` exactly along the forest's edges (so the curl of
+    /// the field is left on the other edges): 1 at every root, transported outwards. `mesh`
+    /// is the one the forest was built on.
+    pub fn integrate(&self, mesh: &PlateMesh, form: &OneForm) -> Vec<f64> {
+        let mut psi = vec![0.0; 2 * self.vertex_count];
+        for &root in &self.roots {
+            psi[2 * root] = 1.0;
+        }
+        for &TreeStep { from, to, edge } in &self.steps {
+            let (sin, cos) = form.omega_rad[edge].sin_cos();
+            let s = f64::from(form.sign[edge]);
+            let (a, b) = (psi[2 * from], psi[2 * from + 1]);
+            let (x, y) = if from == mesh.edges[edge][0] {
+                // ψ̂_hi = e^{iω} ψ_lo, then undo the conjugation.
+                (cos * a - sin * b, s * (sin * a + cos * b))
+            } else {
+                // ψ_lo = e^{−iω} ψ̂_hi.
+                let (ha, hb) = (a, s * b);
+                (cos * ha + sin * hb, -sin * ha + cos * hb)
+            };
+            psi[2 * to] = x;
+            psi[2 * to + 1] = y;
+        }
+        psi
+    }
 }
 
 #[cfg(test)]
@@ -414,11 +503,12 @@ mod tests {
                     tolerance: 1e-12,
                     absolute_tolerance: 0.0,
                 },
+                &mut system.workspace().unwrap(),
             )
             .unwrap();
         assert!(sol.eigenvalue < 1e-3, "eigenvalue {}", sol.eigenvalue);
         // The tree guess is exact for a curl-free field.
-        let guess = tree_integrated_guess(&mesh, &form);
+        let guess = SpanningForest::new(&mesh).integrate(&mesh, &form);
         assert!(energy(&system, &mesh, &form, &guess) < 1e-9);
     }
 }

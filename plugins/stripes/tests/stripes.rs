@@ -273,3 +273,45 @@ fn bad_input_is_an_error() {
     let bad = request(&vertices, &faces, AngleField::PerVertex(&field));
     assert!(stripe_curves(&bad).is_err());
 }
+
+/// The layers of a plate large enough for faer's parallel factorization to matter (a 100 mm
+/// disc refined to ≈ 50 000 vertices) are the same on one thread and on two.
+#[test]
+fn layers_side_by_side_do_not_depend_on_the_thread_count() {
+    let plate = disc(50.0, 2.0);
+    let fields: Vec<Vec<f64>> = (0..2)
+        .map(|k| {
+            plate
+                .vertices
+                .iter()
+                .map(|p| 0.8 * (p[0] * p[1] / 2500.0).tanh() + 0.3 * f64::from(k))
+                .collect()
+        })
+        .collect();
+    let fields: Vec<AngleField> = fields.iter().map(|f| AngleField::PerVertex(f)).collect();
+    let on_threads = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                shrink_morph_stripes::stripe_layers_from_scratch(
+                    &plate.vertices,
+                    &plate.faces,
+                    &fields,
+                    SPACING,
+                    StripeOptions {
+                        max_edge_spacings: 1.5,
+                        ..StripeOptions::default()
+                    },
+                )
+            })
+            .unwrap()
+    };
+    let one = on_threads(1);
+    assert!(one[0].stats.refined_vertices > 40_000, "{:?}", one[0].stats);
+    let two = on_threads(2);
+    for (a, b) in one.iter().zip(&two) {
+        assert_eq!(a.curves, b.curves);
+    }
+}
