@@ -275,7 +275,7 @@ fn bad_input_is_an_error() {
 }
 
 /// The layers of a plate large enough for faer's parallel factorization to matter (a 100 mm
-/// disc refined to ≈ 50 000 vertices) are the same on one thread and on two.
+/// disc refined to over 40 000 vertices) are the same on one thread and on two.
 #[test]
 fn layers_side_by_side_do_not_depend_on_the_thread_count() {
     let plate = disc(50.0, 2.0);
