@@ -199,7 +199,7 @@ impl StripeSystem {
             .sqrt()
     }
 
-    /// Buffers for [`Self::smallest_eigenvector`]: one per thread, reused layer after layer
+    /// Buffers for [`Self::smallest_eigenvector`]: one per concurrent solve, reused layer after layer
     /// (a factor of a 200 mm plate is some 70 MB, which costs as much to allocate and fault
     /// in as a tenth of the layer's solve).
     pub fn workspace(&self) -> Result<Workspace, StripeError> {
@@ -341,6 +341,7 @@ struct TreeStep {
 }
 
 impl SpanningForest {
+    /// The forest of `mesh`, rooted at each component's lowest-numbered vertex.
     pub fn new(mesh: &PlateMesh) -> Self {
         let n = mesh.positions.len();
         let mut incident: Vec<Vec<usize>> = vec![Vec::new(); n];
