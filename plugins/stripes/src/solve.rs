@@ -199,9 +199,9 @@ impl StripeSystem {
             .sqrt()
     }
 
-    /// Buffers for [`Self::smallest_eigenvector`]: one per concurrent solve, reused layer after layer
-    /// (a factor of a 200 mm plate is some 70 MB, which costs as much to allocate and fault
-    /// in as a tenth of the layer's solve).
+    /// Buffers for [`Self::smallest_eigenvector`]: one per concurrent solve, reused layer
+    /// after layer (a factor of a 200 mm plate is some 70 MB, which costs as much to allocate
+    /// and fault in as a tenth of the layer's solve). Fails when they cannot be allocated.
     pub fn workspace(&self) -> Result<Workspace, StripeError> {
         let scratch = StackReq::any_of(&[
             self.symbolic
