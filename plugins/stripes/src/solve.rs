@@ -60,8 +60,8 @@ pub(crate) fn one_form(mesh: &PlateMesh, angles: &[f64], spacing_mm: f64) -> One
 /// the mesh; values are refilled per layer and the symbolic Cholesky is reused.
 pub(crate) struct StripeSystem {
     vertex_count: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// The lower triangle's pattern, column major.
+    pattern: SymbolicSparseColMat<usize>,
     /// Value slots of the two diagonal entries of each vertex.
     diag_slot: Vec<[usize; 2]>,
     /// Value slots of the (hi,lo) block per edge: entry (2hi+a, 2lo+b) at `[2a+b]`.
@@ -125,8 +125,7 @@ impl StripeSystem {
                 col_ptr.push(row_idx.len());
             }
         }
-        let pattern =
-            SymbolicSparseColMat::new_checked(2 * n, 2 * n, col_ptr.clone(), None, row_idx.clone());
+        let pattern = SymbolicSparseColMat::new_checked(2 * n, 2 * n, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
             pattern.as_ref(),
             Side::Lower,
@@ -136,8 +135,7 @@ impl StripeSystem {
         .map_err(|e| StripeError::SymbolicFactorization(format!("{e:?}")))?;
         Ok(StripeSystem {
             vertex_count: n,
-            col_ptr,
-            row_idx,
+            pattern,
             diag_slot,
             edge_slot,
             symbolic,
@@ -147,7 +145,7 @@ impl StripeSystem {
 
     /// Values of the energy matrix A for `form` (lower triangle, in pattern order).
     fn energy_values(&self, form: &OneForm, weights: &[f64]) -> Vec<f64> {
-        let mut values = vec![0.0; self.row_idx.len()];
+        let mut values = vec![0.0; self.pattern.row_idx().len()];
         for (e, slots) in self.edge_slot.iter().enumerate() {
             let w = weights[e];
             let (sin, cos) = form.omega_rad[e].sin_cos();
@@ -180,9 +178,10 @@ impl StripeSystem {
     /// y = A x for the symmetric matrix stored as its lower triangle.
     fn multiply(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
+        let (col_ptr, row_idx) = (self.pattern.col_ptr(), self.pattern.row_idx());
         for col in 0..2 * self.vertex_count {
-            let range = self.col_ptr[col]..self.col_ptr[col + 1];
-            for (&row, &v) in self.row_idx[range.clone()].iter().zip(&values[range]) {
+            let range = col_ptr[col]..col_ptr[col + 1];
+            for (&row, &v) in row_idx[range.clone()].iter().zip(&values[range]) {
                 y[row] += v * x[col];
                 if row != col {
                     y[col] += v * x[row];
@@ -251,14 +250,7 @@ impl StripeSystem {
                 };
             }
         }
-        let pattern = SymbolicSparseColMat::new_checked(
-            n2,
-            n2,
-            self.col_ptr.clone(),
-            None,
-            self.row_idx.clone(),
-        );
-        let matrix = SparseColMatRef::new(pattern.as_ref(), &shifted);
+        let matrix = SparseColMatRef::new(self.pattern.as_ref(), &shifted);
         self.symbolic
             .factorize_numeric_llt(
                 &mut workspace.factor,
@@ -323,7 +315,6 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// A breadth-first spanning forest of a plate's edges, one tree per component: fixed by the
 /// mesh, so it is built once and every layer's initial ψ integrates its own 1-form along it.
 pub(crate) struct SpanningForest {
-    vertex_count: usize,
     /// First vertex of each component, in visiting order.
     roots: Vec<usize>,
     /// Tree edges in visiting order: each reaches a new vertex from one already reached.
@@ -376,18 +367,14 @@ impl SpanningForest {
                 }
             }
         }
-        SpanningForest {
-            vertex_count: n,
-            roots,
-            steps,
-        }
+        SpanningForest { roots, steps }
     }
 
     /// An initial ψ that satisfies `form` exactly along the forest's edges (so the curl of
     /// the field is left on the other edges): 1 at every root, transported outwards. `mesh`
     /// is the one the forest was built on.
     pub fn integrate(&self, mesh: &PlateMesh, form: &OneForm) -> Vec<f64> {
-        let mut psi = vec![0.0; 2 * self.vertex_count];
+        let mut psi = vec![0.0; 2 * mesh.positions.len()];
         for &root in &self.roots {
             psi[2 * root] = 1.0;
         }
